@@ -1,0 +1,161 @@
+"""Generate C code from CasADi functions, compile it, and cache the shared libraries.
+
+A compiled library is cached on disk under :func:`cache_dir`, keyed by the SHA-256
+of the generated C source, the compiler command and the CasADi version, so an
+unchanged problem is never recompiled, and a changed one can never load a stale
+library. The C source is a complete description of the problem (every expression,
+sparsity pattern and solver setting), which makes it the safest key.
+
+Set ``SECMPC_CACHE_DIR`` to move the cache (default ``~/.cache/secmpc-casadi``) and
+``SECMPC_CC`` to choose the compiler (default ``cc``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from secmpc_casadi.exceptions import CodegenError
+
+#: Memory slots of a generated function; >1 lets casadi.external and our ctypes
+#: caller check out their own working memory from one loaded library.
+MAX_NUM_THREADS = 8
+COMPILE_FLAGS = ("-O2", "-shared", "-fPIC", f"-DCASADI_MAX_NUM_THREADS={MAX_NUM_THREADS}")
+
+
+def cache_dir() -> Path:
+    """Folder of compiled solvers (created on first use)."""
+    root = os.environ.get("SECMPC_CACHE_DIR") or Path.home() / ".cache" / "secmpc-casadi"
+    path = Path(root)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def compiler() -> str:
+    """The C compiler command, from ``SECMPC_CC`` or ``cc``; raises if missing."""
+    command = os.environ.get("SECMPC_CC", "cc")
+    if shutil.which(command) is None:
+        raise CodegenError(
+            f"C compiler {command!r} not found; install gcc or set SECMPC_CC, or choose "
+            "the in-process backend SolverBackend.SQP"
+        )
+    return command
+
+
+def generate_source(function: ca.Function) -> str:
+    """C source of ``function`` (and everything it calls), as one string."""
+    with tempfile.TemporaryDirectory() as folder:
+        file_name = f"{function.name()}.c"
+        cwd = os.getcwd()
+        try:
+            os.chdir(folder)
+            function.generate(file_name, {"with_header": False})
+        finally:
+            os.chdir(cwd)
+        return (Path(folder) / file_name).read_text()
+
+
+def compile_source(source: str, name: str) -> Path:
+    """Compile C source into a cached shared library and return its path.
+
+    The write is atomic (compile to a temporary file, then rename), so concurrent
+    processes building the same solver never load a half-written library.
+    """
+    command = compiler()
+    digest = hashlib.sha256(
+        "\n".join([source, command, *COMPILE_FLAGS, ca.__version__]).encode()
+    ).hexdigest()[:20]
+    library = cache_dir() / f"{name}_{digest}.so"
+    if library.exists():
+        return library
+    with tempfile.TemporaryDirectory(dir=cache_dir()) as folder:
+        source_path = Path(folder) / f"{name}.c"
+        source_path.write_text(source)
+        output = Path(folder) / library.name
+        result = subprocess.run(
+            [command, *COMPILE_FLAGS, str(source_path), "-o", str(output), "-lm"],
+            capture_output=True,
+            text=True,
+        )
+        if result.returncode != 0:
+            raise CodegenError(f"compiling {name} failed:\n{result.stderr[-2000:]}")
+        os.replace(output, library)
+    return library
+
+
+class CompiledFunction:
+    """A generated CasADi function called through ctypes with preallocated buffers.
+
+    Calling a generated library through ``casadi.external`` costs about 0.1 ms of
+    Python-side conversion per call, as much as a warm timing solve itself. This
+    class checks out its own working memory in the library and writes inputs into
+    persistent numpy buffers, so a call costs a few microseconds of overhead. The
+    same library is also loaded as ``casadi.external`` in :attr:`external`, for use
+    inside other CasADi expressions.
+
+    Args:
+        library: path of the shared library.
+        function: the CasADi function it was generated from (for names and shapes).
+    """
+
+    def __init__(self, library: Path, function: ca.Function):
+        self.name = function.name()
+        self.library_path = Path(library)
+        self._lib = ctypes.CDLL(str(library))
+        self.external = ca.external(self.name, str(library))
+        entry = getattr(self._lib, self.name)
+        entry.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+        entry.restype = ctypes.c_int
+        self._entry = entry
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        work = getattr(self._lib, f"{self.name}_work")
+        work.argtypes = [ctypes.c_void_p] * 4
+        if work(*(ctypes.addressof(s) for s in sizes)) != 0:
+            raise CodegenError(f"{self.name}_work failed in {library}")
+        n_arg, n_res, n_iw, n_w = (s.value for s in sizes)
+        getattr(self._lib, f"{self.name}_incref")()
+        checkout = getattr(self._lib, f"{self.name}_checkout")
+        self._memory = checkout()
+        if self._memory < 0:
+            raise CodegenError(f"no free memory slot in {library} (max {MAX_NUM_THREADS})")
+        self._release = getattr(self._lib, f"{self.name}_release")
+        self._decref = getattr(self._lib, f"{self.name}_decref")
+        self._iw = np.zeros(max(n_iw, 1), dtype=np.int64)
+        self._w = np.zeros(max(n_w, 1), dtype=np.float64)
+        self.input_names = function.name_in()
+        self.output_names = function.name_out()
+        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        pointer_array = ctypes.c_void_p * max(n_arg, len(self.inputs))
+        self._arg = pointer_array(*(a.ctypes.data if a.size else None for a in self.inputs))
+        result_array = ctypes.c_void_p * max(n_res, len(self.outputs))
+        self._res = result_array(*(r.ctypes.data if r.size else None for r in self.outputs))
+        self._arg_address = ctypes.addressof(self._arg)
+        self._res_address = ctypes.addressof(self._res)
+
+    def __call__(self) -> int:
+        """Evaluate on the current :attr:`inputs`, writing :attr:`outputs`; returns the C status."""
+        return self._entry(
+            self._arg_address, self._res_address, self._iw.ctypes.data, self._w.ctypes.data,
+            self._memory,
+        )
+
+    def symbol(self, suffix: str) -> Callable:
+        """Another exported symbol of the library, ``<name>_<suffix>``."""
+        return getattr(self._lib, f"{self.name}_{suffix}")
+
+    def __del__(self) -> None:
+        try:
+            self._release(self._memory)
+            self._decref()
+        except Exception:  # interpreter shutdown: the library may be gone already
+            pass

@@ -1,0 +1,78 @@
+"""Options of the sub-problem solvers, as frozen dataclasses validated once."""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+from secmpc_casadi.exceptions import InvalidOptionError
+
+
+class SolverBackend(enum.Enum):
+    """How a sub-problem NLP is solved.
+
+    Attributes:
+        SQP_GENERATED: CasADi ``sqpmethod`` with the sparse active-set QP ``qrqp`` and
+            the exact Hessian, generated to C, compiled, cached on disk and called
+            through ctypes. The default: fastest for warm-started cycles.
+        SQP: the same SQP method run by CasADi's in-process virtual machine (no
+            compiler needed; slower per call).
+        IPOPT: CasADi's IPOPT interface in-process: slower, robust from cold starts.
+    """
+
+    SQP_GENERATED = "sqp-generated"
+    SQP = "sqp"
+    IPOPT = "ipopt"
+
+
+def _frozen_mapping(mapping: Mapping[str, Any] | None) -> Mapping[str, Any]:
+    return MappingProxyType(dict(mapping or {}))
+
+
+@dataclass(frozen=True)
+class NlpSolverOptions:
+    """Solver settings shared by the sub-problems.
+
+    Attributes:
+        backend: which solver runs the NLP, see :class:`SolverBackend`.
+        max_iterations: per-call iteration cap; a capped call returns the last iterate
+            with status ``ITERATION_LIMIT``. Bounds the compute time of a cycle.
+        tolerance: primal and dual infeasibility tolerance (∞-norm) of convergence.
+        raw_options: passed unchanged to ``casadi.nlpsol`` (e.g. ``{"ipopt.mu_init":
+            1e-3}``); overrides what this class sets.
+    """
+
+    backend: SolverBackend = SolverBackend.SQP_GENERATED
+    max_iterations: int = 50
+    tolerance: float = 1e-8
+    raw_options: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.backend, SolverBackend):
+            try:
+                object.__setattr__(self, "backend", SolverBackend(self.backend))
+            except ValueError:
+                valid = ", ".join(repr(b.value) for b in SolverBackend)
+                raise InvalidOptionError(
+                    f"backend must be one of {valid}, got {self.backend!r}"
+                ) from None
+        if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
+            raise InvalidOptionError(
+                f"max_iterations must be a positive integer, got {self.max_iterations!r}"
+            )
+        if not (math.isfinite(self.tolerance) and self.tolerance > 0):
+            raise InvalidOptionError(f"tolerance must be positive, got {self.tolerance!r}")
+        object.__setattr__(self, "raw_options", _frozen_mapping(self.raw_options))
+
+    def cache_key(self) -> tuple:
+        """Hashable description of everything that changes the built solver."""
+        return (
+            self.backend.value,
+            self.max_iterations,
+            self.tolerance,
+            tuple(sorted((k, repr(v)) for k, v in self.raw_options.items())),
+        )

@@ -1,0 +1,224 @@
+"""Piece-wise cubic (Hermite) splines and the cubic piece cost ψ.
+
+Notation from the paper ("The timing problem under a cubic spline model"):
+
+- knots ``(x_k, v_k, t_k)``: position, velocity and absolute time of knot k,
+  k = 0..K, with ``t_0 = 0`` at the start state;
+- ``tau`` (τ_k = t_k − t_{k−1}): delta timings of the K pieces.
+
+A piece between knots (x0, v0) and (x1, v1) with duration τ is
+
+    z(t) = a t³ + b t² + c t + d,   d = x0,  c = v0,
+    b = (3 (x1 − x0) − τ (v1 + 2 v0)) / τ²,
+    a = (−2 (x1 − x0) + τ (v1 + v0)) / τ³,
+
+the minimizer of ∫₀^τ |z̈|² dt under these boundary conditions. Its minimal value,
+the cubic piece cost, is
+
+    ψ(x0, v0, x1, v1, τ) = 12/τ³ |D|² + 1/τ |V|² = |D̃|² + |Ṽ|²,
+    D = (x1 − x0) − τ/2 (v0 + v1),  V = v1 − v0,
+    D̃ = √12 τ^(−3/2) D,  Ṽ = τ^(−1/2) V.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike
+
+from secmpc_casadi.exceptions import InvalidInputError
+
+SQRT12 = float(np.sqrt(12.0))
+
+
+def cubic_piece_coefficients(x0, v0, x1, v1, tau):
+    """Coefficients (a, b, c, d) of the Hermite cubic piece; works on numpy and CasADi.
+
+    Returns:
+        ``(a, b, c, d)`` with ``z(t) = a t³ + b t² + c t + d`` for t in [0, τ].
+    """
+    delta = x1 - x0
+    a = (-2.0 * delta + tau * (v1 + v0)) / tau**3
+    b = (3.0 * delta - tau * (v1 + 2.0 * v0)) / tau**2
+    return a, b, v0, x0
+
+
+def cubic_piece_cost_features(x0, v0, x1, v1, tau):
+    """Least-squares features (D̃, Ṽ) of ψ, so that ψ = |D̃|² + |Ṽ|².
+
+    Works element-wise on numpy arrays and CasADi expressions alike.
+    """
+    distance = (x1 - x0) - 0.5 * tau * (v0 + v1)
+    velocity_change = v1 - v0
+    return SQRT12 * tau**-1.5 * distance, tau**-0.5 * velocity_change
+
+
+def cubic_piece_cost(
+    x0: ArrayLike, v0: ArrayLike, x1: ArrayLike, v1: ArrayLike, tau: ArrayLike
+) -> np.ndarray:
+    """ψ for numpy inputs; the last axis is the dof axis and is summed over.
+
+    Args:
+        x0, v0, x1, v1: boundary positions and velocities, shape (..., d).
+        tau: piece durations, shape (...) [s], must be positive.
+
+    Returns:
+        ψ of shape (...): ∫ |z̈|² dt of the optimal cubic [unit²/s³].
+    """
+    tau = np.asarray(tau, dtype=float)
+    if np.any(tau <= 0):
+        raise InvalidInputError(f"cubic piece durations must be positive, got tau={tau}")
+    features_d, features_v = cubic_piece_cost_features(
+        *(np.asarray(a, dtype=float) for a in (x0, v0, x1, v1)), tau[..., None]
+    )
+    return np.sum(features_d**2, axis=-1) + np.sum(features_v**2, axis=-1)
+
+
+def cubic_piece_cost_function(dimension: int) -> ca.Function:
+    """Named CasADi function ``cubic_piece_cost(x0, v0, x1, v1, tau) -> psi`` for d dofs."""
+    x0, v0, x1, v1 = (ca.SX.sym(name, dimension) for name in ("x0", "v0", "x1", "v1"))
+    tau = ca.SX.sym("tau")
+    features_d, features_v = cubic_piece_cost_features(x0, v0, x1, v1, tau)
+    psi = ca.sumsqr(features_d) + ca.sumsqr(features_v)
+    return ca.Function(
+        "cubic_piece_cost", [x0, v0, x1, v1, tau], [psi], ["x0", "v0", "x1", "v1", "tau"], ["psi"]
+    )
+
+
+class CubicSpline:
+    """A piece-wise cubic Hermite spline through knots (x_k, v_k, t_k), k = 0..K.
+
+    Outside [t_0, t_K] the spline holds its boundary position with zero velocity
+    (before t_0: the start position; after t_K: the final waypoint, where the
+    timing problem puts v_K = 0).
+
+    Args:
+        times: knot times t_0 < t_1 < ... < t_K, shape (K+1,) [s].
+        positions: knot positions, shape (K+1, d).
+        velocities: knot velocities, shape (K+1, d) [unit/s].
+    """
+
+    def __init__(self, times: ArrayLike, positions: ArrayLike, velocities: ArrayLike):
+        times = np.asarray(times, dtype=float)
+        positions = np.atleast_2d(np.asarray(positions, dtype=float))
+        velocities = np.atleast_2d(np.asarray(velocities, dtype=float))
+        if times.ndim != 1 or times.size < 2:
+            raise InvalidInputError(f"times must be a vector of K+1 >= 2 knots, got {times.shape}")
+        expected = (times.size, positions.shape[1])
+        if positions.shape != expected or velocities.shape != expected:
+            raise InvalidInputError(
+                f"positions and velocities must have shape {expected} (K+1 knots × d), got "
+                f"{positions.shape} and {velocities.shape}"
+            )
+        for name, array in (("times", times), ("positions", positions), ("velocities", velocities)):
+            if not np.all(np.isfinite(array)):
+                raise InvalidInputError(f"spline {name} contain NaN or inf: {array}")
+        if np.any(np.diff(times) <= 0):
+            raise InvalidInputError(f"knot times must be strictly increasing, got {times}")
+        self.times = times
+        self.positions = positions
+        self.velocities = velocities
+        tau = np.diff(times)[:, None]
+        self._coefficients = np.stack(
+            cubic_piece_coefficients(
+                positions[:-1], velocities[:-1], positions[1:], velocities[1:], tau
+            )
+        )  # (4, K, d): a, b, c, d
+
+    @classmethod
+    def from_timing(
+        cls,
+        x0: ArrayLike,
+        v0: ArrayLike,
+        waypoints: ArrayLike,
+        tau: ArrayLike,
+        vels: ArrayLike,
+        start_time: float = 0.0,
+    ) -> CubicSpline:
+        """Spline of a timing solution: start state, K waypoints, τ (K,), v_{1:K−1}.
+
+        The final knot velocity v_K is zero, as in the timing problem.
+        """
+        waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
+        dimension = waypoints.shape[1]
+        vels = np.asarray(vels, dtype=float).reshape(-1, dimension)
+        times = start_time + np.concatenate([[0.0], np.cumsum(np.asarray(tau, dtype=float))])
+        positions = np.vstack([np.reshape(x0, (1, dimension)), waypoints])
+        velocities = np.vstack(
+            [np.reshape(v0, (1, dimension)), vels, np.zeros((1, dimension))]
+        )
+        return cls(times, positions, velocities)
+
+    @property
+    def dimension(self) -> int:
+        """Number of dofs d."""
+        return self.positions.shape[1]
+
+    @property
+    def duration(self) -> float:
+        """t_K − t_0 [s]."""
+        return float(self.times[-1] - self.times[0])
+
+    def evaluate(self, t: ArrayLike, derivative: int = 0) -> np.ndarray:
+        """Position (0), velocity (1), acceleration (2) or jerk (3) at times t.
+
+        Args:
+            t: a scalar time or an array of times [s].
+            derivative: order of the time derivative, 0..3.
+
+        Returns:
+            shape (d,) for a scalar t, else (len(t), d).
+        """
+        if derivative not in (0, 1, 2, 3):
+            raise InvalidInputError(f"derivative must be 0, 1, 2 or 3, got {derivative}")
+        t = np.asarray(t, dtype=float)
+        scalar = t.ndim == 0
+        t = np.atleast_1d(t)
+        if not np.all(np.isfinite(t)):
+            raise InvalidInputError(f"evaluation times contain NaN or inf: {t}")
+        piece = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)
+        s = np.clip(t, self.times[0], self.times[-1]) - self.times[piece]
+        a, b, c, d = (coefficient[piece] for coefficient in self._coefficients)
+        s = s[:, None]
+        if derivative == 0:
+            value = ((a * s + b) * s + c) * s + d
+        elif derivative == 1:
+            value = (3 * a * s + 2 * b) * s + c
+        elif derivative == 2:
+            value = 6 * a * s + 2 * b
+        else:
+            value = 6 * a
+        if derivative > 0:
+            outside = (t < self.times[0]) | (t > self.times[-1])
+            value[outside] = 0.0
+        return value[0] if scalar else value
+
+    def position(self, t: ArrayLike) -> np.ndarray:
+        """ξ(t)."""
+        return self.evaluate(t, 0)
+
+    def velocity(self, t: ArrayLike) -> np.ndarray:
+        """ξ̇(t)."""
+        return self.evaluate(t, 1)
+
+    def acceleration(self, t: ArrayLike) -> np.ndarray:
+        """ξ̈(t)."""
+        return self.evaluate(t, 2)
+
+    def jerk(self, t: ArrayLike) -> np.ndarray:
+        """d³ξ/dt³(t), constant on each piece."""
+        return self.evaluate(t, 3)
+
+    def control_cost(self) -> float:
+        """∫ |ξ̈|² dt over the whole spline, Σ_k ψ_k."""
+        return float(
+            np.sum(
+                cubic_piece_cost(
+                    self.positions[:-1],
+                    self.velocities[:-1],
+                    self.positions[1:],
+                    self.velocities[1:],
+                    np.diff(self.times),
+                )
+            )
+        )
