@@ -237,11 +237,6 @@ class TimingProblem:
             piece = (positions[:, k], velocities[k], positions[:, k + 1], velocities[k + 1], tau[k])
             objective += ctrl_cost * piece_cost(*piece)
             constraints += _limit_constraints(*piece, limit_symbols)
-            if options.tangent_velocities and "max_velocity" in limit_symbols and k < K - 1:
-                speed = velocities[k + 1]
-                bound = limit_symbols["max_velocity"]
-                constraints += [speed - bound, -speed - bound]
-        self._rows_per_piece = sum(c.numel() for c in constraints) // K
         decision = ca.vertcat(tau, ca.vec(velocity_parameters))
         parameters = ca.vertcat(
             x0, v0, ca.vec(waypoints), time_cost, ctrl_cost, *limit_symbols.values()
@@ -256,6 +251,20 @@ class TimingProblem:
             name += "_" + "".join(key.split("_")[1][0] for key in limit_symbols)
         self._per_knot = per_knot
         self._nlp = NlpSolver(name, decision, parameters, objective, g, solver_options)
+
+    @property
+    def num_constraints(self) -> int:
+        """Rows of the limit constraints g (0 without limits)."""
+        return 0 if self._nlp is None else self._nlp.ng
+
+    def decision_vector(self, tau: ArrayLike, vels: ArrayLike) -> np.ndarray:
+        """The NLP decision vector of (τ, v_{1:K−1}); in tangent mode v_k is projected."""
+        K, d = self.num_waypoints, self.dimension
+        tau = _checked("tau", tau, (K,))
+        vels = _checked("vels", vels, (K - 1, d))
+        if self.options.tangent_velocities:
+            return np.concatenate([tau, np.linalg.norm(vels, axis=1)])
+        return np.concatenate([tau, vels.ravel()])
 
     # -- solving --------------------------------------------------------------------
     def solve(
@@ -310,8 +319,11 @@ class TimingProblem:
         lbx = np.full(self._nlp.nx, -np.inf)
         ubx = np.full(self._nlp.nx, np.inf)
         lbx[:K] = tau_min
-        if self.options.max_velocity is not None and not self.options.tangent_velocities:
+        if self.options.max_velocity is not None:
             bound = np.tile(limits[0], K - 1)
+            if self.options.tangent_velocities:  # |s_k t̂_k,i| ≤ V_i  ⟺  |s_k| ≤ min_i V_i/|t̂_k,i|
+                tangents = np.abs(_unit_tangents(x0, waypoints))
+                bound = np.min(limits[0] / np.maximum(tangents, 1e-12), axis=1)
             lbx[K:], ubx[K:] = -bound, bound
         ng = self._nlp.ng
         result = self._nlp.solve(
@@ -330,10 +342,7 @@ class TimingProblem:
         parameters = decision[K:].reshape(K - 1, self._per_knot)
         if not self.options.tangent_velocities:
             return parameters.copy()
-        positions = np.vstack([x0, waypoints])
-        tangents = positions[2:] - positions[:-2]
-        tangents /= np.sqrt(np.sum(tangents**2, axis=1, keepdims=True) + _TANGENT_EPSILON**2)
-        return parameters * tangents
+        return parameters * _unit_tangents(x0, waypoints)
 
     def _cold_start(self, x0, v0, waypoints, time_cost, ctrl_cost, tau_min) -> np.ndarray:
         """τ_k from the rest-to-rest optimum of each piece, τ = (36 α |Δ|² / c)^{1/4},
@@ -345,12 +354,19 @@ class TimingProblem:
         differences = positions[2:] - positions[:-2]
         velocities = differences / (tau[:-1] + tau[1:])[:, None]
         if self.options.tangent_velocities:
-            speeds = np.sqrt(np.sum(velocities**2, axis=1))
+            speeds = np.sum(velocities * _unit_tangents(x0, waypoints), axis=1)
             return np.concatenate([tau, speeds])
         if self.options.max_velocity is not None:
             bound = np.asarray(self.options.max_velocity)
             velocities = np.clip(velocities, -0.9 * bound, 0.9 * bound)
         return np.concatenate([tau, velocities.ravel()])
+
+
+def _unit_tangents(x0: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
+    """t̂_k for k = 1..K−1, shape (K−1, d): numeric twin of the symbolic tangents."""
+    positions = np.vstack([x0, waypoints])
+    tangents = positions[2:] - positions[:-2]
+    return tangents / np.sqrt(np.sum(tangents**2, axis=1, keepdims=True) + _TANGENT_EPSILON**2)
 
 
 def _unit(vector: ca.SX) -> ca.SX:

@@ -1,0 +1,27 @@
+"""Benchmarks and studies, run with ``secmpc bench NAME``.
+
+Each module in :data:`BENCHMARKS` exposes ``DESCRIPTION`` (one line),
+``add_arguments(parser)`` to declare its options, and ``run(args) -> dict`` that prints
+a summary, writes its figures, and returns a JSON-serializable result (written to
+``--json`` by the CLI).
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+#: benchmark name -> module name, imported on demand (some import matplotlib).
+BENCHMARKS: dict[str, str] = {
+    "timing-2d": "benchmarks.timing_2d",
+    "regulator": "benchmarks.regulator",
+    "hunting": "benchmarks.hunting",
+    "timing": "benchmarks.timing_speed",
+}
+
+
+def load(name: str) -> ModuleType:
+    """The module of benchmark ``name``; raises KeyError listing valid names."""
+    if name not in BENCHMARKS:
+        raise KeyError(f"unknown benchmark {name!r}; choose one of {', '.join(BENCHMARKS)}")
+    return importlib.import_module(BENCHMARKS[name])
