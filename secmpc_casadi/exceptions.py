@@ -27,3 +27,7 @@ class InvalidFrameError(SecMPCError, KeyError):
 
 class CodegenError(SecMPCError, RuntimeError):
     """Generating, compiling or loading a C solver failed."""
+
+
+class UnsupportedJointError(SecMPCError, NotImplementedError):
+    """A kinematic model contains a joint type the CasADi transcription does not handle."""
