@@ -1,8 +1,1 @@
-"""Task definitions, one module per scenario, registered in :data:`PROBLEMS`."""
-
-from __future__ import annotations
-
-#: scenario name -> module that defines it.
-PROBLEMS: dict[str, str] = {
-    "hunting": "problems.hunting",
-}
+"""Task definitions, one module per scenario; ``sims.SCENARIOS`` registers their runs."""

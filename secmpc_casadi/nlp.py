@@ -138,8 +138,13 @@ def _solver_options(options: NlpSolverOptions) -> tuple[str, dict]:
         "print_header": False,
         "print_iteration": False,
         "print_status": False,
-        "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
+        "qpsol_options": {
+            "print_iter": False, "print_header": False, "error_on_fail": False,
+            "max_iter": options.qp_max_iterations,
+        },
     }
+    if options.convexify:
+        settings["convexify_strategy"] = "eigen-clip"
     return "sqpmethod", {**settings, **options.raw_options}
 
 

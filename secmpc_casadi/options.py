@@ -42,6 +42,10 @@ class NlpSolverOptions:
         max_iterations: per-call iteration cap; a capped call returns the last iterate
             with status ``ITERATION_LIMIT``. Bounds the compute time of a cycle.
         tolerance: primal and dual infeasibility tolerance (∞-norm) of convergence.
+        convexify: clip negative eigenvalues of the SQP Hessian (``eigen-clip``); needed
+            when constraints make QPs non-convex and ``qrqp`` would fail on them.
+        qp_max_iterations: iteration cap of each QP inside the SQP; bounds the time a
+            failing QP can cost.
         raw_options: passed unchanged to ``casadi.nlpsol`` (e.g. ``{"ipopt.mu_init":
             1e-3}``); overrides what this class sets.
     """
@@ -49,7 +53,9 @@ class NlpSolverOptions:
     backend: SolverBackend = SolverBackend.SQP_GENERATED
     max_iterations: int = 50
     tolerance: float = 1e-8
-    raw_options: Mapping[str, Any] = field(default_factory=dict)
+    convexify: bool = False
+    qp_max_iterations: int = 1000
+    raw_options: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.backend, SolverBackend):
@@ -64,6 +70,10 @@ class NlpSolverOptions:
             raise InvalidOptionError(
                 f"max_iterations must be a positive integer, got {self.max_iterations!r}"
             )
+        if not isinstance(self.qp_max_iterations, int) or self.qp_max_iterations < 1:
+            raise InvalidOptionError(
+                f"qp_max_iterations must be a positive integer, got {self.qp_max_iterations!r}"
+            )
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
             raise InvalidOptionError(f"tolerance must be positive, got {self.tolerance!r}")
         object.__setattr__(self, "raw_options", _frozen_mapping(self.raw_options))
@@ -74,5 +84,7 @@ class NlpSolverOptions:
             self.backend.value,
             self.max_iterations,
             self.tolerance,
+            self.convexify,
+            self.qp_max_iterations,
             tuple(sorted((k, repr(v)) for k, v in self.raw_options.items())),
         )

@@ -243,6 +243,9 @@ class TimingProblem:
         )
         g = ca.vertcat(*constraints) if constraints else None
         solver_options = options.solver
+        if limit_symbols:  # limit rows make QPs non-convex: convexify, bound failing QPs
+            solver_options = replace(solver_options, convexify=True,
+                                     qp_max_iterations=min(solver_options.qp_max_iterations, 100))
         if K == 1:
             # qrqp corrupts the heap on one-variable problems: never use it here.
             solver_options = replace(solver_options, backend=SolverBackend.IPOPT)

@@ -1,2 +1,23 @@
-"""Simulations that drive the controllers: a perfectly tracked point mass here; the MuJoCo
-harness of the manipulation scenarios joins it."""
+"""Runs of the scenarios, one module each, registered in :data:`SCENARIOS`.
+
+A scenario module exposes ``add_arguments(parser)`` and ``run(args) -> dict``; the
+``secmpc run SCENARIO`` command and the benchmarks read this one registry. Task
+definitions (constraints, waypoint layouts) live in ``problems/``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+#: scenario name -> module that runs it.
+SCENARIOS: dict[str, str] = {
+    "hunting": "sims.hunting_run",
+}
+
+
+def load(name: str) -> ModuleType:
+    """The runner module of scenario ``name``; raises KeyError listing valid names."""
+    if name not in SCENARIOS:
+        raise KeyError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
+    return importlib.import_module(SCENARIOS[name])

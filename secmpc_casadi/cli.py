@@ -1,0 +1,266 @@
+"""The ``secmpc`` command line.
+
+Sub-commands:
+
+- ``secmpc timing solve INPUT.json [-o OUT.json]``: solve timing problems from JSON;
+- ``secmpc bench NAME [options] [--json OUT]``: run a benchmark or study;
+- ``secmpc run SCENARIO [options]``: run a scenario end to end with a summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from secmpc_casadi.exceptions import SecMPCError
+from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+
+
+class InputError(SecMPCError, ValueError):
+    """A command-line input file is malformed; the message names the field."""
+
+
+# -- secmpc timing solve -------------------------------------------------------------------
+_PROBLEM_FIELDS = {"waypoints", "x0", "v0", "time_cost", "ctrl_cost", "tau_min"}
+
+
+def _matrix(value: Any, field: str) -> np.ndarray:
+    if not isinstance(value, list) or not value:
+        raise InputError(f"{field}: need a non-empty list of rows (K ≥ 1 waypoints), got {value!r}")
+    if not all(isinstance(row, list) for row in value):
+        raise InputError(f"{field}: every waypoint must be a list of numbers")
+    lengths = sorted({len(row) for row in value})
+    if len(lengths) > 1:
+        raise InputError(f"{field}: ragged array, rows have lengths {lengths}")
+    if lengths[0] == 0:
+        raise InputError(f"{field}: waypoints have no coordinates")
+    return _finite(np.array(value, dtype=object), field)
+
+
+def _vector(value: Any, field: str, size: int) -> np.ndarray:
+    if not isinstance(value, list) or any(isinstance(item, list) for item in value):
+        raise InputError(f"{field}: need a flat list of {size} numbers, got {value!r}")
+    if len(value) != size:
+        raise InputError(f"{field}: need {size} entries (the waypoint dimension), got {len(value)}")
+    return _finite(np.array(value, dtype=object), field)
+
+
+def _finite(array: np.ndarray, field: str) -> np.ndarray:
+    if not all(isinstance(item, int | float) and not isinstance(item, bool) for item in array.flat):
+        raise InputError(f"{field}: entries must be numbers")
+    array = array.astype(float)
+    if not np.all(np.isfinite(array)):
+        raise InputError(f"{field}: contains NaN or infinity")
+    return array
+
+
+def _scalar(problem: dict, key: str, default: float, field: str, positive: bool) -> float:
+    value = problem.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise InputError(f"{field}.{key}: need a finite number, got {value!r}")
+    if value < 0 or (positive and value == 0):
+        kind = "positive" if positive else "non-negative"
+        raise InputError(f"{field}.{key}: must be {kind}, got {value!r}")
+    return float(value)
+
+
+def parse_timing_problems(document: Any) -> list[dict]:
+    """Validate a ``timing solve`` input document and return the problems as arrays."""
+    if isinstance(document, dict) and "problems" in document:
+        problems = document["problems"]
+        if not isinstance(problems, list) or not problems:
+            raise InputError("problems: need a non-empty list of problems")
+        fields = [f"problems[{i}]" for i in range(len(problems))]
+    else:
+        problems, fields = [document], [""]
+    parsed = []
+    for problem, field in zip(problems, fields, strict=True):
+        name = field or "input"
+        if not isinstance(problem, dict):
+            raise InputError(f"{name}: need a JSON object with 'waypoints' and 'x0'")
+        unknown = sorted(set(problem) - _PROBLEM_FIELDS)
+        if unknown:
+            raise InputError(f"{name}: unknown field(s) {unknown}; valid: {sorted(_PROBLEM_FIELDS)}")
+        dotted = f"{field}." if field else ""
+        if "waypoints" not in problem:
+            raise InputError(f"{dotted}waypoints: missing")
+        waypoints = _matrix(problem["waypoints"], f"{dotted}waypoints")
+        d = waypoints.shape[1]
+        if "x0" not in problem:
+            raise InputError(f"{dotted}x0: missing")
+        x0 = _vector(problem["x0"], f"{dotted}x0", d)
+        v0 = _vector(problem.get("v0", [0.0] * d), f"{dotted}v0", d)
+        parsed.append({
+            "waypoints": waypoints, "x0": x0, "v0": v0,
+            "time_cost": _scalar(problem, "time_cost", 1.0, name, positive=True),
+            "ctrl_cost": _scalar(problem, "ctrl_cost", 1.0, name, positive=False),
+            "tau_min": _scalar(problem, "tau_min", 0.01, name, positive=True),
+        })
+    return parsed
+
+
+def solve_timing_problems(problems: list[dict], backend: SolverBackend) -> list[dict]:
+    """Solve in order, each warm-started from the previous solution when shapes allow."""
+    from secmpc_casadi.timing import TimingOptions, TimingProblem
+
+    options = TimingOptions(solver=NlpSolverOptions(backend=backend))
+    built: dict[tuple[int, int], TimingProblem] = {}
+    previous = None
+    solutions = []
+    for problem in problems:
+        K, d = problem["waypoints"].shape
+        if (K, d) not in built:
+            built[K, d] = TimingProblem(K, d, options)
+        warm = None
+        if previous is not None and previous.waypoints.shape[1] == d:
+            if previous.num_waypoints == K:
+                warm = previous
+            elif previous.num_waypoints == K + 1:
+                warm = previous.drop_first_piece()
+        result = built[K, d].solve(
+            problem["x0"], problem["v0"], problem["waypoints"], warm_start=warm,
+            time_cost=problem["time_cost"], ctrl_cost=problem["ctrl_cost"],
+            tau_min=problem["tau_min"],
+        )
+        previous = result
+        solutions.append({
+            "tau": result.tau.tolist(),
+            "vels": result.vels.tolist(),
+            "cost": result.cost,
+            "status": result.status.value,
+            "iterations": result.iterations,
+            "solve_ms": result.solve_ms,
+        })
+    return solutions
+
+
+def _timing_solve(args: argparse.Namespace) -> int:
+    try:
+        text = Path(args.input).read_text()
+    except OSError as error:
+        raise InputError(f"INPUT: cannot read {args.input}: {error.strerror}") from None
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise InputError(f"INPUT: not valid JSON ({error.msg} at line {error.lineno})") from None
+    problems = parse_timing_problems(document)
+    solutions = solve_timing_problems(problems, SolverBackend(args.backend))
+    _write_json({"solutions": solutions}, args.output)
+    return 0
+
+
+def _write_json(data: dict, path: str | None) -> None:
+    text = json.dumps(data, indent=2, default=_json_default)
+    if path is None or path == "-":
+        print(text)
+    else:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(text + "\n")
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serializable: {type(value).__name__}")
+
+
+# -- secmpc bench ----------------------------------------------------------------------------
+def _bench(args: argparse.Namespace) -> int:
+    import benchmarks
+
+    module = benchmarks.load(args.name)
+    parser = argparse.ArgumentParser(prog=f"secmpc bench {args.name}", description=module.__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    module.add_arguments(parser)
+    parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
+    options = parser.parse_args(args.options)
+    result = module.run(options)
+    if options.json:
+        _write_json(result, options.json)
+        print(f"wrote {options.json}")
+    return 0
+
+
+# -- secmpc run ----------------------------------------------------------------------------
+def _run(args: argparse.Namespace) -> int:
+    import sims
+
+    parser = argparse.ArgumentParser(prog=f"secmpc run {args.scenario}")
+    scenario = sims.load(args.scenario)
+    scenario.add_arguments(parser)
+    result = scenario.run(parser.parse_args(args.options))
+    if getattr(result, "get", None) and result.get("json_path"):
+        print(f"wrote {result['json_path']}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``secmpc`` argument parser."""
+    import benchmarks
+    import sims
+
+    parser = argparse.ArgumentParser(
+        prog="secmpc", description="Sequence-of-Constraints MPC: solvers, scenarios, benchmarks."
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    timing = commands.add_parser("timing", help="the timing sub-problem")
+    timing_commands = timing.add_subparsers(dest="timing_command", required=True, metavar="ACTION")
+    solve = timing_commands.add_parser(
+        "solve", help="solve timing problems given as JSON",
+        description=(
+            "Solve one timing problem {waypoints, x0, v0, time_cost, ctrl_cost, tau_min} or "
+            "{problems: [...]} in order, each warm-started from the previous solution. Writes "
+            "{solutions: [{tau, vels, cost, status, iterations, solve_ms}]}."
+        ),
+    )
+    solve.add_argument("input", metavar="INPUT.json", help="problem file")
+    solve.add_argument("-o", "--output", metavar="OUT.json", help="output file (default stdout)")
+    solve.add_argument("--backend", default=SolverBackend.SQP_GENERATED.value,
+                       choices=[b.value for b in SolverBackend], help="solver (default %(default)s)")
+    solve.set_defaults(handler=_timing_solve)
+
+    bench = commands.add_parser(
+        "bench", help="run a benchmark or study", add_help=True,
+        description="Benchmarks: " + "; ".join(benchmarks.BENCHMARKS)
+        + ". Use 'secmpc bench NAME --help' for a benchmark's options.",
+    )
+    bench.add_argument("name", choices=list(benchmarks.BENCHMARKS), metavar="NAME",
+                       help="one of: " + ", ".join(benchmarks.BENCHMARKS))
+    bench.add_argument("options", nargs=argparse.REMAINDER, help="options of the benchmark")
+    bench.set_defaults(handler=_bench)
+
+    run = commands.add_parser(
+        "run", help="run a scenario",
+        description="Scenarios: " + ", ".join(sims.SCENARIOS)
+        + ". Use 'secmpc run SCENARIO --help' for a scenario's options.",
+    )
+    run.add_argument("scenario", choices=list(sims.SCENARIOS), metavar="SCENARIO",
+                     help="one of: " + ", ".join(sims.SCENARIOS))
+    run.add_argument("options", nargs=argparse.REMAINDER, help="options of the scenario")
+    run.set_defaults(handler=_run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``secmpc``; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except SecMPCError as error:
+        print(f"secmpc: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

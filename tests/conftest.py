@@ -1,0 +1,14 @@
+"""Shared fixtures: one compiled-solver cache per test session unless the caller set one."""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+# Tests import `tests.problems`, `benchmarks`, `sims` and `problems` from the checkout.
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+if "SECMPC_CACHE_DIR" not in os.environ:
+    os.environ["SECMPC_CACHE_DIR"] = tempfile.mkdtemp(prefix="secmpc-test-cache-")

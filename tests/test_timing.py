@@ -1,0 +1,253 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
+from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.timing import TimingOptions, TimingProblem
+from tests.problems import random_timing_problem, single_piece_objective
+
+SEED = 3
+IPOPT = TimingOptions(solver=NlpSolverOptions(backend=SolverBackend.IPOPT, tolerance=1e-10))
+_problems: dict = {}
+
+
+def problem(K, d, options=None) -> TimingProblem:
+    """Build each (K, d, options) once per session: compiling costs about a second."""
+    key = (K, d, options)
+    if key not in _problems:
+        _problems[key] = TimingProblem(K, d, options)
+    return _problems[key]
+
+
+@pytest.mark.parametrize("K, d", [(2, 1), (3, 2), (4, 3)])
+def test_generated_sqp_matches_ipopt(K, d):
+    rng = np.random.default_rng(SEED)
+    for _ in range(5):
+        x0, v0, waypoints = random_timing_problem(rng, K, d)
+        sqp = problem(K, d).solve(x0, v0, waypoints)
+        reference = problem(K, d, IPOPT).solve(x0, v0, waypoints, warm_start=sqp)
+        assert sqp.status is SolverStatus.SOLVED
+        assert reference.status is SolverStatus.SOLVED
+        assert sqp.cost == pytest.approx(reference.cost, rel=1e-7)
+        np.testing.assert_allclose(sqp.tau, reference.tau, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(sqp.vels, reference.vels, rtol=1e-5, atol=1e-6)
+
+
+def test_backends_agree_and_cost_is_the_full_objective():
+    rng = np.random.default_rng(SEED)
+    x0, v0, waypoints = random_timing_problem(rng, 3, 2)
+    generated = problem(3, 2).solve(x0, v0, waypoints, time_cost=2.0, ctrl_cost=0.5)
+    in_process = problem(3, 2, TimingOptions(solver=NlpSolverOptions(backend="sqp"))).solve(
+        x0, v0, waypoints, time_cost=2.0, ctrl_cost=0.5
+    )
+    assert generated.iterations == in_process.iterations > 0
+    np.testing.assert_allclose(generated.decision, in_process.decision, atol=1e-10)
+    spline = generated.spline()
+    assert generated.cost == pytest.approx(2.0 * spline.duration + 0.5 * spline.control_cost())
+
+
+def test_single_piece_closed_form_is_the_global_optimum():
+    rng = np.random.default_rng(SEED)
+    single = problem(1, 3)
+    grid = np.linspace(0.01, 20.0, 400001)
+    for _ in range(30):
+        x0, v0, waypoints = random_timing_problem(rng, 1, 3)
+        v0 = v0 * rng.uniform(0, 10)  # also fast starts that overshoot
+        result = single.solve(x0, v0, waypoints)
+        values = single_piece_objective(grid, x0, v0, waypoints[0], 1.0, 1.0)
+        assert result.status is SolverStatus.SOLVED
+        assert result.cost == pytest.approx(
+            single_piece_objective(result.tau, x0, v0, waypoints[0], 1.0, 1.0)[0], rel=1e-12
+        )
+        assert result.cost <= values.min() + 1e-9
+        assert abs(result.tau[0] - grid[np.argmin(values)]) < 1e-3
+
+
+def test_single_piece_rest_to_rest_closed_form():
+    # c τ + α 12 |Δ|²/τ³ is minimal at τ = (36 α |Δ|² / c)^{1/4}
+    result = problem(1, 2).solve([0, 0], [0, 0], [[3.0, 4.0]], time_cost=2.0, ctrl_cost=0.5)
+    assert result.tau[0] == pytest.approx((36 * 0.5 * 25 / 2.0) ** 0.25, rel=1e-12)
+
+
+def test_single_waypoint_problem_solved_many_times_without_crash():
+    # Regression for the sqpmethod + qrqp heap corruption on one-variable problems.
+    rng = np.random.default_rng(SEED)
+    single = problem(1, 3)
+    for _ in range(2000):
+        x0, v0, waypoints = random_timing_problem(rng, 1, 3)
+        result = single.solve(x0, 5 * v0, waypoints, ctrl_cost=rng.uniform(0, 3))
+        assert np.isfinite(result.tau[0]) and result.tau[0] >= 0.01
+    limited = problem(1, 3, TimingOptions(max_acceleration=2.0))
+    for _ in range(30):
+        x0, v0, waypoints = random_timing_problem(rng, 1, 3)
+        result = limited.solve(x0, v0, waypoints)
+        assert result.status is SolverStatus.SOLVED
+
+
+def test_random_invariants():
+    rng = np.random.default_rng(SEED)
+    count = 0
+    for K, d in [(2, 1), (3, 2), (4, 3), (5, 3)]:
+        for _ in range(10):
+            x0, v0, waypoints = random_timing_problem(rng, K, d)
+            tau_min = rng.uniform(0.01, 0.5)
+            cold = problem(K, d).solve(x0, v0, waypoints, tau_min=tau_min,
+                                       ctrl_cost=rng.uniform(0.1, 3))
+            assert cold.status is SolverStatus.SOLVED, cold
+            assert np.all(cold.tau >= tau_min - 1e-12)
+            assert np.all(np.isfinite(cold.decision))
+            warm = problem(K, d).solve(x0, v0, waypoints, warm_start=cold, tau_min=tau_min)
+            count += 1
+            assert warm.status is SolverStatus.SOLVED
+    assert count == 40
+
+
+def test_warm_solve_equals_cold_solve():
+    rng = np.random.default_rng(SEED)
+    for _ in range(10):
+        x0, v0, waypoints = random_timing_problem(rng, 4, 3)
+        cold = problem(4, 3).solve(x0, v0, waypoints)
+        warm = problem(4, 3).solve(x0, v0, waypoints, warm_start=cold)
+        assert warm.iterations <= 1
+        np.testing.assert_allclose(warm.decision, cold.decision, atol=1e-8)
+        # a warm start from a slightly different problem converges to the same optimum
+        nearby = problem(4, 3).solve(x0, v0, waypoints + 0.01)
+        rewarmed = problem(4, 3).solve(x0, v0, waypoints, warm_start=nearby)
+        np.testing.assert_allclose(rewarmed.decision, cold.decision, atol=1e-6)
+
+
+def test_drop_first_piece_warm_starts_the_next_phase():
+    rng = np.random.default_rng(SEED)
+    x0, v0, waypoints = random_timing_problem(rng, 4, 2)
+    full = problem(4, 2).solve(x0, v0, waypoints)
+    shifted = full.drop_first_piece()
+    # Bellman: from (x_1, v_1) the remaining solution is optimal as it is
+    rest = problem(3, 2).solve(waypoints[0], full.vels[0], waypoints[1:], warm_start=shifted)
+    assert rest.iterations <= 1
+    np.testing.assert_allclose(rest.tau, full.tau[1:], atol=1e-7)
+    np.testing.assert_allclose(rest.vels, full.vels[1:], atol=1e-7)
+
+
+def test_iteration_cap_returns_the_last_iterate_with_its_status():
+    capped = TimingOptions(solver=NlpSolverOptions(max_iterations=1))
+    rng = np.random.default_rng(SEED)
+    x0, v0, waypoints = random_timing_problem(rng, 3, 2)
+    result = problem(3, 2, capped).solve(x0, v0, waypoints)
+    assert result.status is SolverStatus.ITERATION_LIMIT
+    assert result.iterations == 1
+    assert np.all(np.isfinite(result.decision)) and np.all(result.tau >= 0.01)
+
+
+@pytest.mark.parametrize(
+    "limits",
+    [
+        {"max_velocity": 0.8},
+        {"max_acceleration": (1.0, 2.0)},
+        {"max_jerk": 3.0},
+        {"max_velocity": 1.0, "max_acceleration": 1.5, "max_jerk": 6.0},
+    ],
+)
+def test_limits_hold_on_densely_sampled_splines(limits):
+    options = TimingOptions(ctrl_cost=0.05, **limits)
+    rng = np.random.default_rng(SEED)
+    unlimited_violations = 0
+    for _ in range(5):
+        x0, _, waypoints = random_timing_problem(rng, 3, 2)
+        v0 = np.zeros(2)  # a state that satisfies every limit
+        result = problem(3, 2, options).solve(x0, v0, waypoints)
+        assert result.status is SolverStatus.SOLVED, result
+        spline = result.spline()
+        t = np.linspace(0, spline.duration, 20001)
+        for name, order in (("max_velocity", 1), ("max_acceleration", 2), ("max_jerk", 3)):
+            if name in limits:
+                bound = np.broadcast_to(limits[name], (2,))
+                assert np.all(np.abs(spline.evaluate(t, order)) <= bound * (1 + 1e-6) + 1e-7)
+        free = problem(3, 2, TimingOptions(ctrl_cost=0.05)).solve(x0, v0, waypoints).spline()
+        tf = np.linspace(0, free.duration, 20001)
+        for name, order in (("max_velocity", 1), ("max_acceleration", 2), ("max_jerk", 3)):
+            if name in limits:
+                bound = np.broadcast_to(limits[name], (2,))
+                unlimited_violations += np.any(np.abs(free.evaluate(tf, order)) > bound * 1.01)
+    assert unlimited_violations > 0, "the limits were never active: the test shows nothing"
+
+
+def test_tangent_mode_keeps_velocities_along_the_tangents():
+    options = TimingOptions(tangent_velocities=True)
+    rng = np.random.default_rng(SEED)
+    for _ in range(5):
+        x0, v0, waypoints = random_timing_problem(rng, 4, 3)
+        result = problem(4, 3, options).solve(x0, v0, waypoints)
+        free = problem(4, 3).solve(x0, v0, waypoints)
+        assert result.status is SolverStatus.SOLVED
+        positions = np.vstack([x0, waypoints])
+        tangents = positions[2:] - positions[:-2]
+        cross = np.cross(result.vels, tangents)
+        np.testing.assert_allclose(cross, 0.0, atol=1e-9)
+        assert result.cost >= free.cost - 1e-9  # a restriction of the full problem
+
+
+def test_tangent_mode_with_velocity_limit():
+    options = TimingOptions(tangent_velocities=True, max_velocity=0.5, ctrl_cost=0.05)
+    x0, v0, waypoints = np.zeros(2), np.zeros(2), np.array([[1.0, 0.0], [2.0, 0.5], [3.0, 0.0]])
+    result = problem(3, 2, options).solve(x0, v0, waypoints)
+    assert result.status is SolverStatus.SOLVED
+    spline = result.spline()
+    assert np.max(np.abs(spline.velocity(np.linspace(0, spline.duration, 5001)))) <= 0.5 + 1e-6
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"x0": [0, 0]}, "x0 must have shape"),
+        ({"waypoints": [[1, 2, 3]]}, "waypoints must have shape"),
+        ({"v0": [0, np.nan, 0]}, "v0 contains NaN"),
+        ({"waypoints": [[1, 2, np.inf], [0, 0, 0]]}, "waypoints contains NaN or inf"),
+    ],
+)
+def test_bad_inputs_are_rejected(kwargs, message):
+    arguments = {"x0": np.zeros(3), "v0": np.zeros(3), "waypoints": np.ones((2, 3))}
+    arguments.update(kwargs)
+    with pytest.raises(InvalidInputError, match=message):
+        problem(2, 3).solve(**arguments)
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"time_cost": -1.0}, "time_cost must be positive"),
+        ({"time_cost": 0.0}, "time_cost must be positive"),
+        ({"ctrl_cost": -0.1}, "ctrl_cost must be non-negative"),
+        ({"tau_min": 0.0}, "tau_min must be positive"),
+        ({"max_jerk": -2.0}, "max_jerk must be positive"),
+    ],
+)
+def test_bad_options_are_rejected(options, message):
+    with pytest.raises(InvalidOptionError, match=message):
+        TimingOptions(**options)
+
+
+def test_bad_sizes_and_warm_starts_are_rejected():
+    with pytest.raises(InvalidInputError, match="K must be ≥ 1"):
+        TimingProblem(0, 3)
+    with pytest.raises(InvalidInputError, match="dimension"):
+        TimingProblem(2, 0)
+    with pytest.raises(InvalidOptionError, match="backend"):
+        NlpSolverOptions(backend="simplex")
+    rng = np.random.default_rng(SEED)
+    x0, v0, waypoints = random_timing_problem(rng, 3, 2)
+    other = problem(3, 2).solve(x0, v0, waypoints)
+    with pytest.raises(InvalidInputError, match="warm start has K=3"):
+        problem(2, 2).solve(x0, v0, waypoints[:2], warm_start=other)
+    with pytest.raises(InvalidOptionError, match="time_cost"):
+        problem(2, 2).solve(x0, v0, waypoints[:2], time_cost=-1)
+
+
+def test_options_are_frozen_and_hashable():
+    options = TimingOptions(max_velocity=[1, 2])
+    assert options.max_velocity == (1.0, 2.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        options.tau_min = 1.0  # type: ignore[misc]
+    assert hash(options.structure_key())
