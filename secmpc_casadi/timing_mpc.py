@@ -146,6 +146,7 @@ class TimingMPC:
         self._last_time: float | None = None
         self._solution: TimingResult | None = None
         self._tau_override: np.ndarray | None = None
+        self._pending_events: list[TimingEvent] = []
 
     @property
     def num_waypoints(self) -> int:
@@ -189,6 +190,7 @@ class TimingMPC:
         self._done = False
         self._solution = None
         self._tau_override = np.full(len(self._visible()), self.options.tau_init_s)
+        self._pending_events.append(TimingEvent.BACKTRACKED)
 
     # -- the cycle --------------------------------------------------------------------
     def step(
@@ -218,7 +220,7 @@ class TimingMPC:
             raise InvalidInputError(f"time went backwards: {time} < {self._last_time}")
         if waypoints is not None:
             self.set_waypoints(waypoints)
-        events: list[TimingEvent] = []
+        events, self._pending_events = self._pending_events, []
         if self._done:
             return self._report(time, x, v, None, (TimingEvent.DONE,), None, 0, 0.0)
 

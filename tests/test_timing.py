@@ -7,7 +7,7 @@ from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.timing import TimingOptions, TimingProblem
-from tests.problems import random_timing_problem, single_piece_objective
+from tests.canonical_problems import random_timing_problem, single_piece_objective
 
 SEED = 3
 IPOPT = TimingOptions(solver=NlpSolverOptions(backend=SolverBackend.IPOPT, tolerance=1e-10))
