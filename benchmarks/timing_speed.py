@@ -12,6 +12,7 @@ is a warm-up and is excluded. Target: median ≤ 0.15 ms for K = 5, d = 7 (gener
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 import numpy as np
 
@@ -50,6 +51,8 @@ def _replay(problem: TimingProblem, rng: np.random.Generator, steps: int):
         times.append(result.solve_ms)
         iterations.append(result.iterations)
         statuses.append(result.status.value)
+        if not np.all(np.isfinite(result.tau)) or np.any(result.tau <= 0):
+            break  # counted as not solved; a new sequence starts
     return times, iterations, statuses
 
 
@@ -58,8 +61,6 @@ def _shifted(result, shift: float):
     tau[0] -= shift
     decision = result.decision.copy()
     decision[0] = tau[0]
-    from dataclasses import replace
-
     return replace(result, tau=tau, decision=decision)
 
 

@@ -122,9 +122,11 @@ class TimingResult:
         vels: waypoint velocities v_{1:K−1}, shape (K−1, d); v_K = 0.
         cost: time_cost · Σ τ + ctrl_cost · Σ ψ.
         status: solver status of this solve.
-        iterations: solver iterations (0 for the closed-form K = 1 case).
-        solve_ms: in-process solver time [ms].
+        iterations: solver iterations (0 for the closed-form K = 1 case), over all attempts.
+        solve_ms: in-process solver time [ms], over all attempts.
         decision: raw NLP decision vector, and its multipliers, for warm starts.
+        retries: 0 normally; 1 or 2 when the first solve failed and :meth:`TimingProblem.solve`
+            retried from a cold start and then with IPOPT (status is the last attempt's).
     """
 
     x0: np.ndarray
@@ -139,6 +141,7 @@ class TimingResult:
     decision: np.ndarray = field(repr=False)
     lam_x: np.ndarray = field(repr=False)
     lam_g: np.ndarray = field(repr=False)
+    retries: int = 0
 
     @property
     def num_waypoints(self) -> int:
@@ -253,6 +256,8 @@ class TimingProblem:
         if limit_symbols:
             name += "_" + "".join(key.split("_")[1][0] for key in limit_symbols)
         self._per_knot = per_knot
+        self._symbols = (decision, parameters, objective, g)
+        self._ipopt: NlpSolver | None = None
         self._nlp = NlpSolver(name, decision, parameters, objective, g, solver_options)
 
     @property
@@ -329,16 +334,33 @@ class TimingProblem:
                 bound = np.min(limits[0] / np.maximum(tangents, 1e-12), axis=1)
             lbx[K:], ubx[K:] = -bound, bound
         ng = self._nlp.ng
-        result = self._nlp.solve(
-            initial, parameters, lbx, ubx, np.full(ng, -np.inf), np.zeros(ng), lam_x, lam_g
-        )
+        bounds = (lbx, ubx, np.full(ng, -np.inf), np.zeros(ng))
+        result = self._nlp.solve(initial, parameters, *bounds, lam_x, lam_g)
+        retries, solve_ms, iterations = 0, result.solve_ms, result.iterations
+        if not _usable(result, K, tau_min) and warm_start is not None:
+            # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
+            retries += 1
+            cold = self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
+            result = self._nlp.solve(cold, parameters, *bounds)
+            solve_ms, iterations = solve_ms + result.solve_ms, iterations + result.iterations
+        if not _usable(result, K, tau_min) and self._nlp.options.backend is not SolverBackend.IPOPT:
+            retries += 1
+            result = self._robust_nlp().solve(initial, parameters, *bounds, lam_x, lam_g)
+            solve_ms, iterations = solve_ms + result.solve_ms, iterations + result.iterations
         decision = result.x
         tau = decision[:K].copy()
         vels = self._velocities(decision, x0, waypoints)
         return TimingResult(
-            x0, v0, waypoints, tau, vels, result.f, result.status, result.iterations,
-            result.solve_ms, decision, result.lam_x, result.lam_g,
+            x0, v0, waypoints, tau, vels, result.f, result.status, iterations,
+            solve_ms, decision, result.lam_x, result.lam_g, retries,
         )
+
+    def _robust_nlp(self) -> NlpSolver:
+        """IPOPT on the same NLP, built on first need: the last resort of :meth:`solve`."""
+        if self._ipopt is None:
+            options = replace(self._nlp.options, backend=SolverBackend.IPOPT)
+            self._ipopt = NlpSolver(self._nlp.name + "_ipopt", *self._symbols, options)
+        return self._ipopt
 
     def _velocities(self, decision: np.ndarray, x0: np.ndarray, waypoints: np.ndarray):
         K, d = self.num_waypoints, self.dimension
@@ -363,6 +385,15 @@ class TimingProblem:
             bound = np.asarray(self.options.max_velocity)
             velocities = np.clip(velocities, -0.9 * bound, 0.9 * bound)
         return np.concatenate([tau, velocities.ravel()])
+
+
+def _usable(result, num_waypoints: int, tau_min: float) -> bool:
+    """A solve whose iterate can be used: converged or capped, finite, τ ≥ τ_min."""
+    return (
+        result.status in (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT)
+        and bool(np.all(np.isfinite(result.x)))
+        and bool(np.all(result.x[:num_waypoints] >= tau_min - 1e-9))
+    )
 
 
 def _unit_tangents(x0: np.ndarray, waypoints: np.ndarray) -> np.ndarray:

@@ -33,6 +33,9 @@ from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult, _checked
 
 
+_MIN_PIECE_S = 1e-9  # shortest piece the kept reference may have [s]
+
+
 class TimingEvent(enum.Enum):
     """What happened in one cycle (several may happen at once)."""
 
@@ -302,7 +305,9 @@ class TimingMPC:
         if tau is None:
             return None
         L = len(visible)
-        tau = np.maximum(tau, self.options.timing.tau_min)
+        # Under the cutoff this is the reference kept as it is: no τ_min clamp here (the
+        # solver clamps its initial guess itself), only a positive duration for the spline.
+        tau = np.maximum(tau, _MIN_PIECE_S)
         previous = self._solution
         if vels is None or vels.shape != (L - 1, self.dimension):
             vels = _central_velocities(x, visible, tau)
