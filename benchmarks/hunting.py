@@ -32,15 +32,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=int, default=20, help="trials per case (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument(
-        "--layout", choices=[item.value for item in Layout], default=None,
+        "--layout",
+        choices=[item.value for item in Layout],
+        default=None,
         help="run only this layout (default: both)",
     )
     parser.add_argument(
-        "--rate", type=float, default=None,
-        help=f"perturbation rate λ [1/s]; with --layout runs one case (default {PERTURBED_RATE_HZ})",
+        "--rate",
+        type=float,
+        default=None,
+        help=f"perturbation rate λ [1/s]; runs one case (default {PERTURBED_RATE_HZ})",
     )
     parser.add_argument(
-        "--sigma", type=float, default=None,
+        "--sigma",
+        type=float,
+        default=None,
         help=f"perturbation step σ per coordinate (default {PERTURBED_SIGMA})",
     )
     parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per trial")
@@ -91,6 +97,7 @@ def run(args: argparse.Namespace) -> dict:
                 mpc = controllers.get(method)
                 if mpc is None:  # one controller per method: its solvers are built once
                     mpc = controllers[method] = TimingMPC(waypoints, options)
+                    mpc.prepare()
                 mpc.reset()
                 mpc.set_waypoints(waypoints)
                 perturbation_rng = np.random.default_rng((*seed, 1))
@@ -109,8 +116,13 @@ def run(args: argparse.Namespace) -> dict:
     return {
         "cases": results,
         "settings": {
-            "trials": args.trials, "seed": args.seed, "time_limit_s": args.time_limit,
-            "cutoff_s": args.cutoff, "waypoint_tolerance": args.tolerance, "cycle_s": args.cycle,
-            "time_cost": base.timing.time_cost, "ctrl_cost": base.timing.ctrl_cost,
+            "trials": args.trials,
+            "seed": args.seed,
+            "time_limit_s": args.time_limit,
+            "cutoff_s": args.cutoff,
+            "waypoint_tolerance": args.tolerance,
+            "cycle_s": args.cycle,
+            "time_cost": base.timing.time_cost,
+            "ctrl_cost": base.timing.ctrl_cost,
         },
     }

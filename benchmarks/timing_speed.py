@@ -25,12 +25,23 @@ TARGET_MEDIAN_MS = 0.15
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the benchmark."""
-    parser.add_argument("--ks", type=int, nargs="+", default=list(range(2, 11)),
-                        help="numbers of waypoints K (default 2..10)")
-    parser.add_argument("--dims", type=int, nargs="+", default=[1, 3, 7],
-                        help="dimensions d (default 1 3 7)")
-    parser.add_argument("--backends", nargs="+", default=["sqp-generated", "ipopt"],
-                        choices=[b.value for b in SolverBackend], help="solvers to compare")
+    parser.add_argument(
+        "--ks",
+        type=int,
+        nargs="+",
+        default=list(range(2, 11)),
+        help="numbers of waypoints K (default 2..10)",
+    )
+    parser.add_argument(
+        "--dims", type=int, nargs="+", default=[1, 3, 7], help="dimensions d (default 1 3 7)"
+    )
+    parser.add_argument(
+        "--backends",
+        nargs="+",
+        default=["sqp-generated", "ipopt"],
+        choices=[b.value for b in SolverBackend],
+        help="solvers to compare",
+    )
     parser.add_argument("--replays", type=int, default=6, help="sequences per configuration")
     parser.add_argument("--steps", type=int, default=40, help="warm solves per sequence")
     parser.add_argument("--seed", type=int, default=0)
@@ -82,7 +93,9 @@ def run(args: argparse.Namespace) -> dict:
                     statuses += s
                 times = np.asarray(times)
                 row = {
-                    "backend": backend, "K": K, "dimension": d,
+                    "backend": backend,
+                    "K": K,
+                    "dimension": d,
                     "median_ms": float(np.median(times)),
                     "p99_ms": float(np.percentile(times, 99)),
                     "max_ms": float(np.max(times)),
@@ -97,7 +110,11 @@ def run(args: argparse.Namespace) -> dict:
                     f"solved {100 * row['solved_fraction']:5.1f}%"
                 )
     target = next(
-        (r for r in rows if r["backend"] == "sqp-generated" and r["K"] == 5 and r["dimension"] == 7),
+        (
+            r
+            for r in rows
+            if r["backend"] == "sqp-generated" and r["K"] == 5 and r["dimension"] == 7
+        ),
         None,
     )
     summary = {"rows": rows, "target_median_ms": TARGET_MEDIAN_MS}

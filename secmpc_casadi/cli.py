@@ -87,7 +87,9 @@ def parse_timing_problems(document: Any) -> list[dict]:
             raise InputError(f"{name}: need a JSON object with 'waypoints' and 'x0'")
         unknown = sorted(set(problem) - _PROBLEM_FIELDS)
         if unknown:
-            raise InputError(f"{name}: unknown field(s) {unknown}; valid: {sorted(_PROBLEM_FIELDS)}")
+            raise InputError(
+                f"{name}: unknown field(s) {unknown}; valid: {sorted(_PROBLEM_FIELDS)}"
+            )
         dotted = f"{field}." if field else ""
         if "waypoints" not in problem:
             raise InputError(f"{dotted}waypoints: missing")
@@ -97,12 +99,16 @@ def parse_timing_problems(document: Any) -> list[dict]:
             raise InputError(f"{dotted}x0: missing")
         x0 = _vector(problem["x0"], f"{dotted}x0", d)
         v0 = _vector(problem.get("v0", [0.0] * d), f"{dotted}v0", d)
-        parsed.append({
-            "waypoints": waypoints, "x0": x0, "v0": v0,
-            "time_cost": _scalar(problem, "time_cost", 1.0, name, positive=True),
-            "ctrl_cost": _scalar(problem, "ctrl_cost", 1.0, name, positive=False),
-            "tau_min": _scalar(problem, "tau_min", 0.01, name, positive=True),
-        })
+        parsed.append(
+            {
+                "waypoints": waypoints,
+                "x0": x0,
+                "v0": v0,
+                "time_cost": _scalar(problem, "time_cost", 1.0, name, positive=True),
+                "ctrl_cost": _scalar(problem, "ctrl_cost", 1.0, name, positive=False),
+                "tau_min": _scalar(problem, "tau_min", 0.01, name, positive=True),
+            }
+        )
     return parsed
 
 
@@ -125,19 +131,25 @@ def solve_timing_problems(problems: list[dict], backend: SolverBackend) -> list[
             elif previous.num_waypoints == K + 1:
                 warm = previous.drop_first_piece()
         result = built[K, d].solve(
-            problem["x0"], problem["v0"], problem["waypoints"], warm_start=warm,
-            time_cost=problem["time_cost"], ctrl_cost=problem["ctrl_cost"],
+            problem["x0"],
+            problem["v0"],
+            problem["waypoints"],
+            warm_start=warm,
+            time_cost=problem["time_cost"],
+            ctrl_cost=problem["ctrl_cost"],
             tau_min=problem["tau_min"],
         )
         previous = result
-        solutions.append({
-            "tau": result.tau.tolist(),
-            "vels": result.vels.tolist(),
-            "cost": result.cost,
-            "status": result.status.value,
-            "iterations": result.iterations,
-            "solve_ms": result.solve_ms,
-        })
+        solutions.append(
+            {
+                "tau": result.tau.tolist(),
+                "vels": result.vels.tolist(),
+                "cost": result.cost,
+                "status": result.status.value,
+                "iterations": result.iterations,
+                "solve_ms": result.solve_ms,
+            }
+        )
     return solutions
 
 
@@ -178,8 +190,11 @@ def _bench(args: argparse.Namespace) -> int:
     import benchmarks
 
     module = benchmarks.load(args.name)
-    parser = argparse.ArgumentParser(prog=f"secmpc bench {args.name}", description=module.__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=f"secmpc bench {args.name}",
+        description=module.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     module.add_arguments(parser)
     parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
     options = parser.parse_args(args.options)
@@ -216,7 +231,8 @@ def build_parser() -> argparse.ArgumentParser:
     timing = commands.add_parser("timing", help="the timing sub-problem")
     timing_commands = timing.add_subparsers(dest="timing_command", required=True, metavar="ACTION")
     solve = timing_commands.add_parser(
-        "solve", help="solve timing problems given as JSON",
+        "solve",
+        help="solve timing problems given as JSON",
         description=(
             "Solve one timing problem {waypoints, x0, v0, time_cost, ctrl_cost, tau_min} or "
             "{problems: [...]} in order, each warm-started from the previous solution. Writes "
@@ -225,27 +241,44 @@ def build_parser() -> argparse.ArgumentParser:
     )
     solve.add_argument("input", metavar="INPUT.json", help="problem file")
     solve.add_argument("-o", "--output", metavar="OUT.json", help="output file (default stdout)")
-    solve.add_argument("--backend", default=SolverBackend.SQP_GENERATED.value,
-                       choices=[b.value for b in SolverBackend], help="solver (default %(default)s)")
+    solve.add_argument(
+        "--backend",
+        default=SolverBackend.SQP_GENERATED.value,
+        choices=[b.value for b in SolverBackend],
+        help="solver (default %(default)s)",
+    )
     solve.set_defaults(handler=_timing_solve)
 
     bench = commands.add_parser(
-        "bench", help="run a benchmark or study", add_help=True,
-        description="Benchmarks: " + "; ".join(benchmarks.BENCHMARKS)
+        "bench",
+        help="run a benchmark or study",
+        add_help=True,
+        description="Benchmarks: "
+        + "; ".join(benchmarks.BENCHMARKS)
         + ". Use 'secmpc bench NAME --help' for a benchmark's options.",
     )
-    bench.add_argument("name", choices=list(benchmarks.BENCHMARKS), metavar="NAME",
-                       help="one of: " + ", ".join(benchmarks.BENCHMARKS))
+    bench.add_argument(
+        "name",
+        choices=list(benchmarks.BENCHMARKS),
+        metavar="NAME",
+        help="one of: " + ", ".join(benchmarks.BENCHMARKS),
+    )
     bench.add_argument("options", nargs=argparse.REMAINDER, help="options of the benchmark")
     bench.set_defaults(handler=_bench)
 
     run = commands.add_parser(
-        "run", help="run a scenario",
-        description="Scenarios: " + ", ".join(sims.SCENARIOS)
+        "run",
+        help="run a scenario",
+        description="Scenarios: "
+        + ", ".join(sims.SCENARIOS)
         + ". Use 'secmpc run SCENARIO --help' for a scenario's options.",
     )
-    run.add_argument("scenario", choices=list(sims.SCENARIOS), metavar="SCENARIO",
-                     help="one of: " + ", ".join(sims.SCENARIOS))
+    run.add_argument(
+        "scenario",
+        choices=list(sims.SCENARIOS),
+        metavar="SCENARIO",
+        help="one of: " + ", ".join(sims.SCENARIOS),
+    )
     run.add_argument("options", nargs=argparse.REMAINDER, help="options of the scenario")
     run.set_defaults(handler=_run)
     return parser

@@ -145,7 +145,10 @@ class CompiledFunction:
     def __call__(self) -> int:
         """Evaluate on the current :attr:`inputs`, writing :attr:`outputs`; returns the C status."""
         return self._entry(
-            self._arg_address, self._res_address, self._iw.ctypes.data, self._w.ctypes.data,
+            self._arg_address,
+            self._res_address,
+            self._iw.ctypes.data,
+            self._w.ctypes.data,
             self._memory,
         )
 

@@ -139,7 +139,9 @@ def _solver_options(options: NlpSolverOptions) -> tuple[str, dict]:
         "print_iteration": False,
         "print_status": False,
         "qpsol_options": {
-            "print_iter": False, "print_header": False, "error_on_fail": False,
+            "print_iter": False,
+            "print_header": False,
+            "error_on_fail": False,
             "max_iter": options.qp_max_iterations,
         },
     }
@@ -259,9 +261,15 @@ class NlpSolver:
         if solution is None:
             nan = np.full(self.nx, np.nan)
             return NlpResult(
-                nan, float("nan"), np.full(self.ng, np.nan), np.zeros(self.nx),
-                np.zeros(self.ng), SolverStatus.FAILED, int(stats.get("iter_count", 0)),
-                solve_ms, float("inf"),
+                nan,
+                float("nan"),
+                np.full(self.ng, np.nan),
+                np.zeros(self.nx),
+                np.zeros(self.ng),
+                SolverStatus.FAILED,
+                int(stats.get("iter_count", 0)),
+                solve_ms,
+                float("inf"),
             )
         x = np.array(solution["x"]).ravel()
         g = np.array(solution["g"]).ravel()
@@ -270,9 +278,15 @@ class NlpSolver:
             status = SolverStatus.FAILED
         primal = _max_violation(x, g, *values[2:6])
         return NlpResult(
-            x, float(solution["f"]), g, np.array(solution["lam_x"]).ravel(),
-            np.array(solution["lam_g"]).ravel(), status, int(stats.get("iter_count", 0)),
-            solve_ms, primal,
+            x,
+            float(solution["f"]),
+            g,
+            np.array(solution["lam_x"]).ravel(),
+            np.array(solution["lam_g"]).ravel(),
+            status,
+            int(stats.get("iter_count", 0)),
+            solve_ms,
+            primal,
         )
 
 

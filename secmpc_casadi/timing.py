@@ -2,7 +2,8 @@
 
 Paper eq. (TimingP). Given the start state (x, ẋ) and fixed waypoints x_{1:K},
 
-    min_{τ_{1:K}, v_{1:K−1}}  time_cost · Σ_k τ_k + ctrl_cost · Σ_k ψ(x_{k−1}, v_{k−1}, x_k, v_k, τ_k)
+    min_{τ_{1:K}, v_{1:K−1}}  time_cost · Σ_k τ_k
+                              + ctrl_cost · Σ_k ψ(x_{k−1}, v_{k−1}, x_k, v_k, τ_k)
     s.t.                      τ_k ≥ tau_min,
 
 with x_0 = x, v_0 = ẋ, v_K = 0 and ψ the cubic piece cost of :mod:`secmpc_casadi.splines`.
@@ -225,9 +226,7 @@ class TimingProblem:
         }
         positions = ca.horzcat(x0, waypoints)
         if options.tangent_velocities:
-            tangents = [
-                _unit(positions[:, k + 1] - positions[:, k - 1]) for k in range(1, K)
-            ]
+            tangents = [_unit(positions[:, k + 1] - positions[:, k - 1]) for k in range(1, K)]
             knot_velocities = [velocity_parameters[0, k - 1] * tangents[k - 1] for k in range(1, K)]
         else:
             knot_velocities = [velocity_parameters[:, k - 1] for k in range(1, K)]
@@ -247,8 +246,11 @@ class TimingProblem:
         g = ca.vertcat(*constraints) if constraints else None
         solver_options = options.solver
         if limit_symbols:  # limit rows make QPs non-convex: convexify, bound failing QPs
-            solver_options = replace(solver_options, convexify=True,
-                                     qp_max_iterations=min(solver_options.qp_max_iterations, 100))
+            solver_options = replace(
+                solver_options,
+                convexify=True,
+                qp_max_iterations=min(solver_options.qp_max_iterations, 100),
+            )
         if K == 1:
             # qrqp corrupts the heap on one-variable problems: never use it here.
             solver_options = replace(solver_options, backend=SolverBackend.IPOPT)
@@ -314,16 +316,17 @@ class TimingProblem:
             initial = initial.copy()
             initial[:K] = np.maximum(initial[:K], tau_min)
         else:
-            initial, lam_x, lam_g = self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost,
-                                                     tau_min), None, None
+            initial, lam_x, lam_g = (
+                self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min),
+                None,
+                None,
+            )
         limits = [
             np.broadcast_to(np.asarray(getattr(self.options, name)), (d,))
             for name in ("max_velocity", "max_acceleration", "max_jerk")
             if getattr(self.options, name) is not None
         ]
-        parameters = np.concatenate(
-            [x0, v0, waypoints.ravel(), [time_cost, ctrl_cost], *limits]
-        )
+        parameters = np.concatenate([x0, v0, waypoints.ravel(), [time_cost, ctrl_cost], *limits])
         lbx = np.full(self._nlp.nx, -np.inf)
         ubx = np.full(self._nlp.nx, np.inf)
         lbx[:K] = tau_min
@@ -351,8 +354,19 @@ class TimingProblem:
         tau = decision[:K].copy()
         vels = self._velocities(decision, x0, waypoints)
         return TimingResult(
-            x0, v0, waypoints, tau, vels, result.f, result.status, iterations,
-            solve_ms, decision, result.lam_x, result.lam_g, retries,
+            x0,
+            v0,
+            waypoints,
+            tau,
+            vels,
+            result.f,
+            result.status,
+            iterations,
+            solve_ms,
+            decision,
+            result.lam_x,
+            result.lam_g,
+            retries,
         )
 
     def _robust_nlp(self) -> NlpSolver:
@@ -363,7 +377,7 @@ class TimingProblem:
         return self._ipopt
 
     def _velocities(self, decision: np.ndarray, x0: np.ndarray, waypoints: np.ndarray):
-        K, d = self.num_waypoints, self.dimension
+        K = self.num_waypoints
         parameters = decision[K:].reshape(K - 1, self._per_knot)
         if not self.options.tangent_velocities:
             return parameters.copy()
@@ -428,8 +442,10 @@ def _limit_constraints(x0, v0, x1, v1, tau, limits: dict) -> list:
         end_times_tau2 = -6.0 * delta + tau * (4.0 * v1 + 2.0 * v0)
         bound = limits["max_acceleration"] * tau**2
         rows += [
-            start_times_tau2 - bound, -start_times_tau2 - bound,
-            end_times_tau2 - bound, -end_times_tau2 - bound,
+            start_times_tau2 - bound,
+            -start_times_tau2 - bound,
+            end_times_tau2 - bound,
+            -end_times_tau2 - bound,
         ]
     if "max_velocity" in limits:
         control = 3.0 * delta / tau - v0 - v1
@@ -448,7 +464,9 @@ def _checked(name: str, value: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as error:
-        raise InvalidInputError(f"{name} must be a numeric array of shape {shape}: {error}") from None
+        raise InvalidInputError(
+            f"{name} must be a numeric array of shape {shape}: {error}"
+        ) from None
     if array.shape != shape:
         if array.size == math.prod(shape) and array.ndim <= 1 and len(shape) == 1:
             array = array.reshape(shape)
@@ -475,14 +493,26 @@ def _solve_single_piece(x0, v0, waypoints, time_cost, ctrl_cost, tau_min) -> Tim
 
     candidates = [tau_min]
     if ctrl_cost > 0:
-        roots = np.roots([time_cost, 0.0, -4 * ctrl_cost * vv, 24 * ctrl_cost * dv,
-                          -36 * ctrl_cost * dd])
-        candidates += [r.real for r in roots if abs(r.imag) < 1e-9 * max(1, abs(r)) and r.real > tau_min]
+        roots = np.roots(
+            [time_cost, 0.0, -4 * ctrl_cost * vv, 24 * ctrl_cost * dv, -36 * ctrl_cost * dd]
+        )
+        candidates += [
+            r.real for r in roots if abs(r.imag) < 1e-9 * max(1, abs(r)) and r.real > tau_min
+        ]
     tau = min(candidates, key=objective)
     solve_ms = (time.perf_counter() - start) * 1e3
     empty = np.zeros(0)
     return TimingResult(
-        x0, v0, waypoints, np.array([tau]), np.zeros((0, len(x0))), objective(tau),
-        SolverStatus.SOLVED, 0, solve_ms, np.array([tau]), np.zeros(1), empty,
+        x0,
+        v0,
+        waypoints,
+        np.array([tau]),
+        np.zeros((0, len(x0))),
+        objective(tau),
+        SolverStatus.SOLVED,
+        0,
+        solve_ms,
+        np.array([tau]),
+        np.zeros(1),
+        empty,
     )
-

@@ -32,7 +32,6 @@ from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult, _checked
 
-
 _MIN_PIECE_S = 1e-9  # shortest piece the kept reference may have [s]
 
 
@@ -178,6 +177,15 @@ class TimingMPC:
             )
         return self._problems[num_waypoints]
 
+    def prepare(self) -> None:
+        """Build (compile or load) every timing problem this loop can need, so that no
+        cycle pays for it later."""
+        largest = self.num_waypoints
+        if self.options.lookahead is not None:
+            largest = min(largest, self.options.lookahead)
+        for count in range(1, largest + 1):
+            self.problem(count)
+
     def _visible(self) -> np.ndarray:
         remaining = self._waypoints[self.phase - 1 :]
         if self.options.lookahead is not None:
@@ -314,29 +322,58 @@ class TimingMPC:
         problem = self.problem(L)
         decision = problem.decision_vector(tau, vels)
         same_layout = (
-            previous is not None and len(previous.lam_x) == len(decision)
+            previous is not None
+            and len(previous.lam_x) == len(decision)
             and previous.num_waypoints == L
         )
         lam_x = previous.lam_x if same_layout else np.zeros(len(decision))
         lam_g = previous.lam_g if same_layout else np.zeros(problem.num_constraints)
         return TimingResult(
-            x, v, visible.copy(), tau, vels, float("nan"), SolverStatus.SOLVED, 0, 0.0,
-            decision, lam_x, lam_g,
+            x,
+            v,
+            visible.copy(),
+            tau,
+            vels,
+            float("nan"),
+            SolverStatus.SOLVED,
+            0,
+            0.0,
+            decision,
+            lam_x,
+            lam_g,
         )
 
     def _report(self, time, x, v, solution, events, status, iterations, solve_ms):
         if solution is None:
             empty = np.zeros(0)
             return TimingMPCReport(
-                time, self.phase, self.passed, empty, np.zeros((0, self.dimension)),
-                np.zeros((0, self.dimension)), None, events, status, iterations, solve_ms,
+                time,
+                self.phase,
+                self.passed,
+                empty,
+                np.zeros((0, self.dimension)),
+                np.zeros((0, self.dimension)),
+                None,
+                events,
+                status,
+                iterations,
+                solve_ms,
             )
         spline = CubicSpline.from_timing(
             x, v, solution.waypoints, solution.tau, solution.vels, start_time=time
         )
         return TimingMPCReport(
-            time, self.phase, self.passed, solution.tau.copy(), solution.vels.copy(),
-            solution.waypoints.copy(), spline, events, status, iterations, solve_ms,
+            time,
+            self.phase,
+            self.passed,
+            solution.tau.copy(),
+            solution.vels.copy(),
+            solution.waypoints.copy(),
+            spline,
+            events,
+            status,
+            iterations,
+            solve_ms,
         )
 
 
@@ -350,6 +387,16 @@ def _hold(x, v, waypoints, options: TimingMPCOptions) -> TimingResult:
     tau = np.full(len(waypoints), options.tau_init_s)
     vels = _central_velocities(x, waypoints, tau)
     return TimingResult(
-        x, v, waypoints.copy(), tau, vels, float("nan"), SolverStatus.FAILED, 0, 0.0,
-        np.concatenate([tau, vels.ravel()]), np.zeros(0), np.zeros(0),
+        x,
+        v,
+        waypoints.copy(),
+        tau,
+        vels,
+        float("nan"),
+        SolverStatus.FAILED,
+        0,
+        0.0,
+        np.concatenate([tau, vels.ravel()]),
+        np.zeros(0),
+        np.zeros(0),
     )

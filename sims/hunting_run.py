@@ -30,8 +30,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``secmpc run hunting``."""
     parser.add_argument("--seed", type=int, default=0, help="seed of waypoints and interventions")
     parser.add_argument("--layout", choices=[item.value for item in Layout], default="random")
-    parser.add_argument("--interventions", choices=INTERVENTIONS, default="default",
-                        help="perturbations of the approached waypoint (default %(default)s)")
+    parser.add_argument(
+        "--interventions",
+        choices=INTERVENTIONS,
+        default="default",
+        help="perturbations of the approached waypoint (default %(default)s)",
+    )
     parser.add_argument("--rate", type=float, default=10.0, help="poisson rate λ [1/s]")
     parser.add_argument("--sigma", type=float, default=0.02, help="poisson step σ")
     parser.add_argument("--duration", type=float, default=60.0, help="time limit [s]")
@@ -77,19 +81,32 @@ def run(args: argparse.Namespace) -> dict:
     results, traces = {}, {}
     for name, options in methods.items():
         rng = np.random.default_rng((args.seed, 1))
-        scripted = _scripted(np.random.default_rng((args.seed, 2)), args.interventions,
-                             waypoints.shape[1])
+        scripted = _scripted(
+            np.random.default_rng((args.seed, 2)), args.interventions, waypoints.shape[1]
+        )
         rate = args.rate if args.interventions == "poisson" else 0.0
         trace: list = []
+        mpc = TimingMPC(waypoints, options)
+        mpc.prepare()  # compile before the run: cycle times are those of a running loop
         outcome = run_hunting(
-            TimingMPC(waypoints, options), rng, rate, args.sigma, time_limit_s=args.duration,
-            scripted=scripted, trace=trace,
+            mpc,
+            rng,
+            rate,
+            args.sigma,
+            time_limit_s=args.duration,
+            scripted=scripted,
+            trace=trace,
         )
         results[name], traces[name] = _summary(outcome, trace), trace
     _print(results, args)
-    summary = {"scenario": "hunting", "layout": args.layout, "seed": args.seed,
-               "interventions_mode": args.interventions, **results["full"],
-               "baseline_one_phase": results["one_phase"]}
+    summary = {
+        "scenario": "hunting",
+        "layout": args.layout,
+        "seed": args.seed,
+        "interventions_mode": args.interventions,
+        **results["full"],
+        "baseline_one_phase": results["one_phase"],
+    }
     if args.plot:
         plot(traces, args.plot)
         print(f"wrote {args.plot}")
@@ -101,15 +118,21 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def _print(results: dict, args: argparse.Namespace) -> None:
-    print(f"hunting: 5 waypoints ({args.layout}, seed {args.seed}), interventions "
-          f"{args.interventions}")
-    for name, label in (("full", "SecMPC timing, full sequence"),
-                        ("one_phase", "baseline, 1-waypoint approaches")):
+    print(
+        f"hunting: 5 waypoints ({args.layout}, seed {args.seed}), interventions "
+        f"{args.interventions}"
+    )
+    for name, label in (
+        ("full", "SecMPC timing, full sequence"),
+        ("one_phase", "baseline, 1-waypoint approaches"),
+    ):
         r = results[name]
         done = f"{r['completion_time']:.2f} s" if r["success"] else f"not done in {args.duration} s"
-        print(f"  {label:34s} {done:>10s}  loop-backs {r['loop_backs']}  "
-              f"interventions {len(r['interventions'])}  cycle {r['cycle_ms']['median']:.2f} ms "
-              f"median / {r['cycle_ms']['p99']:.2f} ms p99")
+        print(
+            f"  {label:34s} {done:>10s}  loop-backs {r['loop_backs']}  "
+            f"interventions {len(r['interventions'])}  cycle {r['cycle_ms']['median']:.2f} ms "
+            f"median / {r['cycle_ms']['p99']:.2f} ms p99"
+        )
 
 
 def plot(traces: dict[str, list], path: str) -> None:
@@ -130,9 +153,12 @@ def plot(traces: dict[str, list], path: str) -> None:
         tau_axis.plot(times, tau0, color=colours[name], label=f"τ_κ, {labels[name]}")
     final = traces["full"][-1]["waypoints"]
     initial = traces["full"][0]["waypoints"]
-    path_axis.scatter(initial[:, 0], initial[:, 1], marker="x", color="grey", label="initial waypoints")
-    path_axis.scatter(final[:, 0], final[:, 1], marker="o", facecolors="none", color="k",
-                      label="final waypoints")
+    path_axis.scatter(
+        initial[:, 0], initial[:, 1], marker="x", color="grey", label="initial waypoints"
+    )
+    path_axis.scatter(
+        final[:, 0], final[:, 1], marker="o", facecolors="none", color="k", label="final waypoints"
+    )
     for k, point in enumerate(final, start=1):
         path_axis.annotate(str(k), point[:2], textcoords="offset points", xytext=(4, 4))
     path_axis.set(xlabel="x", ylabel="y", title="point-mass paths (x-y projection)")
@@ -140,11 +166,18 @@ def plot(traces: dict[str, list], path: str) -> None:
     path_axis.legend(fontsize=8)
     twin = tau_axis.twinx()
     for name, trace in traces.items():
-        twin.step([e["time"] for e in trace], [e["phase"] for e in trace], where="post",
-                  color=colours[name], linestyle=":", alpha=0.7)
+        twin.step(
+            [e["time"] for e in trace],
+            [e["phase"] for e in trace],
+            where="post",
+            color=colours[name],
+            linestyle=":",
+            alpha=0.7,
+        )
     twin.set_ylabel("phase κ (dotted)")
-    tau_axis.set(xlabel="time [s]", ylabel="τ_κ: time to the next waypoint [s]",
-                 title="timing over the run")
+    tau_axis.set(
+        xlabel="time [s]", ylabel="τ_κ: time to the next waypoint [s]", title="timing over the run"
+    )
     tau_axis.legend(fontsize=8, loc="upper right")
     figure.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)

@@ -92,21 +92,23 @@ def run_hunting(
         cycle_ms.append((wall_clock.perf_counter() - start) * 1e3)
         cycles += 1
         if trace is not None:
-            trace.append({
-                "time": time, "x": x.copy(), "phase": report.phase, "tau": report.tau.copy(),
-                "events": [event.value for event in report.events],
-                "waypoints": mpc.waypoints,
-            })
+            trace.append(
+                {
+                    "time": time,
+                    "x": x.copy(),
+                    "phase": report.phase,
+                    "tau": report.tau.copy(),
+                    "events": [event.value for event in report.events],
+                    "waypoints": mpc.waypoints,
+                }
+            )
         if report.status is not None:
             solve_ms.append(report.solve_ms)
         if mpc.passed > passed_before:
             passages.append(closest_time)
         loop_backs += sum(event.value == "missed" for event in report.events)
         if report.done:
-            return HuntingOutcome(
-                True, passages[-1], tuple(passages), loop_backs, perturbations, cycles,
-                tuple(solve_ms), tuple(cycle_ms), tuple(intervention_times),
-            )
+            break
         jumps = rng.poisson(rate_hz * cycle_s) if rate_hz > 0 else 0
         displacement = rng.normal(0.0, sigma, (jumps, dimension)).sum(axis=0)
         while pending and pending[0][0] <= time + 1e-9:
@@ -121,7 +123,15 @@ def run_hunting(
         spline = report.spline
         time = round(time + cycle_s, 12)
         x, v = spline.position(time), spline.velocity(time)
+    completed = mpc.passed >= mpc.num_waypoints and not mpc.options.never_done
     return HuntingOutcome(
-        False, time_limit_s, tuple(passages), loop_backs, perturbations, cycles, tuple(solve_ms),
-        tuple(cycle_ms), tuple(intervention_times),
+        completed,
+        passages[-1] if completed else time_limit_s,
+        tuple(passages),
+        loop_backs,
+        perturbations,
+        cycles,
+        tuple(solve_ms),
+        tuple(cycle_ms),
+        tuple(intervention_times),
     )

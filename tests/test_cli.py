@@ -5,8 +5,14 @@ import pytest
 
 from secmpc_casadi.cli import main
 
-PROBLEM = {"waypoints": [[1.0, 0.0], [1.0, 1.0]], "x0": [0.0, 0.0], "v0": [0.0, 0.5],
-           "time_cost": 1.0, "ctrl_cost": 1.0, "tau_min": 0.01}
+PROBLEM = {
+    "waypoints": [[1.0, 0.0], [1.0, 1.0]],
+    "x0": [0.0, 0.0],
+    "v0": [0.0, 0.5],
+    "time_cost": 1.0,
+    "ctrl_cost": 1.0,
+    "tau_min": 0.01,
+}
 
 
 def run(tmp_path, document, capsys, *extra):
@@ -30,8 +36,9 @@ def test_problem_sequence_is_warm_started_into_a_file(tmp_path, capsys):
     second = dict(PROBLEM, x0=[0.01, 0.0])
     shorter = dict(PROBLEM, waypoints=[[1.0, 1.0]], x0=[1.0, 0.0], v0=[0.0, 0.0])
     out_path = tmp_path / "out" / "solutions.json"
-    code, out, _ = run(tmp_path, {"problems": [PROBLEM, PROBLEM, second, shorter]}, capsys,
-                       "-o", str(out_path))
+    code, out, _ = run(
+        tmp_path, {"problems": [PROBLEM, PROBLEM, second, shorter]}, capsys, "-o", str(out_path)
+    )
     assert code == 0 and out == ""
     solutions = json.loads(out_path.read_text())["solutions"]
     assert len(solutions) == 4
@@ -48,7 +55,10 @@ def test_problem_sequence_is_warm_started_into_a_file(tmp_path, capsys):
         (dict(PROBLEM, ctrl_cost=-1.0), "ctrl_cost: must be non-negative"),
         (dict(PROBLEM, time_cost=-1.0), "time_cost: must be positive"),
         (dict(PROBLEM, x0=[0.0]), "x0: need 2 entries"),
-        ({"problems": [PROBLEM, dict(PROBLEM, v0=[0, "a"])]}, "problems[1].v0: entries must be numbers"),
+        (
+            {"problems": [PROBLEM, dict(PROBLEM, v0=[0, "a"])]},
+            "problems[1].v0: entries must be numbers",
+        ),
         (dict(PROBLEM, speed=3), "unknown field"),
         ('{"waypoints": [[NaN, 0]], "x0": [0, 0]}', "waypoints: contains NaN"),
         ("{not json", "INPUT: not valid JSON"),
@@ -62,8 +72,13 @@ def test_bad_input_exits_non_zero_with_one_line_naming_the_field(tmp_path, capsy
 
 
 def test_every_command_has_help(capsys):
-    for command in (["--help"], ["timing", "--help"], ["timing", "solve", "--help"],
-                    ["bench", "--help"], ["run", "--help"]):
+    for command in (
+        ["--help"],
+        ["timing", "--help"],
+        ["timing", "solve", "--help"],
+        ["bench", "--help"],
+        ["run", "--help"],
+    ):
         with pytest.raises(SystemExit) as exit_info:
             main(command)
         assert exit_info.value.code == 0
@@ -82,7 +97,12 @@ def test_hunting_benchmark_json_contract(tmp_path, capsys):
     out = tmp_path / "hunting.json"
     assert main(["bench", "hunting", "--trials", "2", "--seed", "1", "--json", str(out)]) == 0
     cases = json.loads(out.read_text())["cases"]
-    assert set(cases) == {"random-perturbed", "random-static", "aligned-perturbed", "aligned-static"}
+    assert set(cases) == {
+        "random-perturbed",
+        "random-static",
+        "aligned-perturbed",
+        "aligned-static",
+    }
     for case in cases.values():
         for method in ("full", "one_phase"):
             assert len(case[method]["times"]) == 2
@@ -96,8 +116,14 @@ def test_run_hunting_writes_summary_and_plot(tmp_path, capsys):
     plot, summary = tmp_path / "hunting.png", tmp_path / "hunting.json"
     assert main(["run", "hunting", "--plot", str(plot), "--json", str(summary)]) == 0
     data = json.loads(summary.read_text())
-    for key in ("success", "completion_time", "backtracks", "phase_progressions",
-                "interventions", "cycle_ms"):
+    for key in (
+        "success",
+        "completion_time",
+        "backtracks",
+        "phase_progressions",
+        "interventions",
+        "cycle_ms",
+    ):
         assert key in data
     assert data["success"] and data["phase_progressions"] == 5
     assert len(data["interventions"]) == 2

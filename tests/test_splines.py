@@ -15,18 +15,19 @@ RNG_SEED = 7
 
 def random_spline(rng, pieces=4, dimension=3):
     times = np.concatenate([[0.0], np.cumsum(rng.uniform(0.2, 1.5, pieces))])
-    return CubicSpline(times, rng.normal(size=(pieces + 1, dimension)),
-                       rng.normal(size=(pieces + 1, dimension)))
+    return CubicSpline(
+        times, rng.normal(size=(pieces + 1, dimension)), rng.normal(size=(pieces + 1, dimension))
+    )
 
 
 def test_spline_interpolates_knots_positions_and_velocities():
     spline = random_spline(np.random.default_rng(RNG_SEED))
     np.testing.assert_allclose(spline.position(spline.times), spline.positions, atol=1e-12)
-    np.testing.assert_allclose(spline.velocity(spline.times[:-1]), spline.velocities[:-1],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        spline.velocity(spline.times[:-1]), spline.velocities[:-1], atol=1e-12
+    )
     # the last knot is evaluated from the left piece
-    np.testing.assert_allclose(spline.velocity(spline.times[-1]), spline.velocities[-1],
-                               atol=1e-12)
+    np.testing.assert_allclose(spline.velocity(spline.times[-1]), spline.velocities[-1], atol=1e-12)
 
 
 def test_derivatives_match_finite_differences():
@@ -36,8 +37,9 @@ def test_derivatives_match_finite_differences():
     for order in range(3):
         numeric = (spline.evaluate(t + h, order) - spline.evaluate(t - h, order)) / (2 * h)
         interior = np.all(np.abs(t[:, None] - spline.times[None, :]) > 2 * h, axis=1)
-        np.testing.assert_allclose(numeric[interior], spline.evaluate(t, order + 1)[interior],
-                                   rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(
+            numeric[interior], spline.evaluate(t, order + 1)[interior], rtol=1e-5, atol=1e-5
+        )
 
 
 def test_jerk_is_constant_per_piece_and_shapes_vectorize():
@@ -89,18 +91,22 @@ def test_piece_cost_features_jacobian_matches_finite_differences():
     rng = np.random.default_rng(RNG_SEED)
     d = 2
     z = ca.SX.sym("z", 4 * d + 1)
-    x0, v0, x1, v1 = (z[i * d:(i + 1) * d] for i in range(4))
+    x0, v0, x1, v1 = (z[i * d : (i + 1) * d] for i in range(4))
     features = ca.vertcat(*cubic_piece_cost_features(x0, v0, x1, v1, z[-1]))
     evaluate = ca.Function("features", [z], [features, ca.jacobian(features, z)])
     h = 1e-6
     for _ in range(10):
         point = np.concatenate([rng.normal(size=4 * d), [rng.uniform(0.3, 2.0)]])
         jacobian = np.array(evaluate(point)[1])
-        numeric = np.column_stack([
-            (np.array(evaluate(point + h * e)[0]) - np.array(evaluate(point - h * e)[0])).ravel()
-            / (2 * h)
-            for e in np.eye(len(point))
-        ])
+        numeric = np.column_stack(
+            [
+                (
+                    np.array(evaluate(point + h * e)[0]) - np.array(evaluate(point - h * e)[0])
+                ).ravel()
+                / (2 * h)
+                for e in np.eye(len(point))
+            ]
+        )
         np.testing.assert_allclose(jacobian, numeric, rtol=1e-6, atol=1e-6)
 
 

@@ -94,8 +94,9 @@ def test_random_invariants():
         for _ in range(10):
             x0, v0, waypoints = random_timing_problem(rng, K, d)
             tau_min = rng.uniform(0.01, 0.5)
-            cold = problem(K, d).solve(x0, v0, waypoints, tau_min=tau_min,
-                                       ctrl_cost=rng.uniform(0.1, 3))
+            cold = problem(K, d).solve(
+                x0, v0, waypoints, tau_min=tau_min, ctrl_cost=rng.uniform(0.1, 3)
+            )
             assert cold.status is SolverStatus.SOLVED, cold
             assert np.all(cold.tau >= tau_min - 1e-12)
             assert np.all(np.isfinite(cold.decision))

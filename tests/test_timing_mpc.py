@@ -63,8 +63,9 @@ def test_cutoff_skips_the_timing_solve():
     assert TimingEvent.CUTOFF in inside.events
     assert inside.status is None and inside.iterations == 0
     assert inside.tau[0] == pytest.approx(report.tau[0] - time)
-    np.testing.assert_allclose(inside.spline.position(time + 0.2), report.spline.position(time + 0.2),
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        inside.spline.position(time + 0.2), report.spline.position(time + 0.2), atol=1e-9
+    )
 
 
 def test_missed_waypoint_loops_back_with_tau_init():
@@ -124,8 +125,9 @@ def test_solver_failure_falls_back_to_the_last_solution(monkeypatch):
 
     def failing(*args, **kwargs):
         result = original(*args, **kwargs)
-        return dataclasses.replace(result, status=SolverStatus.FAILED,
-                                   decision=np.full_like(result.decision, np.nan))
+        return dataclasses.replace(
+            result, status=SolverStatus.FAILED, decision=np.full_like(result.decision, np.nan)
+        )
 
     monkeypatch.setattr(problem, "solve", failing)
     x, v = follow(mpc, first, 0.0, 0.1)
