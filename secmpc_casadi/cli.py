@@ -212,10 +212,27 @@ def _run(args: argparse.Namespace) -> int:
     parser = argparse.ArgumentParser(prog=f"secmpc run {args.scenario}")
     scenario = sims.load(args.scenario)
     scenario.add_arguments(parser)
-    result = scenario.run(parser.parse_args(args.options))
-    if getattr(result, "get", None) and result.get("json_path"):
-        print(f"wrote {result['json_path']}")
+    scenario.run(parser.parse_args(args.options))
     return 0
+
+
+def _add_registry_command(
+    commands, command: str, metavar: str, registry: dict, help: str, handler
+) -> None:
+    """A sub-command ``secmpc COMMAND NAME [options]`` whose NAME comes from a registry and
+    whose options are parsed by the named module itself."""
+    names = ", ".join(registry)
+    parser = commands.add_parser(
+        command,
+        help=help,
+        description=f"Choose one of: {names}. Use 'secmpc {command} {metavar} --help' for "
+        f"its options.",
+    )
+    parser.add_argument(
+        metavar.lower(), choices=list(registry), metavar=metavar, help=f"one of: {names}"
+    )
+    parser.add_argument("options", nargs=argparse.REMAINDER, help=f"options of the {metavar}")
+    parser.set_defaults(handler=handler)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -249,38 +266,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     solve.set_defaults(handler=_timing_solve)
 
-    bench = commands.add_parser(
-        "bench",
-        help="run a benchmark or study",
-        add_help=True,
-        description="Benchmarks: "
-        + "; ".join(benchmarks.BENCHMARKS)
-        + ". Use 'secmpc bench NAME --help' for a benchmark's options.",
+    _add_registry_command(
+        commands, "bench", "NAME", benchmarks.BENCHMARKS, "run a benchmark or study", _bench
     )
-    bench.add_argument(
-        "name",
-        choices=list(benchmarks.BENCHMARKS),
-        metavar="NAME",
-        help="one of: " + ", ".join(benchmarks.BENCHMARKS),
-    )
-    bench.add_argument("options", nargs=argparse.REMAINDER, help="options of the benchmark")
-    bench.set_defaults(handler=_bench)
-
-    run = commands.add_parser(
-        "run",
-        help="run a scenario",
-        description="Scenarios: "
-        + ", ".join(sims.SCENARIOS)
-        + ". Use 'secmpc run SCENARIO --help' for a scenario's options.",
-    )
-    run.add_argument(
-        "scenario",
-        choices=list(sims.SCENARIOS),
-        metavar="SCENARIO",
-        help="one of: " + ", ".join(sims.SCENARIOS),
-    )
-    run.add_argument("options", nargs=argparse.REMAINDER, help="options of the scenario")
-    run.set_defaults(handler=_run)
+    _add_registry_command(commands, "run", "SCENARIO", sims.SCENARIOS, "run a scenario", _run)
     return parser
 
 

@@ -389,9 +389,7 @@ class TimingProblem:
         positions = np.vstack([x0, waypoints])
         distances = np.sum(np.diff(positions, axis=0) ** 2, axis=1)
         tau = np.maximum((36.0 * ctrl_cost * distances / time_cost) ** 0.25, 10 * tau_min)
-        tau = np.maximum(tau, tau_min)
-        differences = positions[2:] - positions[:-2]
-        velocities = differences / (tau[:-1] + tau[1:])[:, None]
+        velocities = central_velocities(x0, waypoints, tau)
         if self.options.tangent_velocities:
             speeds = np.sum(velocities * _unit_tangents(x0, waypoints), axis=1)
             return np.concatenate([tau, speeds])
@@ -399,6 +397,12 @@ class TimingProblem:
             bound = np.asarray(self.options.max_velocity)
             velocities = np.clip(velocities, -0.9 * bound, 0.9 * bound)
         return np.concatenate([tau, velocities.ravel()])
+
+
+def central_velocities(x0: np.ndarray, waypoints: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Initial waypoint velocities v_k = (x_{k+1} − x_{k−1}) / (τ_k + τ_{k+1}), shape (K−1, d)."""
+    positions = np.vstack([x0, waypoints])
+    return (positions[2:] - positions[:-2]) / (tau[:-1] + tau[1:])[:, None]
 
 
 def _usable(result, num_waypoints: int, tau_min: float) -> bool:

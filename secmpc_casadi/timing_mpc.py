@@ -30,7 +30,13 @@ from numpy.typing import ArrayLike
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.splines import CubicSpline
-from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult, _checked
+from secmpc_casadi.timing import (
+    TimingOptions,
+    TimingProblem,
+    TimingResult,
+    _checked,
+    central_velocities,
+)
 
 _MIN_PIECE_S = 1e-9  # shortest piece the kept reference may have [s]
 
@@ -318,7 +324,7 @@ class TimingMPC:
         tau = np.maximum(tau, _MIN_PIECE_S)
         previous = self._solution
         if vels is None or vels.shape != (L - 1, self.dimension):
-            vels = _central_velocities(x, visible, tau)
+            vels = central_velocities(x, visible, tau)
         problem = self.problem(L)
         decision = problem.decision_vector(tau, vels)
         same_layout = (
@@ -377,15 +383,10 @@ class TimingMPC:
         )
 
 
-def _central_velocities(x: np.ndarray, waypoints: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    positions = np.vstack([x, waypoints])
-    return (positions[2:] - positions[:-2]) / (tau[:-1] + tau[1:])[:, None]
-
-
 def _hold(x, v, waypoints, options: TimingMPCOptions) -> TimingResult:
     """Fallback with no valid solution yet: τ_init for every piece, central velocities."""
     tau = np.full(len(waypoints), options.tau_init_s)
-    vels = _central_velocities(x, waypoints, tau)
+    vels = central_velocities(x, waypoints, tau)
     return TimingResult(
         x,
         v,

@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> dict:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
-        summary["json_path"] = args.json
+        print(f"wrote {args.json}")
     return summary
 
 
