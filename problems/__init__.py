@@ -1,1 +1,25 @@
-"""Task definitions, one module per scenario; ``sims.SCENARIOS`` registers their runs."""
+"""Task definitions, one module per scenario.
+
+A task module exposes ``build() -> SequenceProblem``, ``sample_parameters(rng) -> dict``
+(a randomized initial scene) and ``INITIAL_CONFIGURATION`` (the robot's start). The
+``secmpc waypoints`` command and the tests read :data:`PROBLEMS`; ``sims.SCENARIOS``
+registers the runs.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+#: task name -> module defining it.
+PROBLEMS: dict[str, str] = {
+    "pushing": "problems.pushing",
+    "pick_place": "problems.pick_place",
+}
+
+
+def load(name: str) -> ModuleType:
+    """The module of task ``name``; raises KeyError listing valid names."""
+    if name not in PROBLEMS:
+        raise KeyError(f"unknown task {name!r}; choose one of {', '.join(PROBLEMS)}")
+    return importlib.import_module(PROBLEMS[name])

@@ -4,7 +4,9 @@ Sub-commands:
 
 - ``secmpc timing solve INPUT.json [-o OUT.json]``: solve timing problems from JSON;
 - ``secmpc bench NAME [options] [--json OUT]``: run a benchmark or study;
-- ``secmpc run SCENARIO [options]``: run a scenario end to end with a summary.
+- ``secmpc run SCENARIO [options]``: run a scenario end to end with a summary;
+- ``secmpc waypoints TASK [--seed S] [--json OUT]``: solve a task's waypoints problem for a
+  randomized initial scene and report feasibility (the first thing to run on a new task).
 """
 
 from __future__ import annotations
@@ -216,6 +218,80 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- secmpc waypoints ---------------------------------------------------------------------
+def waypoints_report(
+    task: str, seed: int, backend: str = "default", warm_solves: int = 3
+) -> dict[str, Any]:
+    """Solve task ``task``'s waypoints problem (phase 1) for the scene of ``seed``.
+
+    Returns the ``secmpc waypoints`` JSON document: ``feasible``, ``max_eq_violation``,
+    ``max_ineq_violation``, ``worst_constraint``, ``solve_ms`` (first, cold solve),
+    ``waypoints`` (per phase: name, q, manipulation dofs), and ``status``,
+    ``iterations``, ``warm_solve_ms`` (median of re-solves from the solution),
+    ``parameters``.
+    """
+    import problems
+    from secmpc_casadi.waypoints import WaypointsOptions, WaypointsSolver
+
+    module = problems.load(task)
+    problem = module.build()
+    parameters = module.sample_parameters(np.random.default_rng(seed))
+    if backend == "default":
+        options = WaypointsOptions()
+    else:
+        chosen = NlpSolverOptions(backend=SolverBackend(backend), max_iterations=300)
+        options = WaypointsOptions(solver=chosen, cold_solver=None)
+    solver = WaypointsSolver(problem, options)
+    q0 = np.asarray(module.INITIAL_CONFIGURATION, dtype=float)
+    result = solver.solve(1, q0, parameters)
+    warm = [solver.solve(1, q0, parameters).solve_ms for _ in range(warm_solves)]
+    waypoints = []
+    for k, phase in enumerate(problem.phases):
+        dofs = {d.name: result.dofs[k, problem.dof_slice(d.name)] for d in problem.dofs}
+        waypoints.append({"phase": k + 1, "name": phase.name, "q": result.q[k], "dofs": dofs})
+    return {
+        "task": task,
+        "seed": seed,
+        "feasible": result.feasible,
+        "max_eq_violation": result.max_eq_violation,
+        "max_ineq_violation": result.max_ineq_violation,
+        "worst_constraint": result.worst_constraint,
+        "worst_violation": result.worst_violation,
+        "solve_ms": result.solve_ms,
+        "status": result.status.value,
+        "iterations": result.iterations,
+        "warm_solve_ms": float(np.median(warm)) if warm else None,
+        "waypoints": waypoints,
+        "parameters": parameters,
+    }
+
+
+def _waypoints(args: argparse.Namespace) -> int:
+    report = waypoints_report(args.task, args.seed, args.backend, args.warm_solves)
+    verdict = "feasible" if report["feasible"] else "INFEASIBLE"
+    print(
+        f"{args.task} (seed {args.seed}): {verdict}, max eq {report['max_eq_violation']:.2e}, "
+        f"max ineq {report['max_ineq_violation']:.2e}, {report['status']} in "
+        f"{report['iterations']} iterations, {report['solve_ms']:.1f} ms "
+        f"(warm re-solve {report['warm_solve_ms']:.2f} ms)"
+    )
+    if report["worst_constraint"]:
+        print(f"worst: {report['worst_constraint']}: {report['worst_violation']:.3g}")
+    for name, value in report["parameters"].items():
+        print(f"  {name:>10} = {np.array2string(np.asarray(value), precision=3)}")
+    for waypoint in report["waypoints"]:
+        dofs = ", ".join(
+            f"{name} {np.array2string(np.asarray(v), precision=3)}"
+            for name, v in waypoint["dofs"].items()
+        )
+        q = np.array2string(np.asarray(waypoint["q"]), precision=3)
+        print(f"  {waypoint['phase']} {waypoint['name']:>14}: q {q}  {dofs}")
+    if args.json:
+        _write_json(report, args.json)
+        print(f"wrote {args.json}")
+    return 0 if report["feasible"] else 1
+
+
 def _add_registry_command(
     commands, command: str, metavar: str, registry: dict, help: str, handler
 ) -> None:
@@ -238,6 +314,7 @@ def _add_registry_command(
 def build_parser() -> argparse.ArgumentParser:
     """The ``secmpc`` argument parser."""
     import benchmarks
+    import problems
     import sims
 
     parser = argparse.ArgumentParser(
@@ -270,6 +347,36 @@ def build_parser() -> argparse.ArgumentParser:
         commands, "bench", "NAME", benchmarks.BENCHMARKS, "run a benchmark or study", _bench
     )
     _add_registry_command(commands, "run", "SCENARIO", sims.SCENARIOS, "run a scenario", _run)
+
+    waypoints = commands.add_parser(
+        "waypoints",
+        help="solve a task's waypoints problem for a random initial scene",
+        description=(
+            "Build the task's waypoint problem for its initial state (object poses "
+            "randomized by the seed), solve it and report feasible, max_eq_violation, "
+            "max_ineq_violation, worst_constraint, solve_ms and the waypoints. Exits 1 "
+            "when the solution is infeasible."
+        ),
+    )
+    waypoints.add_argument(
+        "task",
+        choices=list(problems.PROBLEMS),
+        metavar="TASK",
+        help=f"one of: {', '.join(problems.PROBLEMS)}",
+    )
+    waypoints.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
+    waypoints.add_argument("--json", metavar="OUT", help="write the report as JSON to OUT")
+    waypoints.add_argument(
+        "--backend",
+        default="default",
+        choices=["default", *(b.value for b in SolverBackend)],
+        help="default: IPOPT cold start, then generated SQP warm solves; otherwise one "
+        "backend for every solve (default %(default)s)",
+    )
+    waypoints.add_argument(
+        "--warm-solves", type=int, default=3, help="warm re-solves timed (default 3)"
+    )
+    waypoints.set_defaults(handler=_waypoints)
     return parser
 
 

@@ -283,7 +283,11 @@ class Kinematics:
 
     @classmethod
     def from_urdf(
-        cls, path: str | os.PathLike[str], *, root_joint: RootJoint | str | None = None
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        root_joint: RootJoint | str | None = None,
+        locked_joints: Mapping[str, float] | None = None,
     ) -> Kinematics:
         """Load a URDF file.
 
@@ -306,7 +310,7 @@ class Kinematics:
         if not os.path.isfile(path):
             raise InvalidInputError(f"URDF file not found: {os.fspath(path)!r}")
         if root_joint is None:
-            return cls(pin.buildModelFromUrdf(os.fspath(path)))
+            return cls._locked(pin.buildModelFromUrdf(os.fspath(path)), locked_joints)
         try:
             root = RootJoint(root_joint)
         except ValueError:
@@ -314,7 +318,30 @@ class Kinematics:
             raise InvalidInputError(
                 f"Unknown root_joint {root_joint!r}; valid: None, {valid}"
             ) from None
-        return cls(pin.buildModelFromUrdf(os.fspath(path), _ROOT_JOINT_MODELS[root]()))
+        model = pin.buildModelFromUrdf(os.fspath(path), _ROOT_JOINT_MODELS[root]())
+        return cls._locked(model, locked_joints)
+
+    @classmethod
+    def _locked(cls, model: pin.Model, locked_joints: Mapping[str, float] | None) -> Kinematics:
+        if not locked_joints:
+            return cls(model)
+        reference = pin.neutral(model)
+        joint_ids = []
+        for name, value in locked_joints.items():
+            if not model.existJointName(name):
+                valid = ", ".join(model.names[1:])
+                raise InvalidInputError(f"Unknown joint {name!r} to lock; valid: {valid}")
+            joint_id = model.getJointId(name)
+            joint = model.joints[joint_id]
+            if joint.nq != 1:
+                raise InvalidInputError(
+                    f"Only 1-dof joints can be locked, {name!r} has nq={joint.nq}"
+                )
+            if not np.isfinite(value):
+                raise InvalidInputError(f"Locked joint {name!r} needs a finite value, got {value}")
+            reference[joint.idx_q] = value
+            joint_ids.append(joint_id)
+        return cls(pin.buildReducedModel(model, joint_ids, reference))
 
     @classmethod
     def from_pinocchio(cls, model: pin.Model) -> Kinematics:

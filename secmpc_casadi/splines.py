@@ -144,9 +144,7 @@ class CubicSpline:
         vels = np.asarray(vels, dtype=float).reshape(-1, dimension)
         times = start_time + np.concatenate([[0.0], np.cumsum(np.asarray(tau, dtype=float))])
         positions = np.vstack([np.reshape(x0, (1, dimension)), waypoints])
-        velocities = np.vstack(
-            [np.reshape(v0, (1, dimension)), vels, np.zeros((1, dimension))]
-        )
+        velocities = np.vstack([np.reshape(v0, (1, dimension)), vels, np.zeros((1, dimension))])
         return cls(times, positions, velocities)
 
     @property

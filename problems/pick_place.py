@@ -1,0 +1,173 @@
+r"""Pick-and-place (paper, "Reactive Pick-and-Place"): stack the red box on the green box.
+
+World frame: the Panda base, table top at ``z = 0``; box poses are parameters
+``(x, y, z, yaw)`` of their centres. The fingers are locked open in this kinematic
+model; grasping (closing them, or an attachment in simulation) is the simulator's
+business, the waypoint problem only decides where the hand is.
+
+Manipulation dofs: ``grasp`` (3,), the red box centre in the tool-centre-point frame
+``panda_hand_tcp``, one copy per waypoint, kept constant from grasp to place by
+:func:`~secmpc_casadi.features.constancy` running constraints (the paper's constant
+relative grasp). With :math:`p, R` the TCP pose and :math:`g` the grasp, the box centre
+held in the hand is :math:`c = p + R g`. Phases:
+
+1. ``pre_grasp``: TCP 10 cm above the red box, pointing down, fingers across two faces;
+2. ``grasp``: :math:`c` equals the red box centre, same orientation constraints;
+3. ``pre_place``: :math:`c` 10 cm above its place on the green box (grasp constant);
+4. ``place``: :math:`c` on top of the green box (grasp constant), pointing down.
+
+"Fingers across two faces" is :math:`(y^\top e_x)(y^\top e_y) = 0` for the hand's
+finger axis :math:`y` and the box axes :math:`e_x, e_y`: zero when the fingers close
+along either face normal, with a non-zero gradient there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from problems.pushing import PANDA_HOME
+from secmpc_casadi.constraints import equality, inequality
+from secmpc_casadi.features import constancy, frames, geometry
+from secmpc_casadi.kinematics import Kinematics
+from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+from secmpc_casadi.robots import example_robot_urdf
+
+INITIAL_CONFIGURATION = PANDA_HOME
+TCP = "panda_hand_tcp"
+OPEN_FINGERS = {"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04}
+
+
+@dataclass(frozen=True)
+class PickPlaceScene:
+    """Geometry of the pick-and-place scene [m].
+
+    Attributes:
+        red_half: half width of the red cube (graspable: below the 4 cm finger opening).
+        green_half: half width of the green cube.
+        approach_height: height of the pre-grasp and pre-place waypoints above their
+            targets.
+        grasp_range: bounds of the grasp offset along the TCP x and z axes (the finger
+            axis y is centred within 5 mm).
+    """
+
+    red_half: float = 0.025
+    green_half: float = 0.05
+    approach_height: float = 0.10
+    grasp_range: float = 0.01
+
+
+def hand_kinematics() -> Kinematics:
+    """Panda with the fingers locked open."""
+    return Kinematics.from_urdf(example_robot_urdf("panda"), locked_joints=OPEN_FINGERS)
+
+
+def _held_box_centre(s) -> ca.SX:
+    return frames.point_in_frame(s, TCP, s.dof("grasp"))
+
+
+def _pointing_down() -> tuple:
+    """TCP z axis straight down: its horizontal part is zero (two rows) and z < 0."""
+    return (
+        equality("tcp_points_down", lambda s: frames.axis(s, TCP, "z")[:2]),
+        inequality("tcp_not_upside_down", lambda s: frames.axis(s, TCP, "z")[2] + 0.5),
+    )
+
+
+def _fingers_across(box: str):
+    def rows(s) -> ca.SX:
+        fingers = frames.axis(s, TCP, "y")
+        rotation = geometry.yaw_rotation(s.param(box)[3])
+        return geometry.scalar_product(fingers, rotation[:, 0]) * geometry.scalar_product(
+            fingers, rotation[:, 1]
+        )
+
+    return equality(f"fingers_across_{box}", rows)
+
+
+def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
+    """The four-phase pick-and-place problem for ``scene``."""
+    kinematics = hand_kinematics()
+    up = ca.DM([0.0, 0.0, scene.approach_height])
+    stack_offset = scene.green_half + scene.red_half
+
+    def place_target(s) -> ca.SX:
+        return s.param("green_box")[:3] + ca.DM([0.0, 0.0, stack_offset])
+
+    keep_grasp = constancy("grasp_constant", lambda s: s.dof("grasp"))
+    down = _pointing_down()
+    phases = (
+        Phase(
+            "pre_grasp",
+            (
+                equality(
+                    "tcp_above_red_box",
+                    lambda s: frames.position(s, TCP) - s.param("red_box")[:3] - up,
+                ),
+                *down,
+                _fingers_across("red_box"),
+            ),
+        ),
+        Phase(
+            "grasp",
+            (
+                equality(
+                    "hand_holds_red_box", lambda s: _held_box_centre(s) - s.param("red_box")[:3]
+                ),
+                *down,
+                _fingers_across("red_box"),
+            ),
+        ),
+        Phase(
+            "pre_place",
+            (
+                equality(
+                    "red_box_above_green_box",
+                    lambda s: _held_box_centre(s) - place_target(s) - up,
+                ),
+                *down,
+            ),
+            (keep_grasp,),
+        ),
+        Phase(
+            "place",
+            (
+                equality("red_box_on_green_box", lambda s: _held_box_centre(s) - place_target(s)),
+                *down,
+            ),
+            (keep_grasp,),
+        ),
+    )
+    r = scene.grasp_range
+    return SequenceProblem(
+        "pick_place",
+        kinematics,
+        phases,
+        dofs=(
+            ManipulationDof("grasp", 3, lower=[-r, -0.005, -r], upper=[r, 0.005, r], shared=False),
+        ),
+        parameters=(
+            Parameter("red_box", 4, "red box centre x, y, z [m] and yaw [rad]"),
+            Parameter("green_box", 4, "green box centre x, y, z [m] and yaw [rad]"),
+        ),
+        home=PANDA_HOME,
+        joint_limit_margin=0.05,
+    )
+
+
+def sample_parameters(rng: np.random.Generator, scene: PickPlaceScene = PickPlaceScene()) -> dict:
+    """A random reachable scene: both boxes on the table ahead of the robot, ≥ 20 cm
+    apart."""
+    red = np.array([rng.uniform(0.35, 0.6), rng.uniform(-0.3, 0.3)])
+    for _ in range(100):
+        green = np.array([rng.uniform(0.35, 0.6), rng.uniform(-0.3, 0.3)])
+        if np.linalg.norm(green - red) >= 0.2:
+            break
+    yaw = rng.uniform(-math.pi / 4, math.pi / 4, 2)
+    return {
+        "red_box": np.array([*red, scene.red_half, yaw[0]]),
+        "green_box": np.array([*green, scene.green_half, yaw[1]]),
+    }

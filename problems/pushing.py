@@ -1,0 +1,248 @@
+r"""Pushing with a stick (paper, "Reactive Pushing under Interventions").
+
+A Panda holds a 50 cm stick in its hand and pushes a red box on the table until the
+red box touches a green box. World frame: the robot base, with the table top at
+``z = 0``. Box poses are parameters ``(x, y, z, yaw)`` of their centres.
+
+Manipulation dofs: ``placement = (p_x, p_y, θ)``, the red box's final position on the
+table and the push direction :math:`d = (\cos\theta, \sin\theta, 0)`, one variable
+shared by all waypoints. With the red centre :math:`b`, the stick tip :math:`s`, the
+contact offset :math:`h` (box half width + tip radius) and the push height
+:math:`z_p`, the four phases are (constraints listed backward, as in the paper):
+
+4. ``push``: the placement touches the green box (:math:`\text{sd}(p, \text{green})
+   = \text{half}_\text{red}`) and the tip ends behind it, :math:`s = (p - h d, z_p)`;
+3. ``push_contact``: the tip touches the red box opposite the placement,
+   :math:`s = (b - h d, z_p)`, with :math:`p - b \parallel d`;
+2. ``pre_push``: the same, 3 cm further back;
+1. ``approach``: the same as ``pre_push``, 10 cm higher.
+
+Every waypoint also keeps the stick pointing forward along :math:`d` and downward.
+The placement lies on the push line through the box centre, ahead of the box.
+Running constraints of phases 2–4 keep the tip on the push line,
+:math:`|d \times (s - b)| \le w`, and behind the box, :math:`d^\top (s - b) + h \le m`
+(monitored only while pushing, where the box moves with the tip).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from secmpc_casadi.constraints import Scope, equality, inequality
+from secmpc_casadi.features import distances, frames, geometry
+from secmpc_casadi.kinematics import Kinematics
+from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+from secmpc_casadi.robots import example_robot_urdf
+
+#: Panda "ready" pose, the home of every Panda scenario [rad].
+PANDA_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+INITIAL_CONFIGURATION = PANDA_HOME
+PANDA_LOCKED_FINGERS = {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
+
+
+@dataclass(frozen=True)
+class PushingScene:
+    """Geometry of the pushing scene [m].
+
+    Attributes:
+        red_half: half width of the red cube.
+        green_half: half width of the green cube.
+        stick_length: stick length from the tool centre point to the tip.
+        tip_radius: radius of the stick tip.
+        push_height: tip height above the table while pushing.
+        pre_push_distance: how far the pre-push tip stays from the contact.
+        approach_height: how much higher the approach waypoint is than the pre-push.
+        line_tolerance: w, allowed distance of the tip from the push line.
+        behind_margin: m, how far the tip may pass the contact point (monitored).
+    """
+
+    red_half: float = 0.04
+    green_half: float = 0.05
+    stick_length: float = 0.5
+    tip_radius: float = 0.01
+    push_height: float = 0.03
+    pre_push_distance: float = 0.03
+    approach_height: float = 0.10
+    line_tolerance: float = 0.01
+    behind_margin: float = 0.02
+
+    @property
+    def contact_offset(self) -> float:
+        """h: distance from the red centre to the tip centre at contact."""
+        return self.red_half + self.tip_radius
+
+
+def stick_kinematics(scene: PushingScene = PushingScene()) -> Kinematics:
+    """Panda (fingers locked) with a ``stick_tip`` frame along the hand's z axis."""
+    kinematics = Kinematics.from_urdf(
+        example_robot_urdf("panda"), locked_joints=PANDA_LOCKED_FINGERS
+    )
+    return kinematics.add_frame("stick_tip", "panda_hand_tcp", [0.0, 0.0, scene.stick_length])
+
+
+def _direction(s) -> ca.SX:
+    return geometry.planar_direction(s.dof("placement")[2])
+
+
+def _tip_target(scene: PushingScene, back: float, up: float):
+    """Tip at the red box's back side, ``back`` further behind and ``up`` higher."""
+
+    def rows(s) -> ca.SX:
+        red = s.param("red_box")
+        target = red[:2] - (scene.contact_offset + back) * _direction(s)[:2]
+        return frames.position(s, "stick_tip") - ca.vertcat(target, scene.push_height + up)
+
+    return rows
+
+
+def _stick_pose(scene: PushingScene):
+    """The stick points forward (a⊤d ≥ 0.2) and at least 24° below horizontal."""
+
+    def rows(s) -> ca.SX:
+        stick = frames.axis(s, "panda_hand_tcp", "z")
+        return ca.vertcat(0.2 - geometry.scalar_product(stick, _direction(s)), stick[2] + 0.4)
+
+    return inequality("stick_forward_and_down", rows)
+
+
+def _line_constraints(scene: PushingScene, monitor_behind: bool):
+    width = scene.line_tolerance
+
+    def tip_offset(s) -> ca.SX:
+        return frames.position(s, "stick_tip")[:2] - s.param("red_box")[:2]
+
+    def on_line(s) -> ca.SX:
+        offset = geometry.cross_2d(_direction(s), tip_offset(s))
+        return ca.vertcat(offset - width, -offset - width)
+
+    def behind(s) -> ca.SX:
+        return (
+            ca.dot(_direction(s)[:2], tip_offset(s)) + scene.contact_offset - (scene.behind_margin)
+        )
+
+    return (
+        inequality("tip_on_push_line", on_line, scale=10.0),
+        inequality(
+            "tip_behind_red_box",
+            behind,
+            scale=10.0,
+            scope=Scope.MONITOR if monitor_behind else Scope.BOTH,
+        ),
+    )
+
+
+def _placement_constraints(scene: PushingScene):
+    """The placement lies ahead of the red box on the push line (the placement is one
+    shared variable, so these rows appear once, in the last phase)."""
+
+    def to_placement(s) -> ca.SX:
+        return s.dof("placement")[:2] - s.param("red_box")[:2]
+
+    return (
+        equality(
+            "placement_on_push_line",
+            lambda s: geometry.cross_2d(_direction(s), to_placement(s)),
+        ),
+        inequality(
+            "placement_ahead_of_red_box",
+            lambda s: -ca.dot(_direction(s)[:2], to_placement(s)),
+        ),
+    )
+
+
+def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
+    """The four-phase pushing problem for ``scene``."""
+    kinematics = stick_kinematics(scene)
+
+    def touches_green(s) -> ca.SX:
+        placement = s.dof("placement")
+        green = s.param("green_box")
+        centre = ca.vertcat(placement[:2], scene.red_half)
+        distance = distances.point_box(
+            centre, green[:3], geometry.yaw_rotation(green[3]), [scene.green_half] * 3
+        )
+        return distance - scene.red_half
+
+    def tip_at_push_end(s) -> ca.SX:
+        placement = s.dof("placement")
+        target = placement[:2] - scene.contact_offset * _direction(s)[:2]
+        return frames.position(s, "stick_tip") - ca.vertcat(target, scene.push_height)
+
+    stick_pose = _stick_pose(scene)
+    line = _line_constraints(scene, monitor_behind=False)
+    pushing_line = _line_constraints(scene, monitor_behind=True)
+    back, up = scene.pre_push_distance, scene.approach_height
+    phases = (
+        Phase(
+            "approach",
+            (equality("tip_above_pre_push", _tip_target(scene, back, up)), stick_pose),
+        ),
+        Phase(
+            "pre_push",
+            (equality("tip_at_pre_push", _tip_target(scene, back, 0.0)), stick_pose),
+            line,
+        ),
+        Phase(
+            "push_contact",
+            (equality("tip_touches_red_box", _tip_target(scene, 0.0, 0.0)), stick_pose),
+            line,
+        ),
+        Phase(
+            "push",
+            (
+                equality("red_box_touches_green_box", touches_green),
+                equality("tip_at_push_end", tip_at_push_end),
+                *_placement_constraints(scene),
+                stick_pose,
+            ),
+            pushing_line,
+        ),
+    )
+    return SequenceProblem(
+        "pushing",
+        kinematics,
+        phases,
+        dofs=(
+            ManipulationDof(
+                "placement", 3, lower=[0.2, -0.6, -2 * math.pi], upper=[0.9, 0.6, 2 * math.pi]
+            ),
+        ),
+        parameters=(
+            Parameter("red_box", 4, "red box centre x, y, z [m] and yaw [rad]"),
+            Parameter("green_box", 4, "green box centre x, y, z [m] and yaw [rad]"),
+        ),
+        home=PANDA_HOME,
+        joint_limit_margin=0.05,
+        dof_guess=lambda p: placement_guess(p, scene),
+    )
+
+
+def placement_guess(parameters: Mapping[str, np.ndarray], scene: PushingScene) -> dict:
+    """Placement on the green box's side facing the red box, pushed straight at it."""
+    red, green = np.asarray(parameters["red_box"]), np.asarray(parameters["green_box"])
+    direction = green[:2] - red[:2]
+    distance = np.linalg.norm(direction)
+    direction = direction / distance if distance > 1e-9 else np.array([1.0, 0.0])
+    placement = green[:2] - (scene.red_half + scene.green_half) * direction
+    return {"placement": [*placement, math.atan2(direction[1], direction[0])]}
+
+
+def sample_parameters(rng: np.random.Generator, scene: PushingScene = PushingScene()) -> dict:
+    """A random reachable scene: red box ahead of the robot, green box 20–30 cm away."""
+    red_xy = np.array([rng.uniform(0.45, 0.6), rng.uniform(-0.15, 0.15)])
+    for _ in range(100):
+        angle = rng.uniform(-math.pi, math.pi)
+        distance = rng.uniform(0.2, 0.3)
+        green_xy = red_xy + distance * np.array([math.cos(angle), math.sin(angle)])
+        behind = red_xy - 0.15 * np.array([math.cos(angle), math.sin(angle)])
+        if 0.35 <= green_xy[0] <= 0.75 and abs(green_xy[1]) <= 0.3 and behind[0] >= 0.3:
+            break
+    return {
+        "red_box": np.array([*red_xy, scene.red_half, rng.uniform(-0.3, 0.3)]),
+        "green_box": np.array([*green_xy, scene.green_half, rng.uniform(-0.3, 0.3)]),
+    }

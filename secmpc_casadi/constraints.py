@@ -1,0 +1,163 @@
+r"""Declarative constraints: a name, a kind, a scale and an expression factory.
+
+A constraint is a small immutable object; a phase is a tuple of them. The factory
+receives the symbols of one configuration (a :class:`~secmpc_casadi.problem.Symbols`)
+and returns a CasADi column, so the same constraint can be transcribed into the
+waypoints problem (at :math:`x_k`, with :math:`x_{k-1}` as ``symbols.previous``) and
+into the short-path problem (at :math:`\xi(t)`, with :math:`\dot\xi(t)` as
+``symbols.velocity``).
+
+Convention (paper footnote 1): an equality asks :math:`\phi(x) = 0`, an inequality
+:math:`\phi(x) \le 0`; ``scale`` multiplies the rows inside the solver only, violations
+are reported in the expression's own units.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import casadi as ca
+
+from secmpc_casadi.exceptions import InvalidInputError
+
+if TYPE_CHECKING:
+    from secmpc_casadi.problem import Symbols
+
+Expression = Callable[["Symbols"], ca.SX]
+"""A constraint's expression factory: symbols of one configuration → CasADi column."""
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+class ConstraintKind(enum.Enum):
+    """Equality (φ = 0) or inequality (φ ≤ 0)."""
+
+    EQUALITY = "eq"
+    INEQUALITY = "ineq"
+
+
+class Scope(enum.Enum):
+    """Which sub-problems transcribe a running constraint.
+
+    Attributes:
+        BOTH: waypoints problem (at :math:`x_k`) and short path (at every step).
+        WAYPOINTS: waypoints problem only, e.g. constancy between :math:`x_{k-1}` and
+            :math:`x_k` (in the short path, manipulation dofs are fixed anyway).
+        SHORT_PATH: short path only, e.g. collision avoidance or velocity limits.
+        MONITOR: never imposed, only checked at the measured state for phase
+            backtracking, e.g. "the tip stays behind the box" while the box moves with
+            the push (a static-box model would forbid the push itself).
+
+    Every running constraint except WAYPOINTS ones is monitored at the measured state.
+    """
+
+    BOTH = "both"
+    WAYPOINTS = "waypoints"
+    SHORT_PATH = "short_path"
+    MONITOR = "monitor"
+
+
+def check_name(name: object, what: str) -> str:
+    """Return ``name`` if it is an identifier-like string, else raise naming ``what``."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise InvalidInputError(
+            f"{what} name must be an identifier (letters, digits, _), got {name!r}"
+        )
+    return name
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """One labelled block of constraint rows.
+
+    Attributes:
+        name: identifier used in reports, e.g. ``"stick_tip_touch_red_box"``.
+        kind: equality or inequality.
+        expression: factory ``symbols -> casadi column``; "no rows" (a 0×1 column) is
+            a valid value, e.g. for a constraint inactive in some configuration space.
+        scale: positive factor applied to the rows inside the solver (balances units).
+        scope: which sub-problems transcribe it when used as a running constraint.
+    """
+
+    name: str
+    kind: ConstraintKind
+    expression: Expression
+    scale: float = 1.0
+    scope: Scope = Scope.BOTH
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "Constraint")
+        if not isinstance(self.kind, ConstraintKind):
+            raise InvalidInputError(
+                f"Constraint {self.name!r}: kind must be a ConstraintKind, got {self.kind!r}"
+            )
+        if not callable(self.expression):
+            raise InvalidInputError(
+                f"Constraint {self.name!r}: expression must be callable(symbols), "
+                f"got {self.expression!r}"
+            )
+        if not (isinstance(self.scale, int | float) and math.isfinite(self.scale)):
+            raise InvalidInputError(f"Constraint {self.name!r}: scale must be finite")
+        if self.scale <= 0:
+            raise InvalidInputError(
+                f"Constraint {self.name!r}: scale must be positive, got {self.scale!r}"
+            )
+        if not isinstance(self.scope, Scope):
+            raise InvalidInputError(
+                f"Constraint {self.name!r}: scope must be a Scope, got {self.scope!r}"
+            )
+
+    @property
+    def is_equality(self) -> bool:
+        return self.kind is ConstraintKind.EQUALITY
+
+    def rows(self, symbols: Symbols) -> ca.SX:
+        """The unscaled rows at ``symbols`` as a column; raises naming the constraint."""
+        try:
+            value = self.expression(symbols)
+        except InvalidInputError as error:
+            raise InvalidInputError(f"constraint {self.name!r}: {error}") from None
+        if isinstance(value, int | float):
+            value = ca.SX(value)
+        if not isinstance(value, ca.SX | ca.DM):
+            raise InvalidInputError(
+                f"constraint {self.name!r}: expression must return a CasADi SX column, "
+                f"got {type(value).__name__}"
+            )
+        value = ca.SX(value)
+        if value.numel() and value.shape[1] != 1:
+            if value.shape[0] != 1:
+                raise InvalidInputError(
+                    f"constraint {self.name!r}: expression must return a column, "
+                    f"got shape {value.shape}"
+                )
+            value = value.T
+        return ca.reshape(value, value.numel(), 1)
+
+
+def equality(name: str, expression: Expression, scale: float = 1.0, scope: Scope = Scope.BOTH):
+    """Shorthand for ``Constraint(name, ConstraintKind.EQUALITY, expression, ...)``."""
+    return Constraint(name, ConstraintKind.EQUALITY, expression, scale, scope)
+
+
+def inequality(name: str, expression: Expression, scale: float = 1.0, scope: Scope = Scope.BOTH):
+    """Shorthand for ``Constraint(name, ConstraintKind.INEQUALITY, expression, ...)``."""
+    return Constraint(name, ConstraintKind.INEQUALITY, expression, scale, scope)
+
+
+def check_unique(constraints: Sequence[Constraint], where: str) -> tuple[Constraint, ...]:
+    """Return the constraints as a tuple; raise if two share a name."""
+    constraints = tuple(constraints)
+    for constraint in constraints:
+        if not isinstance(constraint, Constraint):
+            raise InvalidInputError(f"{where}: expected Constraint objects, got {constraint!r}")
+    names = [c.name for c in constraints]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise InvalidInputError(f"{where}: duplicate constraint names {duplicates}")
+    return constraints

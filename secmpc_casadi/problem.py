@@ -1,0 +1,557 @@
+r"""A sequence-of-constraints problem: configuration space, parameters and phases.
+
+Paper notation: the configuration :math:`x = (q, d)` holds the robot dofs ``q`` (of a
+:class:`~secmpc_casadi.kinematics.Kinematics`) and the manipulation dofs ``d`` (named
+:class:`ManipulationDof` blocks, e.g. a final push placement or a relative grasp). A
+task is :math:`(\hat\phi_{1:K}, \bar\phi_{1:K})`: phase :math:`k` (1-based, as in the
+paper) has waypoint constraints :math:`\hat\phi_k(x_k)` and running constraints
+:math:`\bar\phi_k` that hold while moving from :math:`x_{k-1}` to :math:`x_k`.
+
+Everything measured each cycle (object poses, targets, obstacles) is a named
+:class:`Parameter`; the robot state and the home pose are passed separately by the
+solvers. A problem is only a statement: :mod:`secmpc_casadi.waypoints` and the short
+path transcribe it, and :meth:`SequenceProblem.waypoint_function` /
+:meth:`SequenceProblem.running_function` give each phase's rows as named
+:class:`casadi.Function` objects that both the solvers and the MPC's checks call.
+
+Manipulation dofs and the timing/short-path problems: ``d`` is decided by the
+waypoints problem only; the timing and short-path problems move the robot dofs ``q``
+and read ``d`` as a parameter (the waypoint solution of the phase).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import numpy.typing as npt
+
+from secmpc_casadi.constraints import Constraint, Scope, check_name, check_unique
+from secmpc_casadi.exceptions import InvalidFrameError, InvalidInputError
+from secmpc_casadi.kinematics import FUNCTION_OPTIONS, Kinematics
+
+
+def _vector(value: npt.ArrayLike | None, size: int, default: float, what: str) -> np.ndarray:
+    if value is None:
+        return np.full(size, default)
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        array = np.full(size, float(array))
+    if array.shape != (size,):
+        raise InvalidInputError(f"{what} must have shape ({size},), got {array.shape}")
+    if np.any(np.isnan(array)):
+        raise InvalidInputError(f"{what} contains NaN: {array}")
+    return array
+
+
+@dataclass(frozen=True)
+class ManipulationDof:
+    """A named block of manipulation dofs, part of every waypoint.
+
+    Attributes:
+        name: identifier, read in expressions with ``symbols.dof(name)``.
+        size: number of entries.
+        lower, upper: bounds (scalars or (size,)), ±inf allowed.
+        initial: first guess (default: midpoint of finite bounds, else 0).
+        shared: one decision variable for all waypoints (constancy by sharing, paper
+            Sec. "Interdependency"); with ``False`` each waypoint has its own copy and
+            constancy is imposed with :func:`secmpc_casadi.features.constancy`.
+    """
+
+    name: str
+    size: int
+    lower: Any = -math.inf
+    upper: Any = math.inf
+    initial: Any = None
+    shared: bool = True
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "ManipulationDof")
+        if not isinstance(self.size, int) or self.size < 1:
+            raise InvalidInputError(f"ManipulationDof {self.name!r}: size must be ≥ 1")
+        lower = _vector(self.lower, self.size, -math.inf, f"dof {self.name!r} lower")
+        upper = _vector(self.upper, self.size, math.inf, f"dof {self.name!r} upper")
+        if np.any(lower > upper):
+            raise InvalidInputError(
+                f"ManipulationDof {self.name!r}: lower {lower} exceeds upper {upper}"
+            )
+        midpoint = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
+        midpoint = np.clip(midpoint, lower, upper)
+        initial = (
+            midpoint
+            if self.initial is None
+            else _vector(self.initial, self.size, 0.0, f"dof {self.name!r} initial")
+        )
+        if np.any(initial < lower) or np.any(initial > upper):
+            raise InvalidInputError(
+                f"ManipulationDof {self.name!r}: initial {initial} outside [{lower}, {upper}]"
+            )
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+        object.__setattr__(self, "initial", initial)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A named quantity measured each cycle, e.g. a box pose (x, y, z, yaw).
+
+    Attributes:
+        name: identifier, read in expressions with ``symbols.param(name)``.
+        size: number of entries.
+        description: what the entries mean, with units (shown in error messages).
+    """
+
+    name: str
+    size: int
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "Parameter")
+        if not isinstance(self.size, int) or self.size < 1:
+            raise InvalidInputError(f"Parameter {self.name!r}: size must be ≥ 1")
+
+
+@dataclass(frozen=True)
+class Phase:
+    """Phase k of a sequence: waypoint constraints φ̂_k and running constraints φ̄_k.
+
+    Attributes:
+        name: identifier used in reports (e.g. ``"pre_push"``).
+        waypoint: constraints on x_k (at least one row is required).
+        running: constraints while moving from x_{k-1} to x_k.
+    """
+
+    name: str
+    waypoint: Sequence[Constraint]
+    running: Sequence[Constraint] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "Phase")
+        waypoint = check_unique(self.waypoint, f"phase {self.name!r} waypoint")
+        running = check_unique(self.running, f"phase {self.name!r} running")
+        if not waypoint:
+            raise InvalidInputError(f"phase {self.name!r} has no waypoint constraint")
+        object.__setattr__(self, "waypoint", waypoint)
+        object.__setattr__(self, "running", running)
+
+
+class Symbols:
+    """The symbols of one configuration, handed to constraint expression factories.
+
+    Attributes:
+        q: robot dofs (nq,) (SX column).
+        where: description used in error messages.
+    """
+
+    def __init__(
+        self,
+        problem: SequenceProblem,
+        q: ca.SX,
+        dofs: ca.SX,
+        parameters: ca.SX,
+        *,
+        previous: Symbols | None = None,
+        velocity: ca.SX | None = None,
+        where: str = "",
+    ) -> None:
+        self._problem = problem
+        self.q = q
+        self._dofs = problem.split_dofs(dofs)
+        self._parameters = problem.split_parameters(parameters)
+        self._previous = previous
+        self._velocity = velocity
+        self.where = where
+        self._poses: dict[str, tuple[ca.SX, ca.SX]] = {}
+
+    @property
+    def kinematics(self) -> Kinematics:
+        return self._problem.kinematics
+
+    @property
+    def previous(self) -> Symbols:
+        """Symbols of x_{k-1} (running constraints in the waypoints problem only)."""
+        if self._previous is None:
+            raise InvalidInputError(
+                f"{self.where}: the previous configuration is only available to running "
+                "constraints of the waypoints problem (use scope=Scope.WAYPOINTS)"
+            )
+        return self._previous
+
+    @property
+    def velocity(self) -> ca.SX:
+        """Robot velocity q̇ (running constraints in the short-path problem only)."""
+        if self._velocity is None:
+            raise InvalidInputError(
+                f"{self.where}: the velocity is only available to running constraints of "
+                "the short-path problem (use scope=Scope.SHORT_PATH)"
+            )
+        return self._velocity
+
+    def dof(self, name: str) -> ca.SX:
+        """Manipulation dof block ``name`` (size,)."""
+        if name not in self._dofs:
+            raise InvalidInputError(
+                f"unknown manipulation dof {name!r}; valid: {sorted(self._dofs)}"
+            )
+        return self._dofs[name]
+
+    def param(self, name: str) -> ca.SX:
+        """Measured parameter ``name`` (size,)."""
+        if name not in self._parameters:
+            raise InvalidInputError(
+                f"unknown parameter {name!r}; valid: {sorted(self._parameters)}"
+            )
+        return self._parameters[name]
+
+    def frame_pose(self, frame: str) -> tuple[ca.SX, ca.SX]:
+        """World position (3,) and rotation (3, 3) of a kinematics frame."""
+        if frame not in self._poses:
+            try:
+                function = self.kinematics.frame_pose_function(frame)
+            except InvalidFrameError as error:
+                raise InvalidInputError(str(error)) from None
+            position, rotation = function(self.q)
+            self._poses[frame] = (position, rotation)
+        return self._poses[frame]
+
+    def frame_position(self, frame: str) -> ca.SX:
+        """World position (3,) of a kinematics frame [m]."""
+        return self.frame_pose(frame)[0]
+
+    def frame_rotation(self, frame: str) -> ca.SX:
+        """Rotation (3, 3) from the frame's axes to world axes."""
+        return self.frame_pose(frame)[1]
+
+
+@dataclass(frozen=True)
+class RowLabel:
+    """Where a constraint row comes from (for reports)."""
+
+    phase: int
+    phase_name: str
+    role: str  # "waypoint" or "running"
+    constraint: str
+    equality: bool
+    scale: float
+
+    def __str__(self) -> str:
+        return f"phase {self.phase} {self.role}: {self.constraint}"
+
+
+class SequenceProblem:
+    """A task: configuration space, parameters and K phases.
+
+    Args:
+        name: identifier (prefix of generated solvers).
+        kinematics: robot dofs and frames.
+        phases: the K phases in order.
+        dofs: manipulation dofs.
+        parameters: quantities measured each cycle.
+        home: home pose q_home (nq,) [default: ``kinematics.neutral()``].
+        joint_limit_margin: distance kept from joint limits [rad or m].
+        dof_guess: optional ``parameters -> {dof name: value}`` heuristic giving the
+            first guess of manipulation dofs from the measured scene (e.g. a push
+            direction from the box to the target); used on cold starts and re-seeds.
+
+    Raises:
+        InvalidInputError: duplicate names, an empty phase, wrong shapes, an unknown
+            frame, dof or parameter in an expression, or an expression that is not a
+            column; the message names the phase and constraint.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        kinematics: Kinematics,
+        phases: Sequence[Phase],
+        *,
+        dofs: Sequence[ManipulationDof] = (),
+        parameters: Sequence[Parameter] = (),
+        home: npt.ArrayLike | None = None,
+        joint_limit_margin: float = 0.0,
+        dof_guess: Callable[[Mapping[str, np.ndarray]], Mapping[str, Any]] | None = None,
+    ) -> None:
+        self.name = check_name(name, "Problem")
+        if dof_guess is not None and not callable(dof_guess):
+            raise InvalidInputError(f"dof_guess must be callable, got {dof_guess!r}")
+        self._dof_guess = dof_guess
+        if not isinstance(kinematics, Kinematics):
+            raise InvalidInputError(f"kinematics must be a Kinematics, got {kinematics!r}")
+        self.kinematics = kinematics
+        self.phases = tuple(phases)
+        if not self.phases:
+            raise InvalidInputError("a problem needs at least one phase")
+        for phase in self.phases:
+            if not isinstance(phase, Phase):
+                raise InvalidInputError(f"phases must be Phase objects, got {phase!r}")
+        self.dofs = tuple(dofs)
+        self.parameters = tuple(parameters)
+        for what, items in (
+            ("phase", self.phases),
+            ("manipulation dof", self.dofs),
+            ("parameter", self.parameters),
+        ):
+            names = [item.name for item in items]
+            duplicates = sorted({n for n in names if names.count(n) > 1})
+            if duplicates:
+                raise InvalidInputError(f"duplicate {what} names: {duplicates}")
+        self.nq = kinematics.nq
+        self.home = (
+            _vector(home, self.nq, 0.0, "home") if home is not None else kinematics.neutral()
+        )
+        if not np.all(np.isfinite(self.home)):
+            raise InvalidInputError(f"home must be finite, got {self.home}")
+        if not (math.isfinite(joint_limit_margin) and joint_limit_margin >= 0):
+            raise InvalidInputError(f"joint_limit_margin must be ≥ 0, got {joint_limit_margin}")
+        self.q_lower = kinematics.lower_limits + joint_limit_margin
+        self.q_upper = kinematics.upper_limits - joint_limit_margin
+        if np.any(self.q_lower > self.q_upper):
+            raise InvalidInputError(
+                f"joint_limit_margin={joint_limit_margin} leaves no room inside the joint limits"
+            )
+        self._dof_slices: dict[str, slice] = {}
+        offset = 0
+        for dof in self.dofs:
+            self._dof_slices[dof.name] = slice(offset, offset + dof.size)
+            offset += dof.size
+        self.ndof = offset
+        self._parameter_slices: dict[str, slice] = {}
+        offset = 0
+        for parameter in self.parameters:
+            self._parameter_slices[parameter.name] = slice(offset, offset + parameter.size)
+            offset += parameter.size
+        self.nparam = offset
+        self._functions: dict[tuple, tuple[ca.Function, tuple[RowLabel, ...]]] = {}
+        for k in range(1, self.num_phases + 1):  # build now: bad specifications fail early
+            self.waypoint_function(k)
+            self.running_function(k, Scope.WAYPOINTS)
+            self.running_function(k, Scope.SHORT_PATH)
+            self.running_function(k, Scope.MONITOR)
+
+    @property
+    def num_phases(self) -> int:
+        """K, the number of phases (and waypoints)."""
+        return len(self.phases)
+
+    @property
+    def dof_lower(self) -> np.ndarray:
+        return np.concatenate([d.lower for d in self.dofs]) if self.dofs else np.zeros(0)
+
+    @property
+    def dof_upper(self) -> np.ndarray:
+        return np.concatenate([d.upper for d in self.dofs]) if self.dofs else np.zeros(0)
+
+    @property
+    def dof_initial(self) -> np.ndarray:
+        return np.concatenate([d.initial for d in self.dofs]) if self.dofs else np.zeros(0)
+
+    @property
+    def shared_dof_mask(self) -> np.ndarray:
+        """Boolean (ndof,): entries that are one variable across all waypoints."""
+        if not self.dofs:
+            return np.zeros(0, dtype=bool)
+        return np.concatenate([np.full(d.size, d.shared) for d in self.dofs])
+
+    def dof_slice(self, name: str) -> slice:
+        """Entries of dof block ``name`` in the dofs vector."""
+        if name not in self._dof_slices:
+            raise InvalidInputError(
+                f"unknown manipulation dof {name!r}; valid: {sorted(self._dof_slices)}"
+            )
+        return self._dof_slices[name]
+
+    def split_dofs(self, dofs: Any) -> dict[str, Any]:
+        return {name: dofs[s] for name, s in self._dof_slices.items()}
+
+    def split_parameters(self, parameters: Any) -> dict[str, Any]:
+        return {name: parameters[s] for name, s in self._parameter_slices.items()}
+
+    def parameter_vector(self, values: Mapping[str, npt.ArrayLike]) -> np.ndarray:
+        """Pack measured parameters into one vector, checking names, shapes and finiteness.
+
+        Raises:
+            InvalidInputError: a missing or unknown name, a wrong size, NaN or inf.
+        """
+        if not isinstance(values, Mapping):
+            raise InvalidInputError(f"parameters must be a mapping name -> array, got {values!r}")
+        expected = {p.name for p in self.parameters}
+        missing = sorted(expected - set(values))
+        unknown = sorted(set(values) - expected)
+        if missing or unknown:
+            raise InvalidInputError(
+                f"{self.name}: parameters missing {missing}, unknown {unknown}; "
+                f"expected {sorted(expected)}"
+            )
+        vector = np.empty(self.nparam)
+        for parameter in self.parameters:
+            value = np.asarray(values[parameter.name], dtype=float).ravel()
+            if value.shape != (parameter.size,):
+                detail = f" ({parameter.description})" if parameter.description else ""
+                raise InvalidInputError(
+                    f"parameter {parameter.name!r}{detail} must have {parameter.size} entries, "
+                    f"got shape {np.shape(values[parameter.name])}"
+                )
+            if not np.all(np.isfinite(value)):
+                raise InvalidInputError(f"parameter {parameter.name!r} is not finite: {value}")
+            vector[self._parameter_slices[parameter.name]] = value
+        return vector
+
+    def guess_dofs(self, parameter_vector: np.ndarray) -> np.ndarray:
+        """First guess of the manipulation dofs for a scene, clipped to their bounds."""
+        if self._dof_guess is None:
+            return self.dof_initial
+        values = self._dof_guess(self.split_parameters(np.asarray(parameter_vector)))
+        return np.clip(self.dof_vector(values), self.dof_lower, self.dof_upper)
+
+    def check_configuration(self, q: npt.ArrayLike, what: str = "q") -> np.ndarray:
+        """Return q as a finite (nq,) array or raise naming ``what``."""
+        array = np.asarray(q, dtype=float)
+        if array.shape != (self.nq,):
+            raise InvalidInputError(f"{what} must have shape ({self.nq},), got {array.shape}")
+        if not np.all(np.isfinite(array)):
+            raise InvalidInputError(f"{what} is not finite: {array}")
+        return array
+
+    def dof_vector(self, values: Mapping[str, npt.ArrayLike] | npt.ArrayLike) -> np.ndarray:
+        """Pack manipulation dof values (a mapping name -> array, or a flat array)."""
+        if isinstance(values, Mapping):
+            vector = self.dof_initial.copy()
+            for name, value in values.items():
+                block = np.asarray(value, dtype=float).ravel()
+                s = self.dof_slice(name)
+                if block.size != s.stop - s.start:
+                    raise InvalidInputError(
+                        f"dof {name!r} must have {s.stop - s.start} entries, got {block.size}"
+                    )
+                vector[s] = block
+        else:
+            vector = np.asarray(values, dtype=float).ravel()
+            if vector.shape != (self.ndof,):
+                raise InvalidInputError(f"dofs must have {self.ndof} entries, got {vector.size}")
+        if not np.all(np.isfinite(vector)):
+            raise InvalidInputError(f"manipulation dofs are not finite: {vector}")
+        return vector
+
+    # -- transcription of the phases into named functions ---------------------------------
+
+    def _symbols(self, where: str, **extra) -> tuple[list[ca.SX], Symbols]:
+        q = ca.SX.sym("q", self.nq)
+        dofs = ca.SX.sym("dofs", self.ndof)
+        parameters = ca.SX.sym("parameters", self.nparam)
+        return [q, dofs, parameters], Symbols(self, q, dofs, parameters, where=where, **extra)
+
+    def _rows(
+        self, constraints: Sequence[Constraint], symbols: Symbols, k: int, role: str
+    ) -> tuple[ca.SX, tuple[RowLabel, ...]]:
+        blocks, labels = [], []
+        phase = self.phases[k - 1]
+        for constraint in constraints:
+            symbols.where = f"phase {k} ({phase.name}) {role}: {constraint.name}"
+            rows = constraint.rows(symbols)
+            blocks.append(rows)
+            label = RowLabel(
+                k, phase.name, role, constraint.name, constraint.is_equality, constraint.scale
+            )
+            labels.extend([label] * rows.numel())
+        return (ca.vertcat(*blocks) if blocks else ca.SX(0, 1)), tuple(labels)
+
+    def _check_phase(self, k: int) -> None:
+        if not (isinstance(k, int) and 1 <= k <= self.num_phases):
+            raise InvalidInputError(f"phase must be in 1..{self.num_phases}, got {k!r}")
+
+    def waypoint_function(self, k: int) -> ca.Function:
+        """φ̂_k as ``<name>_phase<k>_waypoint: (q, dofs, parameters) -> rows``, unscaled."""
+        return self._phase_function(k, "waypoint")[0]
+
+    def running_function(self, k: int, scope: Scope) -> ca.Function:
+        """φ̄_k rows transcribed for ``scope``, unscaled.
+
+        WAYPOINTS (rows imposed in the waypoints problem):
+        ``(q_previous, dofs_previous, q, dofs, parameters) -> rows``;
+        SHORT_PATH (rows imposed at each short-path step) and MONITOR (rows checked at
+        the measured state, every scope but WAYPOINTS):
+        ``(q, velocity, dofs, parameters) -> rows``.
+        """
+        if scope is Scope.BOTH:
+            raise InvalidInputError(
+                "running_function needs Scope.WAYPOINTS, Scope.SHORT_PATH or Scope.MONITOR"
+            )
+        return self._phase_function(k, f"running_{scope.value}")[0]
+
+    def row_labels(self, k: int, role: str) -> tuple[RowLabel, ...]:
+        """Labels of the rows of :meth:`waypoint_function` (``role="waypoint"``) or
+        :meth:`running_function` (``"running_<scope value>"``, e.g.
+        ``"running_monitor"``)."""
+        return self._phase_function(k, role)[1]
+
+    def _phase_function(self, k: int, role: str) -> tuple[ca.Function, tuple[RowLabel, ...]]:
+        self._check_phase(k)
+        key = (k, role)
+        if key in self._functions:
+            return self._functions[key]
+        phase = self.phases[k - 1]
+        stem = f"{self.name}_phase{k}_{role}"
+        if role == "waypoint":
+            inputs, symbols = self._symbols(stem)
+            rows, labels = self._rows(phase.waypoint, symbols, k, "waypoint")
+            if rows.numel() == 0:
+                raise InvalidInputError(
+                    f"phase {k} ({phase.name}) waypoint constraints have no rows"
+                )
+            names = ["q", "dofs", "parameters"]
+        elif role == "running_waypoints":
+            previous_inputs, previous = self._symbols(stem)
+            inputs, symbols = self._symbols(stem)
+            symbols._previous = previous
+            constraints = [c for c in phase.running if c.scope in (Scope.BOTH, Scope.WAYPOINTS)]
+            rows, labels = self._rows(constraints, symbols, k, "running")
+            inputs = previous_inputs[:2] + inputs[:2] + [inputs[2]]
+            # One parameter vector: the previous configuration's symbols read the same one.
+            rows = ca.substitute(rows, previous_inputs[2], inputs[4])
+            names = ["q_previous", "dofs_previous", "q", "dofs", "parameters"]
+        else:
+            velocity = ca.SX.sym("velocity", self.nq)
+            inputs, symbols = self._symbols(stem, velocity=velocity)
+            excluded = (
+                (Scope.WAYPOINTS,)
+                if role == "running_monitor"
+                else (Scope.WAYPOINTS, Scope.MONITOR)
+            )
+            constraints = [c for c in phase.running if c.scope not in excluded]
+            rows, labels = self._rows(constraints, symbols, k, "running")
+            inputs = [inputs[0], velocity, inputs[1], inputs[2]]
+            names = ["q", "velocity", "dofs", "parameters"]
+        function = ca.Function(stem, inputs, [rows], names, ["rows"], dict(FUNCTION_OPTIONS))
+        self._functions[key] = (function, labels)
+        return self._functions[key]
+
+    def violations(
+        self, k: int, role: str, rows: npt.ArrayLike
+    ) -> tuple[float, float, str | None, float]:
+        """Max equality and inequality violation of a phase's rows, and the worst row.
+
+        Returns:
+            ``(max_eq, max_ineq, worst_label, worst_value)``; label ``None`` if no rows.
+        """
+        labels = self.row_labels(k, role)
+        return row_violations(labels, rows)
+
+
+def row_violations(
+    labels: Sequence[RowLabel], rows: npt.ArrayLike
+) -> tuple[float, float, str | None, float]:
+    """Max equality (|φ|) and inequality (max(φ, 0)) violation and the worst row's label."""
+    rows = np.asarray(rows, dtype=float).ravel()
+    if rows.size == 0:
+        return 0.0, 0.0, None, 0.0
+    equality = np.array([label.equality for label in labels])
+    violation = np.where(equality, np.abs(rows), np.maximum(rows, 0.0))
+    violation = np.where(np.isfinite(violation), violation, np.inf)
+    worst = int(np.argmax(violation))
+    max_eq = float(violation[equality].max()) if equality.any() else 0.0
+    max_ineq = float(violation[~equality].max()) if (~equality).any() else 0.0
+    return max_eq, max_ineq, str(labels[worst]), float(violation[worst])

@@ -1,0 +1,456 @@
+r"""The waypoints sub-problem (paper eq. WaypointP), compiled and warm-started.
+
+For the current phase :math:`\kappa` and fixed timing, solve for the remaining
+waypoints :math:`x_{\kappa:K}`, :math:`x_k = (q_k, d_k)`:
+
+.. math::
+
+    \min_{x_{\kappa:K}} \sum_{k=\kappa}^{K} \|q_k - q_{k-1}\|^2
+        + w_h \|q_k - q_\text{home}\|^2 + w_d \|d_k - \bar d_k\|^2
+    \quad\text{s.t.}\quad \hat\phi_k(x_k) \le 0,\;
+        \bar\phi_k(x_{k-1}, x_k) \le 0,\; q_k \in [q_l, q_u],\; d_k \in [d_l, d_u],
+
+with :math:`x_{\kappa-1} = (q, d_{\kappa-1})` the measured robot configuration and the
+previous phase's manipulation dofs, and :math:`\bar d` the previous solution (a small
+proximal term that keeps undetermined manipulation dofs, e.g. a placement on a circle,
+temporally consistent). Shared manipulation dofs are one variable for all waypoints.
+
+One NLP is built per phase count :math:`K - \kappa + 1`; every measured quantity is a
+parameter, and the phase functions of :class:`~secmpc_casadi.problem.SequenceProblem`
+are called (not inlined), so the generated code holds each phase's kinematics once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import numpy.typing as npt
+
+from secmpc_casadi.constraints import Scope
+from secmpc_casadi.exceptions import InvalidOptionError
+from secmpc_casadi.nlp import NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
+
+
+def _default_solver() -> NlpSolverOptions:
+    return NlpSolverOptions(max_iterations=25, tolerance=1e-8, qp_max_iterations=100)
+
+
+def _default_cold_solver() -> NlpSolverOptions:
+    return NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=300, tolerance=1e-8)
+
+
+@dataclass(frozen=True)
+class WaypointsOptions:
+    """Options of the waypoints problem.
+
+    Attributes:
+        solver: NLP backend and caps of warm-started solves (generated SQP with the exact
+            Hessian: 2–5 iterations, about 1 ms, for the Panda tasks).
+        cold_solver: backend of cold starts (no feasible solution yet, or a re-seed)
+            and of the retry after a failed warm solve. IPOPT by default: ``qrqp`` fails
+            on the indefinite QPs far from a solution. A phase change is warm (from the
+            previous solution's tail). ``None`` uses ``solver`` for everything.
+        home_weight: w_h, weight of the home-pose regularization [1/rad²].
+        dof_proximal_weight: w_d, weight of the proximal term on manipulation dofs.
+        feasibility_tolerance: largest constraint violation (in the constraints' own
+            units) for which a solution counts as feasible.
+        reseed_after: consecutive failures after which the next solve starts from the
+            home pose instead of the last iterate (as the reference implementation).
+    """
+
+    solver: NlpSolverOptions = field(default_factory=_default_solver)
+    cold_solver: NlpSolverOptions | None = field(default_factory=_default_cold_solver)
+    home_weight: float = 1e-2
+    dof_proximal_weight: float = 1e-3
+    feasibility_tolerance: float = 1e-4
+    reseed_after: int = 3
+
+    def __post_init__(self) -> None:
+        for name in ("home_weight", "dof_proximal_weight"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InvalidOptionError(f"{name} must be finite and ≥ 0, got {value!r}")
+        if not (math.isfinite(self.feasibility_tolerance) and self.feasibility_tolerance > 0):
+            raise InvalidOptionError(
+                f"feasibility_tolerance must be positive, got {self.feasibility_tolerance!r}"
+            )
+        if not isinstance(self.reseed_after, int) or self.reseed_after < 1:
+            raise InvalidOptionError(f"reseed_after must be ≥ 1, got {self.reseed_after!r}")
+
+
+@dataclass(frozen=True)
+class WaypointsResult:
+    """Waypoints x_{κ:K} of one solve.
+
+    Attributes:
+        phase: κ, the first phase solved for (1-based).
+        q: robot dofs of the waypoints, shape (K − κ + 1, nq).
+        dofs: manipulation dofs of the waypoints, shape (K − κ + 1, ndof).
+        feasible: all constraints hold within the feasibility tolerance.
+        max_eq_violation, max_ineq_violation: worst |φ| of equalities and max(φ, 0) of
+            inequalities, in the constraints' units (bounds included in ``ineq``).
+        worst_constraint: label of the worst row, e.g. ``"phase 3 waypoint: touch"``
+            (``None`` when nothing is violated).
+        worst_violation: its violation.
+        status: solver status of this call.
+        iterations: SQP iterations of this call.
+        solve_ms: solver time [ms].
+        fallback: the returned waypoints are the last feasible ones, not this call's.
+        reseeded: this call started from the home pose after repeated failures.
+        cold: this call used ``cold_solver`` (cold start, re-seed or retry).
+        solved_q, solved_dofs: this call's iterate (equal to ``q``/``dofs`` unless
+            ``fallback``).
+    """
+
+    phase: int
+    q: np.ndarray
+    dofs: np.ndarray
+    feasible: bool
+    max_eq_violation: float
+    max_ineq_violation: float
+    worst_constraint: str | None
+    worst_violation: float
+    status: SolverStatus
+    iterations: int
+    solve_ms: float
+    fallback: bool = False
+    reseeded: bool = False
+    cold: bool = False
+    solved_q: np.ndarray | None = None
+    solved_dofs: np.ndarray | None = None
+
+    def dof(self, problem: SequenceProblem, name: str) -> np.ndarray:
+        """Values of dof block ``name``, shape (K − κ + 1, size)."""
+        return self.dofs[:, problem.dof_slice(name)]
+
+    def summary(self) -> str:
+        verdict = "feasible" if self.feasible else "INFEASIBLE"
+        worst = f", worst {self.worst_constraint}: {self.worst_violation:.3g}"
+        return (
+            f"{verdict} ({self.status.value}, {self.iterations} it, {self.solve_ms:.2f} ms), "
+            f"max eq {self.max_eq_violation:.2e}, max ineq {self.max_ineq_violation:.2e}"
+            + (worst if self.worst_constraint else "")
+        )
+
+
+class WaypointsNlp:
+    """The transcribed NLP for phases κ..K (built once, solved many times)."""
+
+    def __init__(self, problem: SequenceProblem, phase: int, options: WaypointsOptions) -> None:
+        self.problem = problem
+        self.phase = phase
+        count = problem.num_phases - phase + 1
+        self.count = count
+        nq, ndof = problem.nq, problem.ndof
+        shared = problem.shared_dof_mask
+        self._shared = np.flatnonzero(shared)
+        self._local = np.flatnonzero(~shared)
+        n_shared, n_local = self._shared.size, self._local.size
+
+        q = ca.MX.sym("q", nq, count)
+        shared_dofs = ca.MX.sym("shared_dofs", n_shared)
+        local_dofs = ca.MX.sym("local_dofs", n_local, count)
+        q_start = ca.MX.sym("q_start", nq)
+        dofs_start = ca.MX.sym("dofs_start", ndof)
+        home = ca.MX.sym("home", nq)
+        dofs_reference = ca.MX.sym("dofs_reference", ndof, count)
+        parameters = ca.MX.sym("parameters", problem.nparam)
+
+        def dofs_of(j: int) -> ca.MX:
+            entries = [None] * ndof
+            for i, index in enumerate(self._shared):
+                entries[index] = shared_dofs[i]
+            for i, index in enumerate(self._local):
+                entries[index] = local_dofs[i, j]
+            return ca.vertcat(*entries) if ndof else ca.MX(0, 1)
+
+        rows, scales, labels = [], [], []
+        cost = 0
+        previous_q, previous_dofs = q_start, dofs_start
+        for j in range(count):
+            k = phase + j
+            dofs_k = dofs_of(j)
+            step = q[:, j] - previous_q
+            cost += ca.sumsqr(step) + options.home_weight * ca.sumsqr(q[:, j] - home)
+            cost += options.dof_proximal_weight * ca.sumsqr(dofs_k - dofs_reference[:, j])
+            blocks = (
+                (
+                    problem.waypoint_function(k),
+                    [q[:, j], dofs_k, parameters],
+                    problem.row_labels(k, "waypoint"),
+                ),
+                (
+                    problem.running_function(k, Scope.WAYPOINTS),
+                    [previous_q, previous_dofs, q[:, j], dofs_k, parameters],
+                    problem.row_labels(k, "running_waypoints"),
+                ),
+            )
+            for function, arguments, block_labels in blocks:
+                if not block_labels:
+                    continue
+                rows.append(function(*arguments))
+                scales.extend(label.scale for label in block_labels)
+                labels.extend(block_labels)
+            previous_q, previous_dofs = q[:, j], dofs_k
+        self.labels: tuple[RowLabel, ...] = tuple(labels)
+        self._scales = np.array(scales)
+        g = ca.vertcat(*rows) * ca.DM(self._scales) if rows else ca.MX(0, 1)
+        equality = np.array([label.equality for label in labels], dtype=bool)
+        self.lbg = np.where(equality, 0.0, -np.inf)
+        self.ubg = np.zeros(len(labels))
+
+        z = ca.vertcat(ca.vec(q), shared_dofs, ca.vec(local_dofs))
+        p = ca.vertcat(q_start, dofs_start, home, ca.vec(dofs_reference), parameters)
+        self.lbx = np.concatenate(
+            [
+                np.tile(problem.q_lower, count),
+                problem.dof_lower[self._shared],
+                np.tile(problem.dof_lower[self._local], count),
+            ]
+        )
+        self.ubx = np.concatenate(
+            [
+                np.tile(problem.q_upper, count),
+                problem.dof_upper[self._shared],
+                np.tile(problem.dof_upper[self._local], count),
+            ]
+        )
+        self.name = f"{problem.name}_waypoints_{count}"
+        self._transcription = (z, p, cost, g)
+        self._solvers: dict[NlpSolverOptions, NlpSolver] = {}
+        self.solver(options.solver)
+        self.lam_x = np.zeros(z.numel())
+        self.lam_g = np.zeros(g.numel())
+
+    def solver(self, options: NlpSolverOptions) -> NlpSolver:
+        """The NLP solver for ``options``, built (and compiled) on first use."""
+        if options not in self._solvers:
+            self._solvers[options] = NlpSolver(self.name, *self._transcription, options)
+        return self._solvers[options]
+
+    def pack(self, q: np.ndarray, dofs: np.ndarray) -> np.ndarray:
+        """Decision vector from waypoints q (count, nq) and dofs (count, ndof)."""
+        return np.concatenate([q.ravel(), dofs[0, self._shared], dofs[:, self._local].ravel()])
+
+    def unpack(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        nq, count = self.problem.nq, self.count
+        q = z[: nq * count].reshape(count, nq)
+        rest = z[nq * count :]
+        dofs = np.zeros((count, self.problem.ndof))
+        dofs[:, self._shared] = rest[: self._shared.size]
+        dofs[:, self._local] = rest[self._shared.size :].reshape(count, self._local.size)
+        return q, dofs
+
+    def solve(
+        self,
+        q_guess: np.ndarray,
+        dofs_guess: np.ndarray,
+        q_start: np.ndarray,
+        dofs_start: np.ndarray,
+        home: np.ndarray,
+        parameters: np.ndarray,
+        warm_multipliers: bool,
+        options: NlpSolverOptions,
+    ) -> NlpResult:
+        p = np.concatenate([q_start, dofs_start, home, dofs_guess.ravel(), parameters])
+        z0 = np.clip(self.pack(q_guess, dofs_guess), self.lbx, self.ubx)
+        result = self.solver(options).solve(
+            z0,
+            p,
+            self.lbx,
+            self.ubx,
+            self.lbg,
+            self.ubg,
+            self.lam_x if warm_multipliers else None,
+            self.lam_g if warm_multipliers else None,
+        )
+        if np.all(np.isfinite(result.lam_x)) and np.all(np.isfinite(result.lam_g)):
+            self.lam_x, self.lam_g = result.lam_x, result.lam_g
+        return result
+
+    def violations(self, result: NlpResult) -> tuple[float, float, str | None, float]:
+        """Unscaled violations of the constraint rows and the bounds of ``result``."""
+        rows = np.asarray(result.g, dtype=float).ravel() / np.where(
+            self._scales.size, self._scales, 1.0
+        )
+        max_eq, max_ineq, worst, worst_value = row_violations(self.labels, rows)
+        x = np.asarray(result.x, dtype=float)
+        bound = np.maximum(np.maximum(self.lbx - x, x - self.ubx), 0.0)
+        bound = np.where(np.isfinite(bound), bound, np.inf)
+        if bound.size and bound.max() > max_ineq:
+            max_ineq = float(bound.max())
+            if max_ineq > worst_value:
+                worst, worst_value = "bounds (joint or dof limits)", max_ineq
+        return max_eq, max_ineq, worst, worst_value
+
+
+class WaypointsSolver:
+    """Warm-started waypoints problem over the phases of a sequence.
+
+    The solver keeps the last waypoints of every phase, so when the phase advances the
+    warm start of x_{κ:K} is the previous solution's tail (and backtracking reuses the
+    previous solution of the re-entered phase).
+
+    Args:
+        problem: the task.
+        options: costs, tolerances and solver settings.
+    """
+
+    def __init__(self, problem: SequenceProblem, options: WaypointsOptions | None = None):
+        self.problem = problem
+        self.options = options or WaypointsOptions()
+        self._nlps: dict[int, WaypointsNlp] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all warm starts: every waypoint starts at the home pose."""
+        K = self.problem.num_phases
+        self._q = np.tile(self.problem.home, (K, 1))
+        self._dofs = np.tile(self.problem.dof_initial, (K, 1))
+        self._feasible: dict[int, WaypointsResult] = {}
+        self._failures = 0
+        self._warm_multipliers = False
+        self._cold = True
+
+    def nlp(self, phase: int) -> WaypointsNlp:
+        """The NLP for phases κ..K, built (and compiled) on first use."""
+        self.problem._check_phase(phase)
+        if phase not in self._nlps:
+            self._nlps[phase] = WaypointsNlp(self.problem, phase, self.options)
+        return self._nlps[phase]
+
+    def prepare(self) -> None:
+        """Build every phase count now, so no cycle pays for compilation."""
+        for phase in range(1, self.problem.num_phases + 1):
+            nlp = self.nlp(phase)
+            if self.options.cold_solver is not None:
+                nlp.solver(self.options.cold_solver)
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """Current warm start of all K waypoints' robot dofs, (K, nq)."""
+        return self._q.copy()
+
+    @property
+    def waypoint_dofs(self) -> np.ndarray:
+        """Current warm start of all K waypoints' manipulation dofs, (K, ndof)."""
+        return self._dofs.copy()
+
+    def seed(self, q: npt.ArrayLike | None = None, dofs: npt.ArrayLike | None = None) -> None:
+        """Set the warm start of all waypoints (e.g. from an offline solution)."""
+        if q is not None:
+            q = np.asarray(q, dtype=float)
+            if q.shape != self._q.shape:
+                raise InvalidOptionError(f"seed q must have shape {self._q.shape}, got {q.shape}")
+            self._q = q.copy()
+        if dofs is not None:
+            dofs = np.asarray(dofs, dtype=float)
+            if dofs.shape != self._dofs.shape:
+                raise InvalidOptionError(
+                    f"seed dofs must have shape {self._dofs.shape}, got {dofs.shape}"
+                )
+            self._dofs = dofs.copy()
+
+    def solve(
+        self,
+        phase: int,
+        q: npt.ArrayLike,
+        parameters: Mapping[str, npt.ArrayLike],
+        *,
+        home: npt.ArrayLike | None = None,
+        dofs_start: npt.ArrayLike | None = None,
+    ) -> WaypointsResult:
+        """Solve for x_{κ:K} from the measured configuration.
+
+        Args:
+            phase: κ (1-based).
+            q: measured robot configuration, the fixed x_{κ−1} robot part.
+            parameters: measured parameters by name.
+            home: home pose (default: the problem's).
+            dofs_start: manipulation dofs of x_{κ−1} (default: the stored waypoint
+                κ−1, or the dofs' initial values for κ = 1).
+
+        Raises:
+            InvalidInputError: wrong shapes, NaN/inf or unknown names, before any solve.
+        """
+        problem = self.problem
+        problem._check_phase(phase)
+        q = problem.check_configuration(q, "measured q")
+        parameter_vector = problem.parameter_vector(parameters)
+        home = problem.home if home is None else problem.check_configuration(home, "home")
+        rows = slice(phase - 1, None)
+        reseeded = self._failures >= self.options.reseed_after
+        if self._cold or reseeded:
+            self._dofs[:] = problem.guess_dofs(parameter_vector)
+            self._cold = False
+        if reseeded:
+            self._q[rows] = home
+            self._failures = 0
+        if dofs_start is None:
+            dofs_start = self._dofs[phase - 2] if phase > 1 else self._dofs[0]
+        else:
+            dofs_start = problem.dof_vector(dofs_start)
+        nlp = self.nlp(phase)
+        arguments = (q, dofs_start, home, parameter_vector)
+        cold_solver = self.options.cold_solver
+        use_cold = cold_solver is not None and (reseeded or not self._feasible)
+        options = cold_solver if use_cold else self.options.solver
+        guess = (self._q[rows].copy(), self._dofs[rows].copy())
+        result = nlp.solve(*guess, *arguments, self._warm_multipliers and not use_cold, options)
+        iterations, solve_ms = result.iterations, result.solve_ms
+        verdict = self._verdict(nlp, result)
+        if not verdict[0] and cold_solver is not None and not use_cold:
+            use_cold = True
+            result = nlp.solve(*guess, *arguments, False, cold_solver)
+            iterations, solve_ms = iterations + result.iterations, solve_ms + result.solve_ms
+            verdict = self._verdict(nlp, result)
+        feasible, max_eq, max_ineq, worst, worst_value = verdict
+        solved_q, solved_dofs = nlp.unpack(np.asarray(result.x, dtype=float))
+        if np.all(np.isfinite(result.x)):
+            self._q[rows], self._dofs[rows] = solved_q, solved_dofs
+        self._warm_multipliers = feasible and not use_cold  # IPOPT multipliers upset qrqp
+        outcome = WaypointsResult(
+            phase,
+            solved_q,
+            solved_dofs,
+            feasible,
+            max_eq,
+            max_ineq,
+            worst,
+            worst_value,
+            result.status,
+            iterations,
+            solve_ms,
+            reseeded=reseeded,
+            cold=use_cold,
+            solved_q=solved_q,
+            solved_dofs=solved_dofs,
+        )
+        if feasible:
+            self._failures = 0
+            self._feasible[phase] = outcome
+            return outcome
+        self._failures += 1
+        last = self._feasible.get(phase)
+        if last is None:
+            return outcome
+        return dataclasses.replace(outcome, q=last.q, dofs=last.dofs, fallback=True)
+
+    def _verdict(self, nlp: WaypointsNlp, result: NlpResult):
+        """(feasible, max_eq, max_ineq, worst label or None, worst value)."""
+        max_eq, max_ineq, worst, worst_value = nlp.violations(result)
+        tolerance = self.options.feasibility_tolerance
+        finite = bool(np.all(np.isfinite(result.x)))
+        feasible = finite and max(max_eq, max_ineq) <= tolerance
+        if not finite:
+            worst, worst_value = "solver returned NaN", math.inf
+        elif worst_value <= tolerance:
+            worst = None
+        return feasible, max_eq, max_ineq, worst, worst_value

@@ -1,0 +1,229 @@
+"""The waypoints solver on the pushing and pick-and-place tasks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from problems import pick_place, pushing
+from secmpc_casadi import cli
+from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.features import geometry
+from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.waypoints import WaypointsOptions, WaypointsSolver
+
+SEEDS = (0, 1, 2, 3)
+
+
+@pytest.fixture(scope="module")
+def push_problem():
+    return pushing.build()
+
+
+@pytest.fixture(scope="module")
+def pick_problem():
+    return pick_place.build()
+
+
+@pytest.fixture(scope="module")
+def push_solver(push_problem):
+    return WaypointsSolver(push_problem)
+
+
+@pytest.fixture(scope="module")
+def pick_solver(pick_problem):
+    return WaypointsSolver(pick_problem)
+
+
+def _box_distance(point, box, half):
+    """Numeric signed distance of a point to a yawed box (independent of the feature)."""
+    rotation = np.asarray(geometry.yaw_rotation(box[3]))
+    local = np.abs(rotation.T @ (np.asarray(point) - box[:3])) - half
+    return np.linalg.norm(np.maximum(local, 0)) + min(local.max(), 0)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_pushing_waypoints_feasible_and_geometric(push_problem, push_solver, seed):
+    scene = pushing.PushingScene()
+    parameters = pushing.sample_parameters(np.random.default_rng(seed))
+    push_solver.reset()
+    result = push_solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
+    assert result.feasible, result.summary()
+    assert result.worst_constraint is None
+    assert max(result.max_eq_violation, result.max_ineq_violation) <= 1e-4
+    kinematics = push_problem.kinematics
+    tips = np.array([kinematics.frame_position("stick_tip", q) for q in result.q])
+    placement = result.dof(push_problem, "placement")
+    assert np.allclose(placement, placement[0])  # one shared variable
+    px, py, theta = placement[0]
+    direction = np.array([np.cos(theta), np.sin(theta)])
+    red, green = parameters["red_box"], parameters["green_box"]
+    h = scene.contact_offset
+    contact = red[:2] - h * direction
+    np.testing.assert_allclose(tips[2], [*contact, scene.push_height], atol=1e-6)
+    np.testing.assert_allclose(
+        tips[1], [*(contact - scene.pre_push_distance * direction), scene.push_height], atol=1e-6
+    )
+    np.testing.assert_allclose(tips[0][2], scene.push_height + scene.approach_height, atol=1e-6)
+    np.testing.assert_allclose(tips[3][:2], [px, py] - h * direction, atol=1e-6)
+    touch = _box_distance([px, py, scene.red_half], green, scene.green_half)
+    assert touch == pytest.approx(scene.red_half, abs=1e-6)
+    # The placement is straight ahead of the red box along the push direction.
+    offset = np.array([px, py]) - red[:2]
+    assert offset @ direction > 0
+    assert abs(offset[0] * direction[1] - offset[1] * direction[0]) < 1e-6
+    assert np.all(result.q >= push_problem.q_lower - 1e-9)
+    assert np.all(result.q <= push_problem.q_upper + 1e-9)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_pick_place_waypoints_feasible_with_constant_grasp(pick_problem, pick_solver, seed):
+    scene = pick_place.PickPlaceScene()
+    parameters = pick_place.sample_parameters(np.random.default_rng(seed))
+    pick_solver.reset()
+    result = pick_solver.solve(1, pick_place.INITIAL_CONFIGURATION, parameters)
+    assert result.feasible, result.summary()
+    grasp = result.dof(pick_problem, "grasp")
+    np.testing.assert_allclose(grasp[2], grasp[1], atol=1e-8)
+    np.testing.assert_allclose(grasp[3], grasp[1], atol=1e-8)
+    kinematics = pick_problem.kinematics
+    held = []
+    for q, g in zip(result.q, grasp, strict=True):
+        position, rotation = kinematics.frame_pose(pick_place.TCP, q)
+        held.append(position + rotation @ g)
+        np.testing.assert_allclose(rotation[:2, 2], 0.0, atol=1e-6)  # pointing down
+    np.testing.assert_allclose(held[1], parameters["red_box"][:3], atol=1e-6)
+    on_green = parameters["green_box"][:3] + [0, 0, scene.green_half + scene.red_half]
+    np.testing.assert_allclose(held[3], on_green, atol=1e-6)
+
+
+def test_warm_solves_reach_the_cold_solution_fixed_point(push_solver):
+    """The proximal term on the placement moves the optimum toward the previous
+    solution, so the warm solve differs from the cold one by O(w_d); repeated warm solves
+    then stay put (a fixed point), with at most one iteration."""
+    parameters = pushing.sample_parameters(np.random.default_rng(7))
+    push_solver.reset()
+    cold = push_solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
+    assert cold.cold and cold.feasible
+    warm = push_solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
+    assert not warm.cold
+    assert warm.status is SolverStatus.SOLVED
+    np.testing.assert_allclose(warm.q, cold.q, atol=1e-3)
+    again = push_solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
+    assert again.iterations <= 1
+    np.testing.assert_allclose(again.q, warm.q, atol=1e-5)
+
+
+def test_warm_solves_track_a_moving_box(push_solver):
+    rng = np.random.default_rng(11)
+    parameters = pushing.sample_parameters(rng)
+    push_solver.reset()
+    push_solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
+    for _ in range(5):
+        parameters["red_box"][:2] += rng.normal(0.0, 0.003, 2)
+        result = push_solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
+        assert result.feasible and not result.cold, result.summary()
+        assert result.iterations <= 10
+
+
+def test_phase_progression_shifts_the_warm_start(pick_problem, pick_solver):
+    parameters = pick_place.sample_parameters(np.random.default_rng(5))
+    pick_solver.reset()
+    first = pick_solver.solve(1, pick_place.INITIAL_CONFIGURATION, parameters)
+    assert first.feasible
+    # The robot reached waypoint 1: phase 2 starts there and keeps the tail.
+    second = pick_solver.solve(2, first.q[0], parameters)
+    assert second.feasible and not second.cold and second.phase == 2
+    assert second.q.shape == (3, pick_problem.nq)
+    np.testing.assert_allclose(second.q, first.q[1:], atol=1e-3)
+    third = pick_solver.solve(3, second.q[0], parameters)
+    assert third.feasible
+    # The grasp of the passed waypoint 2 is the start of the constancy chain.
+    np.testing.assert_allclose(
+        third.dof(pick_problem, "grasp")[0], second.dof(pick_problem, "grasp")[0], atol=1e-8
+    )
+
+
+def test_infeasible_scene_falls_back_then_reseeds(push_problem):
+    solver = WaypointsSolver(push_problem, WaypointsOptions(reseed_after=2))
+    parameters = pushing.sample_parameters(np.random.default_rng(0))
+    good = solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
+    assert good.feasible
+    unreachable = {**parameters, "green_box": np.array([3.0, 0.0, 0.05, 0.0])}
+    failed = solver.solve(1, pushing.INITIAL_CONFIGURATION, unreachable)
+    assert not failed.feasible and failed.fallback
+    np.testing.assert_array_equal(failed.q, good.q)
+    assert failed.worst_constraint is not None and failed.worst_constraint.startswith(
+        ("phase", "bounds")
+    )
+    assert failed.worst_violation > 1e-2
+    assert np.all(np.isfinite(failed.q))
+    second = solver.solve(1, pushing.INITIAL_CONFIGURATION, unreachable)
+    assert second.fallback and not second.reseeded
+    third = solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
+    assert third.reseeded and third.cold
+    assert third.feasible
+
+
+def test_ipopt_backend_is_selectable(push_problem):
+    ipopt = NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=300)
+    solver = WaypointsSolver(push_problem, WaypointsOptions(solver=ipopt, cold_solver=None))
+    result = solver.solve(
+        1, pushing.INITIAL_CONFIGURATION, pushing.sample_parameters(np.random.default_rng(2))
+    )
+    assert result.feasible, result.summary()
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (lambda p, q: ({**p, "red_box": [np.nan, 0, 0, 0]}, q), "red_box.*not finite"),
+        (lambda p, q: ({**p, "red_box": [0, 0, 0]}, q), "red_box.*4 entries"),
+        (lambda p, q: ({"red_box": p["red_box"]}, q), "missing \\['green_box'\\]"),
+        (lambda p, q: ({**p, "blue_box": [0, 0, 0, 0]}, q), "unknown \\['blue_box'\\]"),
+        (lambda p, q: (p, q[:6]), "measured q must have shape \\(7,\\)"),
+        (lambda p, q: (p, np.full(7, np.inf)), "measured q is not finite"),
+    ],
+)
+def test_bad_measurements_raise_before_solving(push_problem, change, match):
+    solver = WaypointsSolver(push_problem)
+    parameters, q = change(
+        pushing.sample_parameters(np.random.default_rng(0)), pushing.INITIAL_CONFIGURATION.copy()
+    )
+    with pytest.raises(InvalidInputError, match=match):
+        solver.solve(1, q, parameters)
+    assert not solver._nlps  # nothing was built
+
+
+def test_phase_out_of_range(push_problem):
+    with pytest.raises(InvalidInputError, match="phase must be in 1..4"):
+        WaypointsSolver(push_problem).solve(5, pushing.INITIAL_CONFIGURATION, {})
+
+
+def test_cli_waypoints_contract(tmp_path, capsys):
+    out = tmp_path / "w.json"
+    code = cli.main(["waypoints", "pick_place", "--seed", "3", "--json", str(out)])
+    assert code == 0
+    report = json.loads(out.read_text())
+    for key in (
+        "feasible",
+        "max_eq_violation",
+        "max_ineq_violation",
+        "worst_constraint",
+        "solve_ms",
+        "waypoints",
+    ):
+        assert key in report
+    assert report["feasible"] is True
+    assert report["worst_constraint"] is None
+    assert [w["name"] for w in report["waypoints"]] == ["pre_grasp", "grasp", "pre_place", "place"]
+    assert len(report["waypoints"][0]["q"]) == 7
+    assert "feasible" in capsys.readouterr().out
+
+
+def test_cli_waypoints_unknown_task():
+    with pytest.raises(SystemExit):
+        cli.main(["waypoints", "juggling"])
