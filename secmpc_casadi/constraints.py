@@ -101,8 +101,14 @@ class Constraint:
                 f"Constraint {self.name!r}: expression must be callable(symbols), "
                 f"got {self.expression!r}"
             )
-        if not (isinstance(self.scale, int | float) and math.isfinite(self.scale)):
-            raise InvalidInputError(f"Constraint {self.name!r}: scale must be finite")
+        if isinstance(self.scale, bool) or not isinstance(self.scale, int | float):
+            raise InvalidInputError(
+                f"Constraint {self.name!r}: scale must be a number, got {self.scale!r}"
+            )
+        if not math.isfinite(self.scale):
+            raise InvalidInputError(
+                f"Constraint {self.name!r}: scale must be finite, got {self.scale!r}"
+            )
         if self.scale <= 0:
             raise InvalidInputError(
                 f"Constraint {self.name!r}: scale must be positive, got {self.scale!r}"

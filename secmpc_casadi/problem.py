@@ -38,7 +38,10 @@ from secmpc_casadi.kinematics import FUNCTION_OPTIONS, Kinematics
 def _vector(value: npt.ArrayLike | None, size: int, default: float, what: str) -> np.ndarray:
     if value is None:
         return np.full(size, default)
-    array = np.asarray(value, dtype=float)
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{what} must be numbers, got {value!r}") from None
     if array.ndim == 0:
         array = np.full(size, float(array))
     if array.shape != (size,):
@@ -79,13 +82,21 @@ class ManipulationDof:
             raise InvalidInputError(
                 f"ManipulationDof {self.name!r}: lower {lower} exceeds upper {upper}"
             )
-        midpoint = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
+        if np.any(lower == math.inf) or np.any(upper == -math.inf):
+            raise InvalidInputError(
+                f"ManipulationDof {self.name!r}: bounds [{lower}, {upper}] leave no finite value"
+            )
+        finite = np.isfinite(lower) & np.isfinite(upper)
+        midpoint = np.zeros(self.size)
+        midpoint[finite] = 0.5 * (lower[finite] + upper[finite])
         midpoint = np.clip(midpoint, lower, upper)
         initial = (
             midpoint
             if self.initial is None
             else _vector(self.initial, self.size, 0.0, f"dof {self.name!r} initial")
         )
+        if not np.all(np.isfinite(initial)):
+            raise InvalidInputError(f"ManipulationDof {self.name!r}: initial {initial} not finite")
         if np.any(initial < lower) or np.any(initial > upper):
             raise InvalidInputError(
                 f"ManipulationDof {self.name!r}: initial {initial} outside [{lower}, {upper}]"
@@ -388,7 +399,12 @@ class SequenceProblem:
             )
         vector = np.empty(self.nparam)
         for parameter in self.parameters:
-            value = np.asarray(values[parameter.name], dtype=float).ravel()
+            try:
+                value = np.asarray(values[parameter.name], dtype=float).ravel()
+            except (TypeError, ValueError):
+                raise InvalidInputError(
+                    f"parameter {parameter.name!r} must be numbers, got {values[parameter.name]!r}"
+                ) from None
             if value.shape != (parameter.size,):
                 detail = f" ({parameter.description})" if parameter.description else ""
                 raise InvalidInputError(
@@ -421,7 +437,12 @@ class SequenceProblem:
         if isinstance(values, Mapping):
             vector = self.dof_initial.copy()
             for name, value in values.items():
-                block = np.asarray(value, dtype=float).ravel()
+                try:
+                    block = np.asarray(value, dtype=float).ravel()
+                except (TypeError, ValueError):
+                    raise InvalidInputError(
+                        f"dof {name!r} must be numbers, got {value!r}"
+                    ) from None
                 s = self.dof_slice(name)
                 if block.size != s.stop - s.start:
                     raise InvalidInputError(
@@ -429,7 +450,10 @@ class SequenceProblem:
                     )
                 vector[s] = block
         else:
-            vector = np.asarray(values, dtype=float).ravel()
+            try:
+                vector = np.asarray(values, dtype=float).ravel()
+            except (TypeError, ValueError):
+                raise InvalidInputError(f"dofs must be numbers, got {values!r}") from None
             if vector.shape != (self.ndof,):
                 raise InvalidInputError(f"dofs must have {self.ndof} entries, got {vector.size}")
         if not np.all(np.isfinite(vector)):
@@ -451,7 +475,10 @@ class SequenceProblem:
         phase = self.phases[k - 1]
         for constraint in constraints:
             symbols.where = f"phase {k} ({phase.name}) {role}: {constraint.name}"
-            rows = constraint.rows(symbols)
+            try:
+                rows = constraint.rows(symbols)
+            except InvalidInputError as error:
+                raise InvalidInputError(f"phase {k} ({phase.name}) {role}: {error}") from None
             blocks.append(rows)
             label = RowLabel(
                 k, phase.name, role, constraint.name, constraint.is_equality, constraint.scale

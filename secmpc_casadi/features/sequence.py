@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from secmpc_casadi.constraints import Constraint, ConstraintKind, Scope
+from secmpc_casadi.exceptions import InvalidInputError
 
 if TYPE_CHECKING:
     from secmpc_casadi.problem import Symbols
@@ -51,9 +52,25 @@ def joint_limits(
     """
     lower = np.atleast_1d(np.asarray(lower, dtype=float))
     upper = np.atleast_1d(np.asarray(upper, dtype=float))
+    if lower.ndim != 1 or lower.shape != upper.shape:
+        raise InvalidInputError(
+            f"joint_limits {name!r}: lower {lower.shape} and upper {upper.shape} differ in shape"
+        )
+    if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper):
+        raise InvalidInputError(f"joint_limits {name!r}: need lower ≤ upper, got {lower}, {upper}")
+    selected = None if indices is None else np.atleast_1d(indices).astype(int).tolist()
+    if selected is not None and len(selected) != lower.size and lower.size != 1:
+        raise InvalidInputError(
+            f"joint_limits {name!r}: {lower.size} bounds for {len(selected)} joints {selected}"
+        )
 
     def rows(s: Symbols) -> ca.SX:
-        q = s.q if indices is None else s.q[np.atleast_1d(indices).tolist()]
-        return ca.vertcat(ca.DM(lower) - q, q - ca.DM(upper))
+        q = s.q if selected is None else s.q[selected]
+        size = q.numel()
+        if lower.size not in (1, size):
+            raise InvalidInputError(f"joint_limits {name!r}: {lower.size} bounds for {size} joints")
+        low = np.broadcast_to(lower, (size,))
+        high = np.broadcast_to(upper, (size,))
+        return ca.vertcat(ca.DM(low) - q, q - ca.DM(high))
 
     return Constraint(name, ConstraintKind.INEQUALITY, rows, scale, Scope.BOTH)
