@@ -18,7 +18,7 @@ contact offset :math:`h` (box half width + tip radius) and the push height
 1. ``approach``: the same as ``pre_push``, 10 cm higher.
 
 Every waypoint also keeps the stick pointing forward along :math:`d` and downward.
-The placement lies on the push line through the box centre, ahead of the box.
+The placement lies on the push line through the box centre (within 2 mm), ahead of it.
 Running constraints of phases 2–4 keep the tip on the push line,
 :math:`|d \times (s - b)| \le w`, and behind the box, :math:`d^\top (s - b) + h \le m`
 (monitored only while pushing, where the box moves with the tip).
@@ -58,7 +58,11 @@ class PushingScene:
         pre_push_distance: how far the pre-push tip stays from the contact.
         approach_height: how much higher the approach waypoint is than the pre-push.
         line_tolerance: w, allowed distance of the tip from the push line.
+        placement_line_tolerance: allowed distance of the placement from the line
+            through the box centre along d (pushes are central to within it).
         behind_margin: m, how far the tip may pass the contact point (monitored).
+        overshoot_tolerance: how far the red box may already be past the placement
+            (at the end of a push the box reaches the placement).
     """
 
     red_half: float = 0.04
@@ -69,12 +73,9 @@ class PushingScene:
     pre_push_distance: float = 0.03
     approach_height: float = 0.10
     line_tolerance: float = 0.01
+    placement_line_tolerance: float = 0.002
     behind_margin: float = 0.02
-
-    @property
-    def contact_offset(self) -> float:
-        """h: distance from the red centre to the tip centre at contact."""
-        return self.red_half + self.tip_radius
+    overshoot_tolerance: float = 0.02
 
 
 def stick_kinematics(scene: PushingScene = PushingScene()) -> Kinematics:
@@ -89,12 +90,26 @@ def _direction(s) -> ca.SX:
     return geometry.planar_direction(s.dof("placement")[2])
 
 
+def contact_offset(scene: PushingScene, push_yaw, box_yaw):
+    r"""Distance from the red centre to the tip centre at contact along −d.
+
+    The ray from the centre of a square of half width :math:`a` at angle :math:`\beta`
+    to its axes leaves it at :math:`a / \max(|\cos\beta|, |\sin\beta|)`; the max is
+    smoothed by an 8-norm (exact on the face normals, 9% short at the corners, where the
+    tip then touches 5 mm inside the corner).
+    """
+    beta = push_yaw - box_yaw
+    support = (ca.cos(beta) ** 8 + ca.sin(beta) ** 8) ** 0.125
+    return scene.red_half / support + scene.tip_radius
+
+
 def _tip_target(scene: PushingScene, back: float, up: float):
     """Tip at the red box's back side, ``back`` further behind and ``up`` higher."""
 
     def rows(s) -> ca.SX:
         red = s.param("red_box")
-        target = red[:2] - (scene.contact_offset + back) * _direction(s)[:2]
+        offset = contact_offset(scene, s.dof("placement")[2], red[3])
+        target = red[:2] - (offset + back) * _direction(s)[:2]
         return frames.position(s, "stick_tip") - ca.vertcat(target, scene.push_height + up)
 
     return rows
@@ -122,7 +137,9 @@ def _line_constraints(scene: PushingScene, monitor_behind: bool):
 
     def behind(s) -> ca.SX:
         return (
-            ca.dot(_direction(s)[:2], tip_offset(s)) + scene.contact_offset - (scene.behind_margin)
+            ca.dot(_direction(s)[:2], tip_offset(s))
+            + contact_offset(scene, s.dof("placement")[2], s.param("red_box")[3])
+            - scene.behind_margin
         )
 
     return (
@@ -137,20 +154,25 @@ def _line_constraints(scene: PushingScene, monitor_behind: bool):
 
 
 def _placement_constraints(scene: PushingScene):
-    """The placement lies ahead of the red box on the push line (the placement is one
-    shared variable, so these rows appear once, in the last phase)."""
+    """The placement lies on the push line (within the line tolerance: an exact equality
+    would pin the direction infinitely hard as the box reaches the placement), ahead of
+    the red box up to the overshoot tolerance. The placement is one shared variable, so
+    these rows appear once, in the last phase."""
 
     def to_placement(s) -> ca.SX:
         return s.dof("placement")[:2] - s.param("red_box")[:2]
 
     return (
-        equality(
+        inequality(
             "placement_on_push_line",
-            lambda s: geometry.cross_2d(_direction(s), to_placement(s)),
+            lambda s: ca.vertcat(
+                geometry.cross_2d(_direction(s), to_placement(s)) - scene.placement_line_tolerance,
+                -geometry.cross_2d(_direction(s), to_placement(s)) - scene.placement_line_tolerance,
+            ),
         ),
         inequality(
             "placement_ahead_of_red_box",
-            lambda s: -ca.dot(_direction(s)[:2], to_placement(s)),
+            lambda s: -ca.dot(_direction(s)[:2], to_placement(s)) - scene.overshoot_tolerance,
         ),
     )
 
@@ -170,7 +192,8 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
 
     def tip_at_push_end(s) -> ca.SX:
         placement = s.dof("placement")
-        target = placement[:2] - scene.contact_offset * _direction(s)[:2]
+        offset = contact_offset(scene, placement[2], s.param("red_box")[3])
+        target = placement[:2] - offset * _direction(s)[:2]
         return frames.position(s, "stick_tip") - ca.vertcat(target, scene.push_height)
 
     stick_pose = _stick_pose(scene)
@@ -209,7 +232,13 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
         phases,
         dofs=(
             ManipulationDof(
-                "placement", 3, lower=[0.2, -0.6, -2 * math.pi], upper=[0.9, 0.6, 2 * math.pi]
+                "placement",
+                3,
+                lower=[0.2, -0.6, -2 * math.pi],
+                upper=[0.9, 0.6, 2 * math.pi],
+                # Near the end of a push the box is at the placement and the push line
+                # no longer pins the direction: keep it unless a constraint moves it.
+                proximal_weight=100.0,
             ),
         ),
         parameters=(

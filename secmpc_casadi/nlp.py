@@ -116,8 +116,12 @@ def _instrument_sqp_source(source: str, name: str) -> str:
     return patched[:anchor] + header + patched[anchor:]
 
 
-def _solver_options(options: NlpSolverOptions) -> tuple[str, dict]:
-    quiet = {"print_time": False, "error_on_fail": False}
+def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[str, dict]:
+    # In-process solvers evaluate the NLP in CasADi's virtual machine, where an MX graph
+    # of Function calls is much slower than its SX expansion (IPOPT retries of the
+    # waypoints and short path: ~4x). Generated code is built from the MX graph as is.
+    expand = x_is_mx and options.backend is not SolverBackend.SQP_GENERATED
+    quiet = {"print_time": False, "error_on_fail": False, **({"expand": True} if expand else {})}
     if options.backend is SolverBackend.IPOPT:
         settings = {
             **quiet,
@@ -184,7 +188,9 @@ class NlpSolver:
         self.options = options or NlpSolverOptions()
         g = ca.SX(0, 1) if g is None else g
         self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
-        plugin, settings = _solver_options(self.options)
+        plugin, settings = _solver_options(self.options, isinstance(x, ca.MX))
+        if self.options.objective_hessian and plugin == "sqpmethod":
+            settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
         self.function = ca.nlpsol(name, plugin, {"x": x, "p": p, "f": f, "g": g}, settings)
         self._compiled: codegen.CompiledFunction | None = None
         if self.options.backend is SolverBackend.SQP_GENERATED:
@@ -288,6 +294,21 @@ class NlpSolver:
             solve_ms,
             primal,
         )
+
+
+def _objective_hessian(name: str, x, p, f, g) -> ca.Function:
+    """``hess_lag`` for sqpmethod: σ ∇²f, the constraints' curvature dropped."""
+    symbol = type(x)
+    sigma = symbol.sym("lam_f")
+    multipliers = symbol.sym("lam_g", g.numel())
+    hessian = sigma * ca.hessian(f, x)[0]
+    return ca.Function(
+        f"{name}_objective_hessian",
+        [x, p, sigma, multipliers],
+        [hessian],
+        ["x", "p", "lam_f", "lam_g"],
+        ["hess_gamma_x_x"],
+    )
 
 
 def _max_violation(x, g, lbx, ubx, lbg, ubg) -> float:

@@ -46,6 +46,10 @@ class NlpSolverOptions:
             when constraints make QPs non-convex and ``qrqp`` would fail on them.
         qp_max_iterations: iteration cap of each QP inside the SQP; bounds the time a
             failing QP can cost.
+        objective_hessian: SQP only: use the Hessian of the objective alone (constraint
+            curvature dropped, a Gauss–Newton-like SQP). Always positive semi-definite
+            for least-squares objectives, so ``qrqp`` never sees an indefinite QP; the
+            price is linear convergence when constraints are curved and active.
         raw_options: passed unchanged to ``casadi.nlpsol`` (e.g. ``{"ipopt.mu_init":
             1e-3}``); overrides what this class sets.
     """
@@ -55,6 +59,7 @@ class NlpSolverOptions:
     tolerance: float = 1e-8
     convexify: bool = False
     qp_max_iterations: int = 1000
+    objective_hessian: bool = False
     raw_options: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
@@ -86,5 +91,6 @@ class NlpSolverOptions:
             self.tolerance,
             self.convexify,
             self.qp_max_iterations,
+            self.objective_hessian,
             tuple(sorted((k, repr(v)) for k, v in self.raw_options.items())),
         )

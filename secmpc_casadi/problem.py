@@ -63,6 +63,10 @@ class ManipulationDof:
         shared: one decision variable for all waypoints (constancy by sharing, paper
             Sec. "Interdependency"); with ``False`` each waypoint has its own copy and
             constancy is imposed with :func:`secmpc_casadi.features.constancy`.
+        proximal_weight: weight of the waypoints problem's proximal term pulling this
+            block towards the previous cycle's value (``None``: the solver's
+            ``dof_proximal_weight``). Raise it for dofs the constraints leave nearly
+            free, e.g. a push direction once the box reaches its placement.
     """
 
     name: str
@@ -71,9 +75,19 @@ class ManipulationDof:
     upper: Any = math.inf
     initial: Any = None
     shared: bool = True
+    proximal_weight: float | None = None
 
     def __post_init__(self) -> None:
         check_name(self.name, "ManipulationDof")
+        if self.proximal_weight is not None and not (
+            isinstance(self.proximal_weight, int | float)
+            and math.isfinite(self.proximal_weight)
+            and self.proximal_weight >= 0
+        ):
+            raise InvalidInputError(
+                f"ManipulationDof {self.name!r}: proximal_weight must be None or ≥ 0, "
+                f"got {self.proximal_weight!r}"
+            )
         if not isinstance(self.size, int) or self.size < 1:
             raise InvalidInputError(f"ManipulationDof {self.name!r}: size must be ≥ 1")
         lower = _vector(self.lower, self.size, -math.inf, f"dof {self.name!r} lower")
@@ -359,6 +373,17 @@ class SequenceProblem:
     @property
     def dof_initial(self) -> np.ndarray:
         return np.concatenate([d.initial for d in self.dofs]) if self.dofs else np.zeros(0)
+
+    def dof_proximal_weights(self, default: float) -> np.ndarray:
+        """Per-entry proximal weights (ndof,), ``default`` where a block sets none."""
+        if not self.dofs:
+            return np.zeros(0)
+        return np.concatenate(
+            [
+                np.full(d.size, default if d.proximal_weight is None else d.proximal_weight)
+                for d in self.dofs
+            ]
+        )
 
     @property
     def shared_dof_mask(self) -> np.ndarray:

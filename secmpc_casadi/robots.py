@@ -30,6 +30,9 @@ import importlib.metadata
 import sysconfig
 from pathlib import Path
 
+import numpy as np
+import pinocchio as pin
+
 from secmpc_casadi.exceptions import InvalidInputError
 
 _DISTRIBUTION_NAME = "example-robot-data"
@@ -186,3 +189,29 @@ def resolve_package_uri(uri: str) -> Path:
         f"Package {package!r} of URI {uri!r} is not part of example-robot-data; "
         f"expected {data_dir.name!r} or one of the directories in {data_dir / 'robots'}"
     )
+
+
+def point_robot_model(dimension: int = 3, limit: float = 10.0, frame: str = "point") -> pin.Model:
+    """A point with ``dimension`` prismatic dofs along x, y (and z), for analytic studies.
+
+    The configuration is the point's position; frame ``frame`` sits at it. Joints are
+    named ``x``, ``y``, ``z`` and limited to ±``limit`` [m].
+    """
+    if dimension not in (1, 2, 3):
+        raise InvalidInputError(f"dimension must be 1, 2 or 3, got {dimension!r}")
+    model = pin.Model()
+    parent = 0
+    for axis in "xyz"[:dimension]:
+        joint = {"x": pin.JointModelPX, "y": pin.JointModelPY, "z": pin.JointModelPZ}[axis]()
+        parent = model.addJoint(
+            parent,
+            joint,
+            pin.SE3.Identity(),
+            axis,
+            max_effort=np.array([1e3]),
+            max_velocity=np.array([1e3]),
+            min_config=np.array([-limit]),
+            max_config=np.array([limit]),
+        )
+    model.addFrame(pin.Frame(frame, parent, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    return model

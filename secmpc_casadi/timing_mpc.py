@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -154,6 +155,7 @@ class TimingMPC:
         self._last_time: float | None = None
         self._solution: TimingResult | None = None
         self._tau_override: np.ndarray | None = None
+        self._planned: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
         self._pending_events: list[TimingEvent] = []
 
     @property
@@ -218,7 +220,8 @@ class TimingMPC:
         waypoints: ArrayLike | None = None,
         waypoint_distance: float | None = None,
     ) -> TimingMPCReport:
-        """Run one cycle at real time ``time`` from measured state (x, ẋ).
+        """Run one cycle at real time ``time`` from measured state (x, ẋ):
+        :meth:`advance` then :meth:`plan`.
 
         Args:
             time: real time [s], non-decreasing across calls.
@@ -228,39 +231,66 @@ class TimingMPC:
                 when the caller tracks it (a simulator does); by default the distance
                 of the current x is used for the waypoint check.
         """
-        d = self.dimension
-        x = _checked("x", x, (d,))
-        v = _checked("v", v, (d,))
+        x = _checked("x", x, (self.dimension,))
+        v = _checked("v", v, (self.dimension,))
+        if waypoints is not None:
+            self.set_waypoints(waypoints)
+        if waypoint_distance is None:
+            waypoint_distance = float(np.max(np.abs(x - self.current_waypoint)))
+        self.advance(time, waypoint_distance)
+        return self.plan(time, x, v)
+
+    def advance(self, time: float, waypoint_error: float | Callable[[], float]) -> None:
+        """Steps 1–2 of Algorithm 1: shift τ_κ by the elapsed time and, when τ_κ < 0,
+        progress the phase if the waypoint is reached, else restart τ_κ at τ_init.
+
+        Args:
+            time: real time [s], non-decreasing across calls.
+            waypoint_error: how far the state is from satisfying x_κ's waypoint
+                constraints (compared with ``waypoint_tolerance``), or a callable
+                evaluated only when a transition is expected.
+        """
         if not math.isfinite(time):
             raise InvalidInputError(f"time must be finite, got {time!r}")
         if self._last_time is not None and time < self._last_time:
             raise InvalidInputError(f"time went backwards: {time} < {self._last_time}")
-        if waypoints is not None:
-            self.set_waypoints(waypoints)
-        events, self._pending_events = self._pending_events, []
         if self._done:
-            return self._report(time, x, v, None, (TimingEvent.DONE,), None, 0, 0.0)
-
+            self._planned = (None, None)
+            return
         delta = 0.0 if self._last_time is None else time - self._last_time
         self._last_time = time
         tau, vels = self._shifted_timing(delta)
-
         if tau is not None and tau[0] < 0:  # expected transition
-            distance = (
-                float(np.max(np.abs(x - self.current_waypoint)))
-                if waypoint_distance is None
-                else float(waypoint_distance)
-            )
-            if distance <= self.options.waypoint_tolerance:
-                events.append(TimingEvent.PROGRESSED)
+            error = waypoint_error() if callable(waypoint_error) else waypoint_error
+            if float(error) <= self.options.waypoint_tolerance:
+                self._pending_events.append(TimingEvent.PROGRESSED)
                 tau, vels = self._progress(tau, vels)
                 if self._done:
-                    events.append(TimingEvent.DONE)
-                    return self._report(time, x, v, None, tuple(events), None, 0, 0.0)
+                    self._pending_events.append(TimingEvent.DONE)
             else:
-                events.append(TimingEvent.MISSED)
+                self._pending_events.append(TimingEvent.MISSED)
                 tau = tau.copy()
                 tau[0] = self.options.tau_init_s
+        self._planned = (tau, vels)
+
+    def plan(self, time: float, x: ArrayLike, v: ArrayLike) -> TimingMPCReport:
+        """Step 5 (timing part) of Algorithm 1: re-optimize the timing of the visible
+        waypoints from (x, ẋ), unless τ_κ ≤ ε (cutoff: keep the shifted timing).
+
+        Call after :meth:`advance` (and any :meth:`backtrack`) of the same cycle.
+        """
+        d = self.dimension
+        x = _checked("x", x, (d,))
+        v = _checked("v", v, (d,))
+        events, self._pending_events = self._pending_events, []
+        if self._done:
+            if TimingEvent.DONE not in events:
+                events.append(TimingEvent.DONE)
+            return self._report(time, x, v, None, tuple(events), None, 0, 0.0)
+        tau, vels = self._planned
+        self._planned = (None, None)
+        if self._tau_override is not None:  # backtracked after advance()
+            tau, vels, self._tau_override = self._tau_override, None, None
 
         visible = self._visible()
         L = len(visible)

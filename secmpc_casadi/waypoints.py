@@ -6,14 +6,18 @@ waypoints :math:`x_{\kappa:K}`, :math:`x_k = (q_k, d_k)`:
 .. math::
 
     \min_{x_{\kappa:K}} \sum_{k=\kappa}^{K} \|q_k - q_{k-1}\|^2
-        + w_h \|q_k - q_\text{home}\|^2 + w_d \|d_k - \bar d_k\|^2
+        + w_h \|q_k - q_\text{home}\|^2 + w_q \|q_k - \bar q_k\|^2
+        + w_d \|d_k - \bar d_k\|^2
     \quad\text{s.t.}\quad \hat\phi_k(x_k) \le 0,\;
         \bar\phi_k(x_{k-1}, x_k) \le 0,\; q_k \in [q_l, q_u],\; d_k \in [d_l, d_u],
 
 with :math:`x_{\kappa-1} = (q, d_{\kappa-1})` the measured robot configuration and the
-previous phase's manipulation dofs, and :math:`\bar d` the previous solution (a small
-proximal term that keeps undetermined manipulation dofs, e.g. a placement on a circle,
-temporally consistent). Shared manipulation dofs are one variable for all waypoints.
+previous phase's manipulation dofs, and :math:`\bar q, \bar d` the previous solution.
+The proximal terms keep what the constraints leave free temporally consistent: without
+:math:`w_q`, a waypoint's null-space part follows the robot (the step cost pulls it to the
+measured q), and the robot can chase a waypoint that recedes as fast as it approaches;
+:math:`w_d` keeps e.g. a placement on a circle in place. :math:`w_q` is off on cold
+starts. Shared manipulation dofs are one variable for all waypoints.
 
 One NLP is built per phase count :math:`K - \kappa + 1`; every measured quantity is a
 parameter, and the phase functions of :class:`~secmpc_casadi.problem.SequenceProblem`
@@ -39,11 +43,11 @@ from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 
 
 def _default_solver() -> NlpSolverOptions:
-    return NlpSolverOptions(max_iterations=25, tolerance=1e-8, qp_max_iterations=100)
+    return NlpSolverOptions(max_iterations=25, tolerance=1e-8, qp_max_iterations=50)
 
 
 def _default_cold_solver() -> NlpSolverOptions:
-    return NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=300, tolerance=1e-8)
+    return NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=50, tolerance=1e-8)
 
 
 @dataclass(frozen=True)
@@ -57,8 +61,14 @@ class WaypointsOptions:
             and of the retry after a failed warm solve. IPOPT by default: ``qrqp`` fails
             on the indefinite QPs far from a solution. A phase change is warm (from the
             previous solution's tail). ``None`` uses ``solver`` for everything.
-        home_weight: w_h, weight of the home-pose regularization [1/rad²].
-        dof_proximal_weight: w_d, weight of the proximal term on manipulation dofs.
+        home_weight: w_h, weight of the home-pose regularization [1/rad²]. Keep it
+            small: it moves each waypoint's null-space part towards home by a share
+            ∝ w_h per cycle, and the robot follows a waypoint that keeps moving (with
+            1e-2 the Panda's final push crept on for 5 s instead of 0.7 s).
+        waypoint_proximal_weight: w_q, weight of the proximal term on the robot dofs of
+            warm-started solves.
+        dof_proximal_weight: w_d, weight of the proximal term on manipulation dofs
+            (a :class:`~secmpc_casadi.problem.ManipulationDof` may set its own).
         feasibility_tolerance: largest constraint violation (in the constraints' own
             units) for which a solution counts as feasible.
         reseed_after: consecutive failures after which the next solve starts from the
@@ -67,13 +77,14 @@ class WaypointsOptions:
 
     solver: NlpSolverOptions = field(default_factory=_default_solver)
     cold_solver: NlpSolverOptions | None = field(default_factory=_default_cold_solver)
-    home_weight: float = 1e-2
+    home_weight: float = 1e-3
+    waypoint_proximal_weight: float = 1.0
     dof_proximal_weight: float = 1e-3
     feasibility_tolerance: float = 1e-4
     reseed_after: int = 3
 
     def __post_init__(self) -> None:
-        for name in ("home_weight", "dof_proximal_weight"):
+        for name in ("home_weight", "waypoint_proximal_weight", "dof_proximal_weight"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidOptionError(f"{name} must be finite and ≥ 0, got {value!r}")
@@ -161,6 +172,8 @@ class WaypointsNlp:
         dofs_start = ca.MX.sym("dofs_start", ndof)
         home = ca.MX.sym("home", nq)
         dofs_reference = ca.MX.sym("dofs_reference", ndof, count)
+        q_reference = ca.MX.sym("q_reference", nq, count)
+        q_proximal_weight = ca.MX.sym("q_proximal_weight")
         parameters = ca.MX.sym("parameters", problem.nparam)
 
         def dofs_of(j: int) -> ca.MX:
@@ -173,13 +186,15 @@ class WaypointsNlp:
 
         rows, scales, labels = [], [], []
         cost = 0
+        proximal_scale = ca.DM(np.sqrt(problem.dof_proximal_weights(options.dof_proximal_weight)))
         previous_q, previous_dofs = q_start, dofs_start
         for j in range(count):
             k = phase + j
             dofs_k = dofs_of(j)
             step = q[:, j] - previous_q
             cost += ca.sumsqr(step) + options.home_weight * ca.sumsqr(q[:, j] - home)
-            cost += options.dof_proximal_weight * ca.sumsqr(dofs_k - dofs_reference[:, j])
+            cost += ca.sumsqr(proximal_scale * (dofs_k - dofs_reference[:, j]))
+            cost += q_proximal_weight * ca.sumsqr(q[:, j] - q_reference[:, j])
             blocks = (
                 (
                     problem.waypoint_function(k),
@@ -207,7 +222,16 @@ class WaypointsNlp:
         self.ubg = np.zeros(len(labels))
 
         z = ca.vertcat(ca.vec(q), shared_dofs, ca.vec(local_dofs))
-        p = ca.vertcat(q_start, dofs_start, home, ca.vec(dofs_reference), parameters)
+        p = ca.vertcat(
+            q_start,
+            dofs_start,
+            home,
+            ca.vec(dofs_reference),
+            ca.vec(q_reference),
+            q_proximal_weight,
+            parameters,
+        )
+        self._q_proximal_weight = options.waypoint_proximal_weight
         self.lbx = np.concatenate(
             [
                 np.tile(problem.q_lower, count),
@@ -258,8 +282,13 @@ class WaypointsNlp:
         parameters: np.ndarray,
         warm_multipliers: bool,
         options: NlpSolverOptions,
+        cold: bool = False,
     ) -> NlpResult:
-        p = np.concatenate([q_start, dofs_start, home, dofs_guess.ravel(), parameters])
+        """One solve from the guess; ``cold`` turns the proximal term on q off."""
+        q_weight = 0.0 if cold else self._q_proximal_weight
+        p = np.concatenate(
+            [q_start, dofs_start, home, dofs_guess.ravel(), q_guess.ravel(), [q_weight], parameters]
+        )
         z0 = np.clip(self.pack(q_guess, dofs_guess), self.lbx, self.ubx)
         result = self.solver(options).solve(
             z0,
@@ -403,12 +432,13 @@ class WaypointsSolver:
         use_cold = cold_solver is not None and (reseeded or not self._feasible)
         options = cold_solver if use_cold else self.options.solver
         guess = (self._q[rows].copy(), self._dofs[rows].copy())
-        result = nlp.solve(*guess, *arguments, self._warm_multipliers and not use_cold, options)
+        warm = self._warm_multipliers and not use_cold
+        result = nlp.solve(*guess, *arguments, warm, options, cold=use_cold)
         iterations, solve_ms = result.iterations, result.solve_ms
         verdict = self._verdict(nlp, result)
         if not verdict[0] and cold_solver is not None and not use_cold:
             use_cold = True
-            result = nlp.solve(*guess, *arguments, False, cold_solver)
+            result = nlp.solve(*guess, *arguments, False, cold_solver, cold=True)
             iterations, solve_ms = iterations + result.iterations, solve_ms + result.solve_ms
             verdict = self._verdict(nlp, result)
         feasible, max_eq, max_ineq, worst, worst_value = verdict

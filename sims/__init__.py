@@ -13,6 +13,7 @@ from types import ModuleType
 #: scenario name -> module that runs it.
 SCENARIOS: dict[str, str] = {
     "hunting": "sims.hunting_run",
+    "pushing": "sims.pushing_run",
 }
 
 

@@ -80,9 +80,7 @@ def test_decay_time_of_unclipped_regulator_matches_closed_form():
         low, high = (middle, high) if (1 + middle) * math.exp(-middle) > 0.01 else (low, middle)
     expected = low / omega
     for index, x0 in enumerate([0.2, 1.0, 3.0]):
-        measured = regulator.decay_time(
-            simulation["times"], simulation["positions"][:, index], x0
-        )
+        measured = regulator.decay_time(simulation["times"], simulation["positions"][:, index], x0)
         assert measured == pytest.approx(expected, abs=1e-4)
 
 
@@ -97,7 +95,9 @@ def test_timing_opt_arrives_in_finite_time_before_regulator_decays(regulator_res
     sweep = regulator_result["sweep"]
     tau_min = TimingOptions().tau_min
     for tau, arrival, decay in zip(
-        sweep["timing_time_to_go"], sweep["mpc_arrival_time"], sweep["regulator_decay_time"],
+        sweep["timing_time_to_go"],
+        sweep["mpc_arrival_time"],
+        sweep["regulator_decay_time"],
         strict=True,
     ):
         assert math.isfinite(tau) and tau > 0

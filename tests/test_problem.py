@@ -147,7 +147,9 @@ def test_non_positive_scale_raises(scale: float) -> None:
 
 @pytest.mark.parametrize("scale", [math.nan, math.inf, "1"])
 def test_non_finite_scale_raises(scale) -> None:
-    with pytest.raises(InvalidInputError, match=r"Constraint 'touch': scale must be (finite|a number)"):
+    with pytest.raises(
+        InvalidInputError, match=r"Constraint 'touch': scale must be (finite|a number)"
+    ):
         inequality("touch", abs, scale=scale)
 
 

@@ -61,7 +61,7 @@ def test_pushing_waypoints_feasible_and_geometric(push_problem, push_solver, see
     px, py, theta = placement[0]
     direction = np.array([np.cos(theta), np.sin(theta)])
     red, green = parameters["red_box"], parameters["green_box"]
-    h = scene.contact_offset
+    h = float(pushing.contact_offset(scene, theta, red[3]))
     contact = red[:2] - h * direction
     np.testing.assert_allclose(tips[2], [*contact, scene.push_height], atol=1e-6)
     np.testing.assert_allclose(
@@ -74,7 +74,8 @@ def test_pushing_waypoints_feasible_and_geometric(push_problem, push_solver, see
     # The placement is straight ahead of the red box along the push direction.
     offset = np.array([px, py]) - red[:2]
     assert offset @ direction > 0
-    assert abs(offset[0] * direction[1] - offset[1] * direction[0]) < 1e-6
+    lateral = abs(offset[0] * direction[1] - offset[1] * direction[0])
+    assert lateral <= scene.placement_line_tolerance + 1e-6
     assert np.all(result.q >= push_problem.q_lower - 1e-9)
     assert np.all(result.q <= push_problem.q_upper + 1e-9)
 
@@ -100,21 +101,21 @@ def test_pick_place_waypoints_feasible_with_constant_grasp(pick_problem, pick_so
     np.testing.assert_allclose(held[3], on_green, atol=1e-6)
 
 
-def test_warm_solves_reach_the_cold_solution_fixed_point(push_solver):
-    """The proximal term on the placement moves the optimum toward the previous
-    solution, so the warm solve differs from the cold one by O(w_d); repeated warm solves
-    then stay put (a fixed point), with at most one iteration."""
+def test_warm_solves_with_static_parameters_are_consistent(push_solver):
+    """Warm solves carry proximal terms towards the previous solution: with static
+    parameters each is feasible, takes at most 3 SQP iterations, and moves the waypoints
+    by less than 2 mrad (only the slow pull of the home term through the null space)."""
     parameters = pushing.sample_parameters(np.random.default_rng(7))
     push_solver.reset()
     cold = push_solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
     assert cold.cold and cold.feasible
-    warm = push_solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
-    assert not warm.cold
-    assert warm.status is SolverStatus.SOLVED
-    np.testing.assert_allclose(warm.q, cold.q, atol=1e-3)
-    again = push_solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
-    assert again.iterations <= 1
-    np.testing.assert_allclose(again.q, warm.q, atol=1e-5)
+    previous = cold
+    for _ in range(20):
+        warm = push_solver.solve(1, pushing.INITIAL_CONFIGURATION, parameters)
+        assert warm.feasible and not warm.cold, warm.summary()
+        assert warm.status is SolverStatus.SOLVED and warm.iterations <= 3
+        assert np.abs(warm.q - previous.q).max() < 2e-3
+        previous = warm
 
 
 def test_warm_solves_track_a_moving_box(push_solver):

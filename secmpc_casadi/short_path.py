@@ -1,0 +1,406 @@
+r"""The short receding-horizon path (paper eq. ShortPathP), compiled and warm-started.
+
+Over the horizon :math:`[0, H]` in :math:`N = H/\Delta` steps, solve for the robot
+configurations :math:`q_{1:N}` at :math:`t_i = i\Delta`:
+
+.. math::
+
+    \min_{q_{1:N}} \Delta \sum_{i=0}^{N-1} \alpha \|a_i - a^*_i\|^2
+        + \Delta \sum_{i=1}^{N} \|q_i - \xi^*(t_i)\|^2 + w_h \|q_i - q_\text{home}\|^2
+    \quad\text{s.t.}\quad \bar\phi_{k(t_i)}(q_i, v_i) \le 0,\; q_i \in [q_l, q_u],
+
+with :math:`q_0 = x`, backward velocities :math:`v_i = (q_i - q_{i-1})/\Delta`, and
+accelerations :math:`a_i = (q_{i+1} - 2 q_i + q_{i-1})/\Delta^2` where the virtual
+:math:`q_{-1} = x - \Delta \dot x` imposes :math:`\dot\xi(0) = \dot x`. :math:`k(t_i)` is
+the phase active at :math:`t_i` (the horizon may cross waypoints): rows of every phase
+are transcribed at every step and only the active phase's rows get finite bounds.
+
+By default :math:`a^*_i` are the same finite differences of the reference, so that
+without active running constraints the optimum reproduces :math:`\xi^*` (up to the
+small home term); ``reference_acceleration=False`` gives the paper's plain
+:math:`\alpha\|a_i\|^2`. The manipulation dofs of the active phase's waypoint are
+parameters of each step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import numpy.typing as npt
+
+from secmpc_casadi.constraints import Scope
+from secmpc_casadi.exceptions import InvalidOptionError
+from secmpc_casadi.nlp import NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
+from secmpc_casadi.splines import CubicSpline
+
+
+def _default_solver() -> NlpSolverOptions:
+    return NlpSolverOptions(
+        max_iterations=20, tolerance=1e-8, qp_max_iterations=50, objective_hessian=True
+    )
+
+
+def _default_retry_solver() -> NlpSolverOptions:
+    return NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=200, tolerance=1e-8)
+
+
+@dataclass(frozen=True)
+class ShortPathOptions:
+    """Options of the short-path problem.
+
+    Attributes:
+        horizon_s: H, horizon length [s].
+        step_s: Δ, time step [s]; H must be a whole number of steps.
+        acceleration_weight: α [s⁴] (accelerations against unit tracking weight).
+        home_weight: w_h, home-pose regularization weight.
+        reference_acceleration: penalize accelerations relative to the reference's, so
+            the unconstrained optimum is ξ* itself (see the module docstring).
+        solver: backend and caps of the warm-started solve (SQP with the objective's
+            Hessian by default: the cost is least squares and the running constraints'
+            curvature made ``qrqp`` stall on indefinite QPs; 35% faster per cycle).
+        retry_solver: backend of the retry after a failed solve (``None``: no retry).
+    """
+
+    horizon_s: float = 1.0
+    step_s: float = 0.1
+    acceleration_weight: float = 1e-2
+    home_weight: float = 1e-4
+    reference_acceleration: bool = True
+    solver: NlpSolverOptions = field(default_factory=_default_solver)
+    retry_solver: NlpSolverOptions | None = field(default_factory=_default_retry_solver)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.step_s) and self.step_s > 0):
+            raise InvalidOptionError(f"step_s must be positive [s], got {self.step_s!r}")
+        if not (math.isfinite(self.horizon_s) and self.horizon_s >= self.step_s):
+            raise InvalidOptionError(
+                f"horizon_s must be ≥ step_s={self.step_s} [s], got {self.horizon_s!r}"
+            )
+        steps = self.horizon_s / self.step_s
+        if abs(steps - round(steps)) > 1e-9:
+            raise InvalidOptionError(
+                f"horizon_s={self.horizon_s} must be a multiple of step_s={self.step_s}"
+            )
+        for name in ("acceleration_weight", "home_weight"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InvalidOptionError(f"{name} must be finite and ≥ 0, got {value!r}")
+
+    @property
+    def num_steps(self) -> int:
+        """N = H / Δ."""
+        return round(self.horizon_s / self.step_s)
+
+
+@dataclass(frozen=True)
+class ShortPathResult:
+    """A time-stamped reference for the low-level controller.
+
+    Attributes:
+        times: absolute times t_0..t_N [s] (t_0 the cycle's time).
+        positions: q_0..q_N, shape (N + 1, nq) (q_0 the start state).
+        velocities: central-difference velocities, v_0 the start velocity, (N + 1, nq).
+        phases: phase k(t_i) of each step 1..N.
+        status: solver status (``None`` for a hold path).
+        iterations: solver iterations (all attempts).
+        solve_ms: solver time (all attempts) [ms].
+        max_violation: largest violation of the active running constraints and bounds.
+        worst_constraint: label of the worst row, or ``None``.
+        fallback: the path is the previous valid one shifted in time, or a hold path.
+        hold: no valid path existed: hold the start position.
+        reference: ξ* of the cycle (``None`` for a hold path).
+        deviation: cubic Hermite spline of the deviations q_i − ξ*(t_i) (zero at t_0).
+
+    Between the steps, :meth:`position` and :meth:`velocity` return ξ*(t) plus the
+    interpolated deviation: with no active running constraints the robot then follows ξ*
+    exactly, which keeps consecutive cycles consistent even for motions much shorter
+    than the 0.1 s steps (near a waypoint).
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    phases: np.ndarray
+    status: SolverStatus | None
+    iterations: int
+    solve_ms: float
+    max_violation: float
+    worst_constraint: str | None
+    fallback: bool = False
+    hold: bool = False
+    reference: CubicSpline | None = None
+    deviation: CubicSpline | None = None
+
+    def position(self, t: npt.ArrayLike) -> np.ndarray:
+        """Commanded position at absolute time(s) t (held after the horizon)."""
+        if self.reference is None or self.deviation is None:
+            return self.spline().position(t)
+        return self.reference.position(t) + self.deviation.position(t)
+
+    def velocity(self, t: npt.ArrayLike) -> np.ndarray:
+        """Commanded velocity at absolute time(s) t (zero after the horizon)."""
+        if self.reference is None or self.deviation is None:
+            return self.spline().velocity(t)
+        t_array = np.asarray(t, dtype=float)
+        inside = (t_array >= self.times[0]) & (t_array <= self.times[-1])
+        value = self.reference.velocity(t) + self.deviation.velocity(t)
+        return np.where(inside[..., None] if value.ndim > 1 else inside, value, 0.0)
+
+    def spline(self) -> CubicSpline:
+        """Cubic Hermite interpolation through the step knots (for export)."""
+        return CubicSpline(self.times, self.positions, self.velocities)
+
+
+class ShortPathSolver:
+    """The short-path NLP of a problem, built once for all phases.
+
+    Args:
+        problem: the task (its running constraints with scopes BOTH and SHORT_PATH).
+        options: horizon, weights and solver settings.
+    """
+
+    def __init__(self, problem: SequenceProblem, options: ShortPathOptions | None = None):
+        self.problem = problem
+        self.options = options or ShortPathOptions()
+        options = self.options
+        nq, ndof, N, dt = problem.nq, problem.ndof, options.num_steps, options.step_s
+        q = ca.MX.sym("q", nq, N)
+        q_start = ca.MX.sym("q_start", nq)
+        v_start = ca.MX.sym("v_start", nq)
+        reference = ca.MX.sym("reference", nq, N)
+        home = ca.MX.sym("home", nq)
+        dofs = ca.MX.sym("dofs", ndof, N)
+        parameters = ca.MX.sym("parameters", problem.nparam)
+
+        virtual = q_start - dt * v_start
+        path = ca.horzcat(virtual, q_start, q)
+        acceleration = (path[:, 2:] - 2 * path[:, 1:-1] + path[:, :-2]) / dt**2
+        cost = 0
+        if options.reference_acceleration:
+            reference_path = ca.horzcat(virtual, q_start, reference)
+            acceleration = (
+                acceleration
+                - (reference_path[:, 2:] - 2 * reference_path[:, 1:-1] + reference_path[:, :-2])
+                / dt**2
+            )
+        cost += dt * options.acceleration_weight * ca.sumsqr(acceleration)
+        cost += dt * ca.sumsqr(q - reference)
+        cost += dt * options.home_weight * ca.sumsqr(q - ca.repmat(home, 1, N))
+        velocity = (q - ca.horzcat(q_start, q[:, :-1])) / dt
+
+        blocks, labels, row_phase, row_step = [], [], [], []
+        for k in range(1, problem.num_phases + 1):
+            block_labels = problem.row_labels(k, "running_short_path")
+            if not block_labels:
+                continue
+            function = problem.running_function(k, Scope.SHORT_PATH).map(N)
+            rows = function(q, velocity, dofs, ca.repmat(parameters, 1, N))  # (r_k, N)
+            blocks.append(ca.vec(rows * ca.DM([label.scale for label in block_labels])))
+            # vec() is column-major: the r_k rows of step 0, then of step 1, ...
+            labels.extend(block_labels * N)
+            row_phase.extend([k] * (len(block_labels) * N))
+            row_step.extend(np.repeat(np.arange(N), len(block_labels)))
+        self._row_phase = np.array(row_phase, dtype=int)
+        self._row_step = np.array(row_step, dtype=int)
+        scales = [label.scale for label in labels]
+        self._labels: tuple[RowLabel, ...] = tuple(labels)
+        self._scales = np.array(scales)
+        self._equality = np.array([label.equality for label in labels], dtype=bool)
+        g = ca.vertcat(*blocks) if blocks else ca.MX(0, 1)
+        z = ca.vec(q)
+        p = ca.vertcat(q_start, v_start, ca.vec(reference), home, ca.vec(dofs), parameters)
+        self.lbx = np.tile(problem.q_lower, N)
+        self.ubx = np.tile(problem.q_upper, N)
+        self.name = f"{problem.name}_short_path_{N}"
+        self._transcription = (z, p, cost, g)
+        self._solvers: dict[NlpSolverOptions, NlpSolver] = {}
+        self.solver(options.solver)
+        self._lam_x = np.zeros(z.numel())
+        self._lam_g = np.zeros(g.numel())
+        self._previous: ShortPathResult | None = None
+
+    def solver(self, options: NlpSolverOptions) -> NlpSolver:
+        """The NLP solver for ``options``, built (and compiled) on first use."""
+        if options not in self._solvers:
+            self._solvers[options] = NlpSolver(self.name, *self._transcription, options)
+        return self._solvers[options]
+
+    def prepare(self) -> None:
+        """Build the retry solver now too."""
+        if self.options.retry_solver is not None:
+            self.solver(self.options.retry_solver)
+
+    def reset(self) -> None:
+        """Forget the previous path (the next solve starts from the reference)."""
+        self._previous = None
+        self._lam_x[:] = 0
+        self._lam_g[:] = 0
+
+    @property
+    def step_times(self) -> np.ndarray:
+        """t_1..t_N relative to the cycle's time [s]."""
+        return self.options.step_s * np.arange(1, self.options.num_steps + 1)
+
+    def solve(
+        self,
+        time: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        reference: CubicSpline,
+        phases: np.ndarray,
+        dofs: np.ndarray,
+        parameters: np.ndarray,
+        home: np.ndarray | None = None,
+    ) -> ShortPathResult:
+        """Solve from the (filtered) start state (q, v) at absolute time ``time``.
+
+        Args:
+            time: cycle time t_0 [s].
+            q, v: start state (nq,) each, already validated.
+            reference: ξ*, evaluated at ``time + step_times`` (held after its end).
+            phases: active phase k(t_i) of each step, (N,) ints in 1..K.
+            dofs: manipulation dofs of each step's phase, (N, ndof).
+            parameters: packed measured parameters (``problem.parameter_vector``).
+            home: home pose (default: the problem's).
+        """
+        problem = self.problem
+        home = problem.home if home is None else home
+        times = time + self.step_times
+        reference_q = reference.position(times)  # (N, nq)
+        p = np.concatenate([q, v, reference_q.ravel(), home, dofs.ravel(), parameters])
+        active = phases[self._row_step] == self._row_phase
+        lbg = np.where(active, np.where(self._equality, 0.0, -np.inf), -np.inf)
+        ubg = np.where(active, 0.0, np.inf)
+        guess = self._warm_guess(times, reference_q)
+        z0 = np.clip(guess.ravel(), self.lbx, self.ubx)
+        attempts = [(self.options.solver, True)]
+        if self.options.retry_solver is not None:
+            attempts.append((self.options.retry_solver, False))
+        # Rows whose phase is not active at their step are free: their multipliers must
+        # start at zero, or the QP of the first iteration is built on stale activity.
+        self._lam_g[~active] = 0.0
+        iterations, solve_ms = 0, 0.0
+        for options, warm in attempts:
+            result = self.solver(options).solve(
+                z0,
+                p,
+                self.lbx,
+                self.ubx,
+                lbg,
+                ubg,
+                self._lam_x if warm else None,
+                self._lam_g if warm else None,
+            )
+            iterations += result.iterations
+            solve_ms += result.solve_ms
+            violation, worst = self._violation(result, active, lbg, ubg)
+            # A feasible iterate is usable whatever the SQP said about the dual: a stalled
+            # step (STEP_TOO_SMALL) near the optimum is as good as it gets this cycle.
+            usable = result.status is not SolverStatus.INFEASIBLE
+            if usable and np.all(np.isfinite(result.x)) and violation <= 1e-4:
+                if warm:
+                    self._lam_x, self._lam_g = result.lam_x, result.lam_g
+                else:
+                    self._lam_x[:], self._lam_g[:] = 0, 0
+                path = self._result(time, q, v, result, phases, iterations, solve_ms, reference)
+                path = dataclasses.replace(path, max_violation=violation, worst_constraint=worst)
+                self._previous = path
+                return path
+        self._lam_x[:], self._lam_g[:] = 0, 0
+        return self._fallback(
+            time, q, v, phases, result.status, iterations, solve_ms, violation, worst
+        )
+
+    def _warm_guess(self, times: np.ndarray, reference_q: np.ndarray) -> np.ndarray:
+        previous = self._previous
+        if previous is None or previous.hold:
+            return reference_q
+        guess = previous.position(times)
+        beyond = times > previous.times[-1]
+        guess[beyond] = reference_q[beyond]
+        return guess
+
+    def _violation(self, result: NlpResult, active, lbg, ubg) -> tuple[float, str | None]:
+        x = np.asarray(result.x, dtype=float)
+        bound = np.maximum(np.maximum(self.lbx - x, x - self.ubx), 0.0)
+        worst_bound = float(bound.max()) if bound.size else 0.0
+        if not np.all(np.isfinite(x)):
+            return math.inf, "solver returned NaN"
+        if not len(self._labels):
+            return worst_bound, ("bounds (joint limits)" if worst_bound > 1e-4 else None)
+        rows = np.asarray(result.g, dtype=float).ravel() / self._scales
+        rows = np.where(active, rows, 0.0)  # inactive rows hold by definition
+        _, _, worst, worst_value = row_violations(self._labels, rows)
+        if worst_bound > worst_value:
+            worst, worst_value = "bounds (joint limits)", worst_bound
+        return worst_value, (worst if worst_value > 1e-4 else None)
+
+    def _result(
+        self, time, q, v, result, phases, iterations, solve_ms, reference: CubicSpline
+    ) -> ShortPathResult:
+        N, dt = self.options.num_steps, self.options.step_s
+        times = time + dt * np.arange(N + 1)
+        positions = np.vstack([q, np.asarray(result.x).reshape(N, -1)])
+        offsets = positions - reference.position(times)
+        offsets[0] = 0.0  # ξ* starts at the (filtered) start state
+        rates = np.zeros_like(offsets)  # the virtual q_{-1} makes the start rate zero
+        rates[1:-1] = (offsets[2:] - offsets[:-2]) / (2 * dt)
+        rates[-1] = (offsets[-1] - offsets[-2]) / dt
+        deviation = CubicSpline(times, offsets, rates)
+        velocities = reference.velocity(times) + rates
+        velocities[0] = v
+        return ShortPathResult(
+            times,
+            positions,
+            velocities,
+            phases.copy(),
+            result.status,
+            iterations,
+            solve_ms,
+            0.0,
+            None,
+            reference=reference,
+            deviation=deviation,
+        )
+
+    def _fallback(
+        self, time, q, v, phases, status, iterations, solve_ms, violation, worst
+    ) -> ShortPathResult:
+        """The previous valid path re-sampled from ``time``, or hold the position."""
+        N, dt = self.options.num_steps, self.options.step_s
+        times = time + dt * np.arange(N + 1)
+        previous = self._previous
+        if previous is not None and not previous.hold and time < previous.times[-1]:
+            return dataclasses.replace(
+                previous,
+                times=times,
+                positions=previous.position(times),
+                velocities=previous.velocity(times),
+                phases=phases.copy(),
+                status=status,
+                iterations=iterations,
+                solve_ms=solve_ms,
+                max_violation=violation,
+                worst_constraint=worst,
+                fallback=True,
+            )
+        positions = np.tile(q, (N + 1, 1))
+        return ShortPathResult(
+            times,
+            positions,
+            np.zeros_like(positions),
+            phases.copy(),
+            status,
+            iterations,
+            solve_ms,
+            violation,
+            worst,
+            fallback=True,
+            hold=True,
+        )

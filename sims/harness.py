@@ -1,0 +1,161 @@
+"""The run loop shared by the scenarios: SecMPC cycles against a world, with a summary.
+
+A *world* advances the robot and the objects between cycles and reports what the
+controller measures. The kinematic worlds of this package track the short path
+perfectly (the robot state after a cycle is the path at the next cycle's time) and
+move objects with simple quasi-static models; the MuJoCo worlds simulate physics.
+
+World protocol (duck-typed):
+    ``measure(time) -> dict`` parameters as the controller sees them;
+    ``advance(time, path, duration) -> (q, qdot)`` run the world for ``duration`` while the
+    robot follows ``path`` (a :class:`~secmpc_casadi.short_path.ShortPathResult`);
+    ``intervene(time, report) -> list[dict]`` scripted interventions applied now;
+    ``task_error() -> float`` and ``task_holds() -> bool``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from secmpc_casadi.cycle import CycleReport, SecMPC
+from secmpc_casadi.cycle_log import CycleLog
+
+HOLD_FOR_S = 1.0  # the task must hold this long to count as success [s]
+
+
+@dataclass
+class RunOutcome:
+    """What a run did; :meth:`summary` is the ``secmpc run`` JSON document."""
+
+    success: bool = False
+    completion_time: float | None = None
+    backtracks: int = 0
+    phase_progressions: int = 0
+    missed_waypoints: int = 0
+    interventions: list[dict] = field(default_factory=list)
+    cycle_ms: list[float] = field(default_factory=list)
+    subproblem_ms: dict[str, list[float]] = field(
+        default_factory=lambda: {"waypoints": [], "timing": [], "short_path": []}
+    )
+    fallbacks: int = 0
+    duration: float = 0.0
+    final_task_error: float = float("nan")
+    log: CycleLog = field(default_factory=CycleLog)
+
+    def summary(self) -> dict:
+        def stats(values: list[float]) -> dict:
+            array = np.asarray(values, dtype=float)
+            if array.size == 0:
+                return {"median": None, "p99": None, "max": None}
+            return {
+                "median": float(np.median(array)),
+                "p99": float(np.percentile(array, 99)),
+                "max": float(array.max()),
+            }
+
+        return {
+            "success": self.success,
+            "completion_time": self.completion_time,
+            "backtracks": self.backtracks,
+            "phase_progressions": self.phase_progressions,
+            "missed_waypoints": self.missed_waypoints,
+            "interventions": self.interventions,
+            "cycle_ms": stats(self.cycle_ms),
+            "subproblem_ms": {name: stats(v) for name, v in self.subproblem_ms.items()},
+            "fallbacks": self.fallbacks,
+            "cycles": len(self.cycle_ms),
+            "simulated_s": self.duration,
+            "final_task_error": self.final_task_error,
+        }
+
+
+def run_loop(
+    mpc: SecMPC,
+    world,
+    q0: np.ndarray,
+    duration: float,
+    period: float | None = None,
+    verbose: bool = False,
+) -> RunOutcome:
+    """Cycle ``mpc`` against ``world`` for up to ``duration`` seconds of world time.
+
+    The run ends early once the task has held for :data:`HOLD_FOR_S` after the MPC
+    finished its sequence. ``completion_time`` is when the final holding streak began.
+    """
+    period = mpc.options.cycle_period_s if period is None else period
+    outcome = RunOutcome()
+    q, qdot = np.asarray(q0, dtype=float), np.zeros_like(q0, dtype=float)
+    time, held_since = 0.0, None
+    while time < duration - 1e-9:
+        outcome.interventions.extend(world.intervene(time, mpc))
+        report: CycleReport = mpc.step(time, q, qdot, world.measure(time))
+        _count(outcome, report)
+        outcome.log.append(report, q, qdot, {"task_error": world.task_error()})
+        if verbose:
+            print(report.summary())
+        q, qdot = world.advance(time, report.path, period)
+        time += period
+        if report.done and world.task_holds():
+            held_since = time if held_since is None else held_since
+            if time - held_since >= HOLD_FOR_S - 1e-9:
+                outcome.success = True
+                outcome.completion_time = held_since
+                break
+        else:
+            held_since = None
+    outcome.duration = time
+    outcome.final_task_error = float(world.task_error())
+    return outcome
+
+
+def _count(outcome: RunOutcome, report: CycleReport) -> None:
+    from secmpc_casadi.cycle import CycleEvent
+
+    outcome.cycle_ms.append(report.compute_ms)
+    for name in ("waypoints", "timing", "short_path"):
+        sub = getattr(report, f"{name}_report")
+        if sub.status is not None:
+            outcome.subproblem_ms[name].append(sub.solve_ms)
+    outcome.backtracks += len(report.backtracks)
+    outcome.phase_progressions += CycleEvent.PROGRESSED in report.events
+    outcome.missed_waypoints += CycleEvent.MISSED in report.events
+    outcome.fallbacks += any(
+        e in report.events
+        for e in (
+            CycleEvent.WAYPOINTS_FALLBACK,
+            CycleEvent.TIMING_FALLBACK,
+            CycleEvent.SHORT_PATH_FALLBACK,
+        )
+    )
+
+
+class PerfectTrackingWorld:
+    """A world where the robot follows the short path exactly and nothing else moves
+    unless ``intervention(time, mpc, parameters)`` changes the parameters in place (and
+    returns a description dict, or ``None``)."""
+
+    def __init__(self, parameters: dict, task_error=None, intervention=None) -> None:
+        self.parameters = {name: np.array(value, dtype=float) for name, value in parameters.items()}
+        self._task_error = task_error
+        self._intervention = intervention
+
+    def measure(self, time: float) -> dict:
+        return {name: value.copy() for name, value in self.parameters.items()}
+
+    def intervene(self, time: float, mpc: SecMPC) -> list[dict]:
+        if self._intervention is None:
+            return []
+        applied = self._intervention(time, mpc, self.parameters)
+        return [applied] if applied else []
+
+    def advance(self, time: float, path, duration: float):
+        end = time + duration
+        return path.position(end), path.velocity(end)
+
+    def task_error(self) -> float:
+        return 0.0 if self._task_error is None else float(self._task_error(self.parameters))
+
+    def task_holds(self) -> bool:
+        return True

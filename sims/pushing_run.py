@@ -1,0 +1,251 @@
+"""``secmpc run pushing``: the Panda pushes the red box into contact with the green box.
+
+``--kinematic`` runs a perfectly tracked robot (the state after each 30 ms cycle is the
+short path at that time) and a quasi-static box with sticking contact: when the stick
+tip (a sphere) moves into the red box, the box translates along the tip's motion until
+the tip is clear (a tip at rest pushes it straight out); the green box stops it, and
+the box does not rotate in this model. Without ``--kinematic`` the scene is simulated
+with MuJoCo physics (issue 5).
+
+Interventions (``--interventions none|default|all`` or a comma-separated list):
+``move_red_box``, 0.4 s into the first push: the red box jumps 6 cm sideways and turns
+by 0.4 rad, so the push fails and the sequence must re-initiate;
+``move_green_box``, 3 s in: the target moves by 10 cm. ``default`` is ``move_red_box``;
+``all`` is both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from problems import pushing
+from secmpc_casadi.cycle import SecMPC, SecMPCOptions
+from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.features import geometry
+from sims.harness import RunOutcome, run_loop
+
+INTERVENTIONS = ("move_red_box", "move_green_box")
+DEFAULT_INTERVENTIONS = ("move_red_box",)
+PUSH_PHASE = 4
+
+
+def parse_interventions(value: str) -> tuple[str, ...]:
+    """``none``, ``default``, ``all`` or a comma-separated list of intervention names."""
+    if value == "none":
+        return ()
+    if value == "default":
+        return DEFAULT_INTERVENTIONS
+    if value == "all":
+        return INTERVENTIONS
+    names = tuple(name.strip() for name in value.split(",") if name.strip())
+    unknown = [name for name in names if name not in INTERVENTIONS]
+    if unknown:
+        raise InvalidInputError(
+            f"unknown interventions {unknown}; choose none, default, all or from "
+            f"{', '.join(INTERVENTIONS)}"
+        )
+    return names
+
+
+def box_distance(point: np.ndarray, box: np.ndarray, half: float) -> float:
+    """Signed distance of a point to a yawed cube (x, y, z, yaw) with half width ``half``."""
+    rotation = np.asarray(geometry.yaw_rotation(box[3]))
+    local = np.abs(rotation.T @ (point - box[:3])) - half
+    return float(np.linalg.norm(np.maximum(local, 0.0)) + min(local.max(), 0.0))
+
+
+class KinematicPushingWorld:
+    """Perfect tracking and a quasi-static red box (see the module docstring)."""
+
+    def __init__(
+        self,
+        scene: pushing.PushingScene,
+        parameters: dict,
+        kinematics,
+        interventions: tuple[str, ...],
+        rng: np.random.Generator,
+        substeps: int = 10,
+    ) -> None:
+        self.scene = scene
+        self.red = np.array(parameters["red_box"], dtype=float)
+        self.green = np.array(parameters["green_box"], dtype=float)
+        self.kinematics = kinematics
+        self.pending = list(interventions)
+        self.rng = rng
+        self.substeps = substeps
+        self._push_started: float | None = None
+
+    def measure(self, time: float) -> dict:
+        return {"red_box": self.red.copy(), "green_box": self.green.copy()}
+
+    def intervene(self, time: float, mpc: SecMPC) -> list[dict]:
+        applied = []
+        if mpc.phase == PUSH_PHASE and self._push_started is None:
+            self._push_started = time
+        if "move_red_box" in self.pending and self._push_started is not None:
+            if time - self._push_started >= 0.4:
+                self.pending.remove("move_red_box")
+                sign = self.rng.choice([-1.0, 1.0])
+                direction = mpc.dofs_of_phase(PUSH_PHASE)[2]
+                sideways = np.array([-math.sin(direction), math.cos(direction)])
+                self.red[:2] += sign * 0.06 * sideways
+                self.red[3] += sign * 0.4
+                applied.append({"time": time, "kind": "move_red_box"})
+        if "move_green_box" in self.pending and time >= 3.0:
+            self.pending.remove("move_green_box")
+            angle = self.rng.uniform(-math.pi, math.pi)
+            candidate = self.green.copy()
+            candidate[:2] += 0.10 * np.array([math.cos(angle), math.sin(angle)])
+            if np.linalg.norm(candidate[:2] - self.red[:2]) > 0.15:
+                self.green = candidate
+                applied.append({"time": time, "kind": "move_green_box"})
+        return applied
+
+    def advance(self, time: float, path, duration: float):
+        tip = self.kinematics.frame_position("stick_tip", path.position(time))
+        for i in range(1, self.substeps + 1):
+            q = path.position(time + duration * i / self.substeps)
+            previous, tip = tip, self.kinematics.frame_position("stick_tip", q)
+            self._push(tip, tip[:2] - previous[:2])
+        end = time + duration
+        return path.position(end), path.velocity(end)
+
+    def _penetration(self, red: np.ndarray, tip: np.ndarray) -> float:
+        """How deep the tip sphere is inside the red box (≤ 0: not touching) [m]."""
+        scene = self.scene
+        if tip[2] - scene.tip_radius > 2 * scene.red_half:
+            return 0.0
+        centre = np.array([*tip[:2], min(tip[2], scene.red_half)])
+        return scene.tip_radius - box_distance(centre, red, scene.red_half)
+
+    def _push(self, tip: np.ndarray, motion: np.ndarray) -> None:
+        """Sticking contact: the box moves along the tip's motion until it is clear."""
+        depth = self._penetration(self.red, tip)
+        if depth <= 0:
+            return
+        outward = self.red[:2] - tip[:2]  # from the tip towards the box centre
+        outward = outward / max(float(np.linalg.norm(outward)), 1e-12)
+        length = float(np.linalg.norm(motion))
+        # Sticking contact moves the box along the tip's motion, but only when the tip
+        # moves into the box; otherwise (tip at rest or retreating) push it straight out.
+        direction = motion / length if length > 1e-6 and motion @ outward > 0 else outward
+        low, high = 0.0, depth + length
+        for _ in range(30):  # bisection on the shift along the motion
+            middle = 0.5 * (low + high)
+            shifted = self.red.copy()
+            shifted[:2] += middle * direction
+            low, high = (middle, high) if self._penetration(shifted, tip) > 0 else (low, middle)
+        moved = self.red.copy()
+        moved[:2] += high * direction
+        centre = np.array([*moved[:2], self.scene.red_half])
+        if box_distance(centre, self.green, self.scene.green_half) >= self.scene.red_half - 1e-3:
+            self.red = moved
+
+    def task_error(self) -> float:
+        """Gap between red and green box (red approximated by its inscribed sphere) [m]."""
+        centre = np.array([*self.red[:2], self.scene.red_half])
+        return box_distance(centre, self.green, self.scene.green_half) - self.scene.red_half
+
+    def task_holds(self) -> bool:
+        return self.task_error() <= 0.01
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``secmpc run pushing``."""
+    parser.add_argument("--seed", type=int, default=0, help="scene and intervention seed")
+    parser.add_argument(
+        "--interventions",
+        default="default",
+        help="none, default, all, or a comma-separated list of: " + ", ".join(INTERVENTIONS),
+    )
+    parser.add_argument("--duration", type=float, default=30.0, help="time limit [s]")
+    parser.add_argument(
+        "--kinematic",
+        action="store_true",
+        help="perfect tracking and a quasi-static box instead of MuJoCo physics",
+    )
+    parser.add_argument("--plot", metavar="OUT.png", help="plot phase, τ, task error, compute")
+    parser.add_argument("--log", metavar="OUT.npz", help="write the per-cycle log")
+    parser.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")
+    parser.add_argument("--video", metavar="OUT.mp4", help="render a video (MuJoCo mode)")
+    parser.add_argument("--verbose", action="store_true", help="print every cycle")
+
+
+def run_pushing(
+    seed: int = 0,
+    interventions: tuple[str, ...] = DEFAULT_INTERVENTIONS,
+    duration: float = 30.0,
+    kinematic: bool = True,
+    mpc: SecMPC | None = None,
+    verbose: bool = False,
+) -> tuple[RunOutcome, SecMPC]:
+    """One pushing run; returns the outcome and the controller (for reuse across runs)."""
+    if not kinematic:
+        raise InvalidInputError(
+            "the MuJoCo pushing simulation is not available yet; run with --kinematic"
+        )
+    scene = pushing.PushingScene()
+    if mpc is None:
+        mpc = SecMPC(pushing.build(scene), SecMPCOptions())
+        mpc.prepare()
+    mpc.reset()
+    rng = np.random.default_rng(seed)
+    parameters = pushing.sample_parameters(rng, scene)
+    world = KinematicPushingWorld(scene, parameters, mpc.problem.kinematics, interventions, rng)
+    outcome = run_loop(mpc, world, pushing.INITIAL_CONFIGURATION, duration, verbose=verbose)
+    return outcome, mpc
+
+
+def run(args: argparse.Namespace) -> dict:
+    """Run, print a one-screen summary, write plot/log/JSON on request."""
+    interventions = parse_interventions(args.interventions)
+    if args.video and args.kinematic:
+        raise InvalidInputError("--video needs the MuJoCo simulation (drop --kinematic)")
+    outcome, _ = run_pushing(
+        args.seed, interventions, args.duration, args.kinematic, verbose=args.verbose
+    )
+    summary = {
+        "scenario": "pushing",
+        "seed": args.seed,
+        "kinematic": args.kinematic,
+        **outcome.summary(),
+    }
+    _print(summary)
+    if args.plot:
+        outcome.log.plot(args.plot, title=f"pushing, seed {args.seed}", task_error="task_error")
+        print(f"wrote {args.plot}")
+    if args.log:
+        print(f"wrote {outcome.log.save(args.log)}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return summary
+
+
+def _print(summary: dict) -> None:
+    verdict = "SUCCESS" if summary["success"] else "FAILED"
+    done = summary["completion_time"]
+    print(
+        f"pushing (seed {summary['seed']}, {'kinematic' if summary['kinematic'] else 'MuJoCo'}):"
+        f" {verdict}" + (f" at {done:.2f} s" if done is not None else "")
+    )
+    print(
+        f"  progressions {summary['phase_progressions']}, backtracks {summary['backtracks']}, "
+        f"missed waypoints {summary['missed_waypoints']}, fallbacks {summary['fallbacks']}"
+    )
+    for item in summary["interventions"]:
+        print(f"  intervention {item['kind']} at {item['time']:.2f} s")
+    cycle = summary["cycle_ms"]
+    print(
+        f"  cycle {cycle['median']:.2f} ms median, {cycle['p99']:.2f} p99, {cycle['max']:.1f} max"
+        f" over {summary['cycles']} cycles; final gap {summary['final_task_error'] * 100:.1f} cm"
+    )
+    for name, stats in summary["subproblem_ms"].items():
+        if stats["median"] is not None:
+            print(f"    {name:>10}: {stats['median']:.2f} ms median, {stats['p99']:.2f} p99")

@@ -1,0 +1,261 @@
+"""The SecMPC cycle (Algorithm 1) on the point task: progression, cutoff, missed
+waypoints, backtracking, temporal consistency, fallbacks and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from problems import point_sequence
+from secmpc_casadi.cycle import CycleEvent, SecMPC, SecMPCOptions
+from secmpc_casadi.cycle_log import CycleLog
+from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
+from secmpc_casadi.nlp import NlpResult, SolverStatus
+from sims.harness import PerfectTrackingWorld, run_loop
+
+PERIOD = 0.03
+TARGETS = point_sequence.DEFAULT_TARGETS
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return point_sequence.build()
+
+
+@pytest.fixture(scope="module")
+def mpc(problem):
+    controller = SecMPC(problem)
+    controller.prepare()
+    return controller
+
+
+def _parameters(targets=TARGETS):
+    return {"targets": np.asarray(targets, dtype=float).ravel()}
+
+
+def _run(mpc, intervention=None, duration=12.0, targets=TARGETS):
+    mpc.reset()
+    world = PerfectTrackingWorld(_parameters(targets), intervention=intervention)
+    return run_loop(mpc, world, point_sequence.INITIAL_CONFIGURATION, duration, PERIOD)
+
+
+def test_static_run_passes_every_phase_in_order(mpc):
+    outcome = _run(mpc)
+    assert outcome.success
+    assert outcome.phase_progressions == 3
+    assert outcome.backtracks == 0 and outcome.missed_waypoints == 0
+    assert outcome.fallbacks == 0
+    phases = outcome.log.column("phase")
+    assert np.all(np.diff(phases) >= 0)  # never goes back without a reason
+    assert phases[-1] == 4
+    np.testing.assert_allclose(outcome.log.column("q")[-1], TARGETS[-1], atol=2e-3)
+
+
+def test_consecutive_cycles_agree_modulo_the_time_shift(mpc):
+    """Perfect tracking and static parameters: cycle n+1's reference equals cycle n's
+    on the common future (temporal consistency of the timing MPC, paper Sec. IV-A)."""
+    mpc.reset()
+    parameters = _parameters()
+    q, qdot, time = point_sequence.INITIAL_CONFIGURATION.copy(), np.zeros(3), 0.0
+    previous = None
+    compared = 0
+    while time < 1.5:
+        report = mpc.step(time, q, qdot, parameters)
+        if previous is not None and not previous.events and not report.events:
+            future = time + np.linspace(0.0, 0.8, 9)
+            np.testing.assert_allclose(
+                report.spline.position(future), previous.spline.position(future), atol=2e-3
+            )
+            np.testing.assert_allclose(
+                report.path.position(future), previous.path.position(future), atol=2e-3
+            )
+            # τ_κ decreases by the elapsed time (up to the re-optimization).
+            assert report.tau[0] == pytest.approx(previous.tau[0] - PERIOD, abs=5e-3)
+            compared += 1
+        previous = report
+        q, qdot = report.path.position(time + PERIOD), report.path.velocity(time + PERIOD)
+        time += PERIOD
+    assert compared >= 30
+
+
+def test_cutoff_keeps_the_timing_and_counts_down(mpc):
+    outcome = _run(mpc, duration=3.0)
+    log = outcome.log
+    cutoff = log.column("event_cutoff")
+    assert cutoff.any()
+    tau = log.column("tau_current")
+    epsilon = mpc.options.timing.cutoff_s
+    for i in np.flatnonzero(cutoff)[:20]:
+        assert tau[i] <= epsilon + 1e-9
+        assert log.column("timing_status")[i] == "skipped"
+        if cutoff[i - 1] and not log.column("event_progressed")[i]:
+            assert tau[i] == pytest.approx(tau[i - 1] - PERIOD, abs=1e-9)
+
+
+def test_missed_waypoint_restarts_tau_at_tau_init(mpc):
+    """The first target jumps 5 cm right before it is reached: the check at τ₁ < 0
+    fails (> θ̂ = 1 cm), τ₁ restarts at τ_init (then re-optimized), and the run still
+    completes."""
+    moved = {"done": False}
+
+    def jump(time, controller, parameters):
+        if not moved["done"] and controller.phase == 1 and controller.timing._solution is not None:
+            tau = controller.timing._solution.tau[0]
+            if 0 < tau < PERIOD:
+                parameters["targets"][1] += 0.05
+                moved["done"] = True
+                return {"time": time, "kind": "move_target"}
+        return None
+
+    outcome = _run(mpc, jump)
+    assert moved["done"]
+    log = outcome.log
+    missed = np.flatnonzero(log.column("event_missed"))
+    assert missed.size >= 1
+    first = missed[0]
+    assert log.column("phase")[first] == 1
+    assert log.column("waypoint_error")[first] == pytest.approx(0.05, abs=5e-3)
+    # τ₁ restarted from τ_init and was re-optimized from there, far from the cutoff.
+    assert log.column("tau_current")[first] > 3 * mpc.options.timing.cutoff_s
+    assert not log.column("event_cutoff")[first]
+    assert outcome.success
+
+
+def test_moved_corridor_backtracks_and_reinitiates(mpc):
+    """In phase 2 both first targets move 0.5 sideways: the point leaves the phase-2
+    corridor, the cycle backtracks to phase 1 and passes the moved targets."""
+    moved = {"done": False}
+
+    def shift(time, controller, parameters):
+        if not moved["done"] and controller.phase == 2:
+            parameters["targets"][[1, 4]] += 0.5
+            moved["done"] = True
+            return {"time": time, "kind": "move_corridor"}
+        return None
+
+    outcome = _run(mpc, shift)
+    assert outcome.backtracks == 1
+    log = outcome.log
+    index = np.flatnonzero(log.column("event_backtracked"))[0]
+    assert log.column("phase")[index] == 1
+    assert log.column("running_error")[index] <= mpc.options.running_tolerance  # phase 1
+    assert outcome.success
+    assert outcome.phase_progressions == 4  # 1 → 2, back to 1, then 1 → 2 → 3 → done
+
+
+def test_backtracking_table_jumps_several_phases(problem):
+    controller = SecMPC(problem, SecMPCOptions(backtracking={3: 1}))
+    moved = {"done": False}
+
+    def shift(time, mpc, parameters):
+        if not moved["done"] and mpc.phase == 3:
+            parameters["targets"][[4, 7]] += 0.5  # the phase-3 corridor moves
+            moved["done"] = True
+            return {"time": time, "kind": "move_corridor"}
+        return None
+
+    controller.reset()
+    world = PerfectTrackingWorld(_parameters(), intervention=shift)
+    outcome = run_loop(controller, world, point_sequence.INITIAL_CONFIGURATION, 15.0, PERIOD)
+    log = outcome.log
+    index = np.flatnonzero(log.column("event_backtracked"))[0]
+    assert log.column("phase")[index] == 1
+    assert outcome.success
+
+
+@pytest.mark.parametrize(
+    ("q", "qdot", "parameters", "match"),
+    [
+        (np.full(3, np.nan), np.zeros(3), _parameters(), "measured q is not finite"),
+        (np.zeros(2), np.zeros(3), _parameters(), r"measured q must have shape \(3,\)"),
+        (np.zeros(3), np.zeros(4), _parameters(), r"measured qdot must have shape"),
+        (np.zeros(3), np.zeros(3), {}, "missing \\['targets'\\]"),
+        (np.zeros(3), np.zeros(3), {"targets": np.full(9, np.inf)}, "not finite"),
+    ],
+)
+def test_bad_measurements_raise_before_any_solve(problem, q, qdot, parameters, match):
+    controller = SecMPC(problem)
+    with pytest.raises(InvalidInputError, match=match):
+        controller.step(0.0, q, qdot, parameters)
+    assert controller.waypoints._nlps == {}  # no waypoints problem was even built
+
+
+def test_time_must_not_go_backwards(mpc):
+    mpc.reset()
+    mpc.step(1.0, np.zeros(3), np.zeros(3), _parameters())
+    with pytest.raises(InvalidInputError, match="time went backwards"):
+        mpc.step(0.5, np.zeros(3), np.zeros(3), _parameters())
+
+
+def test_unreachable_target_reports_and_never_returns_nan(mpc):
+    mpc.reset()
+    unreachable = TARGETS.copy()
+    unreachable[0] = [50.0, 0.0, 0.0]  # beyond the ±10 m joint range
+    report = mpc.step(0.0, np.zeros(3), np.zeros(3), _parameters(unreachable))
+    assert CycleEvent.WAYPOINTS_FALLBACK in report.events
+    assert report.waypoints_result is not None and not report.waypoints_result.feasible
+    assert report.waypoints_result.worst_constraint is not None
+    assert np.all(np.isfinite(report.path.positions))
+    assert np.all(np.isfinite(report.path.velocities))
+
+
+class _FailingSolver:
+    def solve(self, x0, *args, **kwargs):
+        nan = np.full(len(x0), np.nan)
+        return NlpResult(
+            nan, np.nan, np.zeros(0), nan, np.zeros(0), SolverStatus.FAILED, 0, 0.0, np.inf
+        )
+
+
+def test_short_path_failure_holds_position_then_reuses_last_path(problem, monkeypatch):
+    controller = SecMPC(problem)
+    monkeypatch.setattr(controller.short_path, "solver", lambda options: _FailingSolver())
+    q = np.array([0.2, 0.1, 0.0])
+    report = controller.step(0.0, q, np.zeros(3), _parameters())
+    assert CycleEvent.HOLD in report.events and CycleEvent.SHORT_PATH_FALLBACK in report.events
+    np.testing.assert_array_equal(report.path.positions, np.tile(q, (11, 1)))
+    assert np.all(report.path.velocities == 0)
+    monkeypatch.undo()
+    good = controller.step(0.03, q, np.zeros(3), _parameters())
+    assert CycleEvent.HOLD not in good.events
+    monkeypatch.setattr(controller.short_path, "solver", lambda options: _FailingSolver())
+    later = controller.step(0.06, good.path.position(0.06), good.path.velocity(0.06), _parameters())
+    assert CycleEvent.SHORT_PATH_FALLBACK in later.events and CycleEvent.HOLD not in later.events
+    np.testing.assert_allclose(later.path.position(0.3), good.path.position(0.3), atol=1e-12)
+
+
+def test_filter_keeps_the_reference_within_radius(problem):
+    controller = SecMPC(problem, SecMPCOptions(filter_radius=0.01))
+    report = controller.step(0.0, np.zeros(3), np.zeros(3), _parameters())
+    lagging = report.path.position(0.03) - np.array([0.05, 0.0, 0.0])  # tracking error 5 cm
+    start, _ = controller._filtered_start(0.03, lagging, np.zeros(3))
+    assert np.linalg.norm(start - lagging) == pytest.approx(0.01)
+    close = report.path.position(0.03) + 0.001
+    start, _ = controller._filtered_start(0.03, close, np.zeros(3))
+    np.testing.assert_allclose(start, report.path.position(0.03))
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"waypoint_tolerance": 0.0}, "waypoint_tolerance"),
+        ({"running_tolerance": -1.0}, "running_tolerance"),
+        ({"filter_radius": -0.1}, "filter_radius"),
+        ({"backtracking": {2: 3}}, "earlier one"),
+    ],
+)
+def test_bad_options(options, match):
+    with pytest.raises(InvalidOptionError, match=match):
+        SecMPCOptions(**options)
+
+
+def test_log_saves_and_plots(mpc, tmp_path):
+    outcome = _run(mpc, duration=1.0)
+    assert isinstance(outcome.log, CycleLog) and len(outcome.log) > 10
+    path = outcome.log.save(tmp_path / "log.npz")
+    data = np.load(path)
+    for key in ("time", "phase", "tau_current", "compute_ms", "waypoints_ms", "q"):
+        assert key in data
+    assert data["q"].shape == (len(outcome.log), 3)
+    image = outcome.log.plot(tmp_path / "log.png", task_error="task_error")
+    assert image.stat().st_size > 10_000

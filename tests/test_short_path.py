@@ -1,0 +1,127 @@
+"""The short-path problem: reproduces ξ* when unconstrained, bends around obstacles,
+switches running constraints at waypoints inside the horizon."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from problems import point_sequence
+from secmpc_casadi.exceptions import InvalidOptionError
+from secmpc_casadi.short_path import ShortPathOptions, ShortPathSolver
+from secmpc_casadi.splines import CubicSpline
+
+OBSTACLE = np.array([0.5, 0.0, 0.0, 0.2])  # centre on the straight reference, radius
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return point_sequence.build(obstacle=True)
+
+
+@pytest.fixture(scope="module")
+def solver(problem):
+    return ShortPathSolver(problem)
+
+
+def _straight_reference(start=0.0, duration=1.2):
+    """Rest to rest from the origin to (1, 0, 0), through the obstacle's centre."""
+    return CubicSpline([start, start + duration], [[0, 0, 0], [1.0, 0, 0]], np.zeros((2, 3)))
+
+
+def _solve(solver, problem, reference, obstacle, time=0.0, q=None, v=None, phases=None):
+    parameters = problem.parameter_vector(
+        {"targets": point_sequence.DEFAULT_TARGETS.ravel(), "obstacle": obstacle}
+    )
+    N = solver.options.num_steps
+    q = reference.position(time) if q is None else q
+    v = reference.velocity(time) if v is None else v
+    phases = np.ones(N, dtype=int) if phases is None else phases
+    return solver.solve(time, q, v, reference, phases, np.zeros((N, 0)), parameters)
+
+
+def test_reproduces_the_reference_without_active_constraints(solver, problem):
+    solver.reset()
+    reference = _straight_reference()
+    path = _solve(solver, problem, reference, point_sequence.FAR_AWAY)
+    assert path.status is not None and not path.fallback
+    assert path.max_violation <= 1e-6
+    times = np.linspace(0.0, 1.0, 41)
+    # Up to the small home term (w_h = 1e-4, home at the origin).
+    np.testing.assert_allclose(path.position(times), reference.position(times), atol=2e-4)
+    np.testing.assert_allclose(path.velocity(times), reference.velocity(times), atol=2e-3)
+
+
+def test_warm_start_from_the_shifted_previous_path(solver, problem):
+    solver.reset()
+    reference = _straight_reference()
+    first = _solve(solver, problem, reference, point_sequence.FAR_AWAY)
+    second = _solve(
+        solver,
+        problem,
+        reference,
+        point_sequence.FAR_AWAY,
+        0.03,
+        first.position(0.03),
+        first.velocity(0.03),
+    )
+    assert second.iterations <= 2
+    np.testing.assert_allclose(second.position(0.5), first.position(0.5), atol=1e-4)
+
+
+def test_bends_around_an_obstacle_on_the_reference(solver, problem):
+    solver.reset()
+    reference = _straight_reference()
+    path = _solve(solver, problem, reference, OBSTACLE)
+    assert not path.fallback, path.worst_constraint
+    distance = np.linalg.norm(path.positions - OBSTACLE[:3], axis=1)
+    assert distance.min() >= OBSTACLE[3] - 1e-6
+    deviation = np.linalg.norm(path.positions - reference.position(path.times), axis=1)
+    assert deviation.max() > 0.1  # it had to leave the straight line
+    # Still heads for the goal: the end of the horizon is past the obstacle.
+    assert path.positions[-1, 0] > OBSTACLE[0]
+
+
+def test_running_constraints_switch_with_the_phase_of_each_step(solver, problem):
+    """The corridor of phase 2 (from target 1 to target 2) binds only at steps whose
+    time lies after the first waypoint."""
+    solver.reset()
+    N = solver.options.num_steps
+    # Reference bulging out of the phase-2 corridor everywhere after t = 0.
+    reference = CubicSpline(
+        [0.0, 0.5, 1.0], [[1, 0, 0], [1.5, 0.3, 0], [2, 0, 0]], np.zeros((3, 3))
+    )
+    q0 = reference.position(0.0)
+    free = _solve(
+        solver,
+        problem,
+        reference,
+        point_sequence.FAR_AWAY,
+        q=q0,
+        v=np.zeros(3),
+        phases=np.ones(N, dtype=int),
+    )
+    assert np.max(np.abs(free.positions[:, 1])) > 0.25  # phase 1: no corridor, follows ξ*
+    phases = np.where(np.arange(1, N + 1) > 6, 2, 1)  # waypoint at 0.6 s
+    bound = _solve(
+        solver, problem, reference, point_sequence.FAR_AWAY, q=q0, v=np.zeros(3), phases=phases
+    )
+    assert bound.max_violation <= 1e-6
+    band = 0.1
+    corridor_steps = bound.positions[1:][phases == 2]
+    assert np.all(np.abs(corridor_steps[:, 1]) <= band + 1e-6)
+    assert np.abs(bound.positions[1:][phases == 1][:, 1]).max() > band  # free before
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"horizon_s": 1.05}, "multiple of step_s"),
+        ({"step_s": 0.0}, "step_s must be positive"),
+        ({"horizon_s": 0.05}, "horizon_s must be"),
+        ({"acceleration_weight": -1.0}, "acceleration_weight"),
+    ],
+)
+def test_bad_options(options, match):
+    with pytest.raises(InvalidOptionError, match=match):
+        ShortPathOptions(**options)
