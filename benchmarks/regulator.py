@@ -48,36 +48,67 @@ PROFILE_SAMPLES = 2000
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the study."""
-    parser.add_argument("--omega", type=float, default=None,
-                        help="regulator natural frequency ω [1/s] (default: initial feedback "
-                             "matches TimingOpt at --reference-x0)")
-    parser.add_argument("--accel-clip", type=float, default=None,
-                        help="regulator acceleration clip a_max (default: TimingOpt's peak "
-                             "|acceleration| at --reference-x0)")
-    parser.add_argument("--ctrl-cost", type=float, default=1.0,
-                        help="α, weight of the squared acceleration (default 1)")
-    parser.add_argument("--time-cost", type=float, default=1.0,
-                        help="weight of the total time (default 1)")
-    parser.add_argument("--start-velocity", type=float, default=1.0,
-                        help="initial velocity ẋ₀ (default 1)")
-    parser.add_argument("--reference-x0", type=float, default=1.0,
-                        help="start x₀ the default gains are fitted at (default 1)")
-    parser.add_argument("--profile-x0", type=float, nargs="+", default=[1.0, 4.0],
-                        help="starts x₀ of the acceleration profiles, panel (b) (default 1 4)")
-    parser.add_argument("--x0-min", type=float, default=0.1,
-                        help="smallest initial error of panel (c) (default 0.1)")
-    parser.add_argument("--x0-max", type=float, default=10.0,
-                        help="largest initial error of panel (c) (default 10)")
-    parser.add_argument("--count", type=int, default=13,
-                        help="initial errors of panel (c), log-spaced (default 13)")
-    parser.add_argument("--cycle", type=float, default=0.02,
-                        help="MPC period [s] (default 0.02)")
-    parser.add_argument("--cutoff", type=float, default=0.1,
-                        help="MPC cutoff ε [s] (default 0.1)")
-    parser.add_argument("--dt", type=float, default=1e-3,
-                        help="regulator integration step [s] (default 1e-3)")
-    parser.add_argument("--out-dir", default="out/bench",
-                        help="directory of the figure regulator.png (default out/bench)")
+    parser.add_argument(
+        "--omega",
+        type=float,
+        default=None,
+        help="regulator natural frequency ω [1/s] (default: initial feedback "
+        "matches TimingOpt at --reference-x0)",
+    )
+    parser.add_argument(
+        "--accel-clip",
+        type=float,
+        default=None,
+        help="regulator acceleration clip a_max (default: TimingOpt's peak "
+        "|acceleration| at --reference-x0)",
+    )
+    parser.add_argument(
+        "--ctrl-cost",
+        type=float,
+        default=1.0,
+        help="α, weight of the squared acceleration (default 1)",
+    )
+    parser.add_argument(
+        "--time-cost", type=float, default=1.0, help="weight of the total time (default 1)"
+    )
+    parser.add_argument(
+        "--start-velocity", type=float, default=1.0, help="initial velocity ẋ₀ (default 1)"
+    )
+    parser.add_argument(
+        "--reference-x0",
+        type=float,
+        default=1.0,
+        help="start x₀ the default gains are fitted at (default 1)",
+    )
+    parser.add_argument(
+        "--profile-x0",
+        type=float,
+        nargs="+",
+        default=[1.0, 4.0],
+        help="starts x₀ of the acceleration profiles, panel (b) (default 1 4)",
+    )
+    parser.add_argument(
+        "--x0-min",
+        type=float,
+        default=0.1,
+        help="smallest initial error of panel (c) (default 0.1)",
+    )
+    parser.add_argument(
+        "--x0-max", type=float, default=10.0, help="largest initial error of panel (c) (default 10)"
+    )
+    parser.add_argument(
+        "--count", type=int, default=13, help="initial errors of panel (c), log-spaced (default 13)"
+    )
+    parser.add_argument("--cycle", type=float, default=0.02, help="MPC period [s] (default 0.02)")
+    parser.add_argument("--cutoff", type=float, default=0.1, help="MPC cutoff ε [s] (default 0.1)")
+    parser.add_argument(
+        "--dt", type=float, default=1e-3, help="regulator integration step [s] (default 1e-3)"
+    )
+    parser.add_argument(
+        "--out-dir",
+        default="out/bench",
+        help="directory of the figure regulator.png (default out/bench)",
+    )
 
 
 # -- timing-optimal ---------------------------------------------------------------------
@@ -86,8 +117,9 @@ def timing_optimal(problem: TimingProblem, x0: float, v0: float):
     return problem.solve([x0], [v0], [[0.0]])
 
 
-def run_timing_mpc(mpc: TimingMPC, x0: float, v0: float, cycle_s: float,
-                   time_limit_s: float) -> dict:
+def run_timing_mpc(
+    mpc: TimingMPC, x0: float, v0: float, cycle_s: float, time_limit_s: float
+) -> dict:
     """Closed loop with perfect tracking: one cycle along each new reference spline.
 
     Returns the sampled acceleration profile, the arrival time (end of the reference
@@ -131,8 +163,9 @@ def regulator_acceleration(x, v, omega: float, accel_clip: float):
     return np.clip(-2.0 * omega * v - omega**2 * x, -accel_clip, accel_clip)
 
 
-def simulate_regulator(x0: np.ndarray, v0: float, omega: float, accel_clip: float, dt: float,
-                       max_time_s: float = 1e4) -> dict:
+def simulate_regulator(
+    x0: np.ndarray, v0: float, omega: float, accel_clip: float, dt: float, max_time_s: float = 1e4
+) -> dict:
     """RK4 simulation of the clipped regulator from every x₀ at once until all settle.
 
     Returns ``times`` (N,), ``positions`` and ``accelerations`` (N, len(x₀)).
@@ -167,8 +200,9 @@ def simulate_regulator(x0: np.ndarray, v0: float, omega: float, accel_clip: floa
     }
 
 
-def decay_time(times: np.ndarray, positions: np.ndarray, x0: float,
-               fraction: float = DECAY_FRACTION) -> float:
+def decay_time(
+    times: np.ndarray, positions: np.ndarray, x0: float, fraction: float = DECAY_FRACTION
+) -> float:
     """inf{T : |x(t)| < fraction·|x₀| ∀ t ≥ T} on a sampled trajectory (linear interp.)."""
     threshold = fraction * abs(x0)
     magnitude = np.abs(positions)
@@ -211,22 +245,33 @@ def _plot(profiles: list[dict], sweep: dict, settings: dict, path: str) -> None:
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    figure, (profile_axes, sweep_axes) = plt.subplots(2, 1, figsize=(7.5, 8.5),
-                                                      layout="constrained")
+    figure, (profile_axes, sweep_axes) = plt.subplots(
+        2, 1, figsize=(7.5, 8.5), layout="constrained"
+    )
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for index, profile in enumerate(profiles):
         color = colors[index % len(colors)]
         mpc = profile["mpc"]
-        profile_axes.plot(mpc["times"], mpc["accelerations"], color=color, linewidth=1.8,
-                          label=f"TimingOpt MPC, $x_0$={profile['x0']:g}")
-        profile_axes.plot(profile["regulator_times"], profile["regulator_accelerations"],
-                          color=color, linewidth=1.4, linestyle="--",
-                          label=f"clipped regulator, $x_0$={profile['x0']:g}")
+        profile_axes.plot(
+            mpc["times"],
+            mpc["accelerations"],
+            color=color,
+            linewidth=1.8,
+            label=f"TimingOpt MPC, $x_0$={profile['x0']:g}",
+        )
+        profile_axes.plot(
+            profile["regulator_times"],
+            profile["regulator_accelerations"],
+            color=color,
+            linewidth=1.4,
+            linestyle="--",
+            label=f"clipped regulator, $x_0$={profile['x0']:g}",
+        )
         if mpc["arrival_time"] is not None:
-            profile_axes.axvline(mpc["arrival_time"], color=color, linewidth=0.8,
-                                 linestyle=":")
-        profile_axes.axvline(profile["regulator_decay_time"], color=color, linewidth=0.8,
-                             linestyle="-.")
+            profile_axes.axvline(mpc["arrival_time"], color=color, linewidth=0.8, linestyle=":")
+        profile_axes.axvline(
+            profile["regulator_decay_time"], color=color, linewidth=0.8, linestyle="-."
+        )
     clip = settings["accel_clip"]
     profile_axes.axhline(clip, color="gray", linewidth=0.6)
     profile_axes.axhline(-clip, color="gray", linewidth=0.6)
@@ -246,14 +291,22 @@ def _plot(profiles: list[dict], sweep: dict, settings: dict, path: str) -> None:
     x0 = np.asarray(sweep["x0"])
     sweep_axes.semilogx(x0, sweep["timing_time_to_go"], "o-", label="TimingOpt exact time-to-go τ")
     arrivals = np.array([np.nan if a is None else a for a in sweep["mpc_arrival_time"]])
-    sweep_axes.semilogx(x0, arrivals, "x", markersize=9, color="black",
-                      label=f"TimingOpt MPC closed-loop arrival (cycle {settings['cycle_s']:g} s)")
-    sweep_axes.semilogx(x0, sweep["regulator_decay_time"], "s--",
-                      label="clipped regulator time to 1 % decay")
+    sweep_axes.semilogx(
+        x0,
+        arrivals,
+        "x",
+        markersize=9,
+        color="black",
+        label=f"TimingOpt MPC closed-loop arrival (cycle {settings['cycle_s']:g} s)",
+    )
+    sweep_axes.semilogx(
+        x0, sweep["regulator_decay_time"], "s--", label="clipped regulator time to 1 % decay"
+    )
     sweep_axes.set_xlabel(r"initial error $x_0$")
     sweep_axes.set_ylabel("time [s]")
-    sweep_axes.set_title("(c) exact time-to-go (TimingOpt) vs time to 1 % decay (regulator)",
-                         fontsize=10)
+    sweep_axes.set_title(
+        "(c) exact time-to-go (TimingOpt) vs time to 1 % decay (regulator)", fontsize=10
+    )
     sweep_axes.grid(alpha=0.3, which="both")
     sweep_axes.set_ylim(bottom=0.0)
     sweep_axes.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
@@ -269,8 +322,9 @@ def run(args: argparse.Namespace) -> dict:
     """Profiles for --profile-x0, the sweep over x₀, a table, and regulator.png."""
     for name in ("cycle", "dt", "x0_min", "x0_max"):
         if not getattr(args, name) > 0:
-            raise ValueError(f"--{name.replace('_', '-')} must be positive, got "
-                             f"{getattr(args, name)}")
+            raise ValueError(
+                f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}"
+            )
     if args.count < 1:
         raise ValueError(f"--count must be at least 1, got {args.count}")
     v0 = args.start_velocity
@@ -305,14 +359,16 @@ def run(args: argparse.Namespace) -> dict:
     profiles = []
     for index, start in enumerate(args.profile_x0, start=count):
         keep = regulator["times"] <= 1.2 * max(decay[index], time_to_go[index])
-        profiles.append({
-            "x0": float(start),
-            "mpc": closed_loops[index],
-            "regulator_times": regulator["times"][keep],
-            "regulator_accelerations": regulator["accelerations"][keep, index],
-            "regulator_decay_time": decay[index],
-            "timing_time_to_go": time_to_go[index],
-        })
+        profiles.append(
+            {
+                "x0": float(start),
+                "mpc": closed_loops[index],
+                "regulator_times": regulator["times"][keep],
+                "regulator_accelerations": regulator["accelerations"][keep, index],
+                "regulator_decay_time": decay[index],
+                "timing_time_to_go": time_to_go[index],
+            }
+        )
 
     sweep = {
         "x0": x0_sweep.tolist(),
@@ -323,25 +379,39 @@ def run(args: argparse.Namespace) -> dict:
         "closed_vs_open_loop_max_accel_error": consistency[:count],
     }
     settings = {
-        "omega": float(omega), "accel_clip": float(accel_clip),
-        "omega_fitted": omega_fit, "accel_clip_fitted": clip_fit,
-        "timing_initial_acceleration": initial_fit, "reference_x0": args.reference_x0,
-        "start_velocity": v0, "ctrl_cost": args.ctrl_cost, "time_cost": args.time_cost,
-        "cycle_s": args.cycle, "cutoff_s": args.cutoff, "dt": args.dt,
+        "omega": float(omega),
+        "accel_clip": float(accel_clip),
+        "omega_fitted": omega_fit,
+        "accel_clip_fitted": clip_fit,
+        "timing_initial_acceleration": initial_fit,
+        "reference_x0": args.reference_x0,
+        "start_velocity": v0,
+        "ctrl_cost": args.ctrl_cost,
+        "time_cost": args.time_cost,
+        "cycle_s": args.cycle,
+        "cutoff_s": args.cutoff,
+        "dt": args.dt,
         "decay_fraction": DECAY_FRACTION,
     }
 
-    print(f"regulator: ω = {omega:.4f} 1/s, a_max = {accel_clip:.4f} "
-          f"({'fitted' if args.omega is None else 'given'} ω, "
-          f"{'fitted' if args.accel_clip is None else 'given'} clip at x0 = {args.reference_x0:g})")
+    print(
+        f"regulator: ω = {omega:.4f} 1/s, a_max = {accel_clip:.4f} "
+        f"({'fitted' if args.omega is None else 'given'} ω, "
+        f"{'fitted' if args.accel_clip is None else 'given'} clip at x0 = {args.reference_x0:g})"
+    )
     print(f"{'x0':>8} {'TimingOpt τ':>12} {'MPC arrival':>12} {'regulator 1%':>13} {'ratio':>6}")
     for start, tau, arrival, regulator_time in zip(
-        x0_sweep, sweep["timing_time_to_go"], sweep["mpc_arrival_time"],
-        sweep["regulator_decay_time"], strict=True,
+        x0_sweep,
+        sweep["timing_time_to_go"],
+        sweep["mpc_arrival_time"],
+        sweep["regulator_decay_time"],
+        strict=True,
     ):
         arrival_text = "-" if arrival is None else f"{arrival:12.3f}"
-        print(f"{start:8.3f} {tau:12.3f} {arrival_text:>12} {regulator_time:13.3f} "
-              f"{regulator_time / tau:6.2f}")
+        print(
+            f"{start:8.3f} {tau:12.3f} {arrival_text:>12} {regulator_time:13.3f} "
+            f"{regulator_time / tau:6.2f}"
+        )
 
     os.makedirs(args.out_dir, exist_ok=True)
     figure_path = os.path.join(args.out_dir, "regulator.png")

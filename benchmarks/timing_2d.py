@@ -47,22 +47,41 @@ JUMP_THRESHOLD_S = 1e-3  # total-time jump across the refined switch that counts
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the study."""
-    parser.add_argument("--x-offset", type=float, default=0.05,
-                        help="lateral start offset from the waypoints (default 0.05)")
-    parser.add_argument("--y-min", type=float, default=-0.6,
-                        help="lowest start y offset (default -0.6)")
-    parser.add_argument("--y-max", type=float, default=0.0,
-                        help="highest start y offset (default 0.0)")
-    parser.add_argument("--count", type=int, default=13,
-                        help="number of start y offsets (default 13)")
-    parser.add_argument("--ctrl-cost", type=float, default=1.0,
-                        help="α, weight of the squared acceleration (default 1)")
-    parser.add_argument("--time-cost", type=float, default=1.0,
-                        help="weight of the total time (default 1)")
-    parser.add_argument("--margin", type=float, default=0.01,
-                        help="overshoot past x_1 that counts as looping back (default 0.01)")
-    parser.add_argument("--out-dir", default="out/bench",
-                        help="directory of the figure timing_2d.png (default out/bench)")
+    parser.add_argument(
+        "--x-offset",
+        type=float,
+        default=0.05,
+        help="lateral start offset from the waypoints (default 0.05)",
+    )
+    parser.add_argument(
+        "--y-min", type=float, default=-0.6, help="lowest start y offset (default -0.6)"
+    )
+    parser.add_argument(
+        "--y-max", type=float, default=0.0, help="highest start y offset (default 0.0)"
+    )
+    parser.add_argument(
+        "--count", type=int, default=13, help="number of start y offsets (default 13)"
+    )
+    parser.add_argument(
+        "--ctrl-cost",
+        type=float,
+        default=1.0,
+        help="α, weight of the squared acceleration (default 1)",
+    )
+    parser.add_argument(
+        "--time-cost", type=float, default=1.0, help="weight of the total time (default 1)"
+    )
+    parser.add_argument(
+        "--margin",
+        type=float,
+        default=0.01,
+        help="overshoot past x_1 that counts as looping back (default 0.01)",
+    )
+    parser.add_argument(
+        "--out-dir",
+        default="out/bench",
+        help="directory of the figure timing_2d.png (default out/bench)",
+    )
 
 
 @dataclass(frozen=True)
@@ -92,8 +111,17 @@ def _guess(problem: TimingProblem, x0, v0, waypoints, tau, vels) -> TimingResult
     vels = np.asarray(vels, dtype=float).reshape(problem.num_waypoints - 1, problem.dimension)
     decision = problem.decision_vector(tau, vels)
     return TimingResult(
-        np.asarray(x0, dtype=float), np.asarray(v0, dtype=float), waypoints, tau, vels,
-        float("nan"), SolverStatus.SOLVED, 0, 0.0, decision, np.zeros(len(decision)),
+        np.asarray(x0, dtype=float),
+        np.asarray(v0, dtype=float),
+        waypoints,
+        tau,
+        vels,
+        float("nan"),
+        SolverStatus.SOLVED,
+        0,
+        0.0,
+        decision,
+        np.zeros(len(decision)),
         np.zeros(problem.num_constraints),
     )
 
@@ -114,8 +142,14 @@ def _explicit_guesses(problem: TimingProblem, x0, v0, waypoints, ctrl_cost, time
 class _Study:
     """Multi-start solves of one start offset, each kept per branch."""
 
-    def __init__(self, problem: TimingProblem, x_offset: float, margin: float,
-                 ctrl_cost: float, time_cost: float):
+    def __init__(
+        self,
+        problem: TimingProblem,
+        x_offset: float,
+        margin: float,
+        ctrl_cost: float,
+        time_cost: float,
+    ):
         self.problem = problem
         self.x_offset = x_offset
         self.margin = margin
@@ -127,8 +161,13 @@ class _Study:
 
     def solve(self, y_offset: float, warm_starts=()) -> StartSolution:
         x0 = self.start(y_offset)
-        guesses = [None, *_explicit_guesses(self.problem, x0, START_VELOCITY, WAYPOINTS,
-                                            self.ctrl_cost, self.time_cost), *warm_starts]
+        guesses = [
+            None,
+            *_explicit_guesses(
+                self.problem, x0, START_VELOCITY, WAYPOINTS, self.ctrl_cost, self.time_cost
+            ),
+            *warm_starts,
+        ]
         solution = self._best(y_offset, guesses)
         if solution is None:
             raise RuntimeError(f"no initial guess converged for start y offset {y_offset}")
@@ -143,8 +182,13 @@ class _Study:
         merged_loop = _min_or_none(solution.cost_loop, candidate.cost_loop)
         best = solution if solution.best.cost <= candidate.best.cost else candidate
         return StartSolution(
-            solution.y_offset, best.best, best.overshoot, best.loops_back, merged_steer,
-            merged_loop, solution.solves + candidate.solves,
+            solution.y_offset,
+            best.best,
+            best.overshoot,
+            best.loops_back,
+            merged_steer,
+            merged_loop,
+            solution.solves + candidate.solves,
         )
 
     def _best(self, y_offset: float, guesses) -> StartSolution | None:
@@ -158,8 +202,12 @@ class _Study:
         solves = 0
         for guess in guesses:
             result = self.problem.solve(
-                x0, START_VELOCITY, WAYPOINTS, warm_start=guess,
-                ctrl_cost=self.ctrl_cost, time_cost=self.time_cost,
+                x0,
+                START_VELOCITY,
+                WAYPOINTS,
+                warm_start=guess,
+                ctrl_cost=self.ctrl_cost,
+                time_cost=self.time_cost,
             )
             solves += 1
             if not result.ok or not np.isfinite(result.cost):
@@ -231,16 +279,41 @@ def _plot(solutions: list[StartSolution], switch: float | None, args, path: str)
         zoom_points.append(path_points[path_points[:, 1] < 0.5 * WAYPOINTS[1, 1]])
         color = colormap(norm(solution.y_offset))
         for axes in (overview, zoom):
-            axes.plot(path_points[:, 0], path_points[:, 1], color=color, linewidth=1.4,
-                      linestyle="--" if solution.loops_back else "-")
-            axes.plot(*solution.best.x0, marker="^", color=color, markersize=8,
-                      markeredgecolor="black", markeredgewidth=0.5, linestyle="none")
+            axes.plot(
+                path_points[:, 0],
+                path_points[:, 1],
+                color=color,
+                linewidth=1.4,
+                linestyle="--" if solution.loops_back else "-",
+            )
+            axes.plot(
+                *solution.best.x0,
+                marker="^",
+                color=color,
+                markersize=8,
+                markeredgecolor="black",
+                markeredgewidth=0.5,
+                linestyle="none",
+            )
     for axes in (overview, zoom):
-        axes.plot(WAYPOINTS[:, 0], WAYPOINTS[:, 1], "o", color="crimson", markersize=9,
-                  markeredgecolor="black", zorder=5)
+        axes.plot(
+            WAYPOINTS[:, 0],
+            WAYPOINTS[:, 1],
+            "o",
+            color="crimson",
+            markersize=9,
+            markeredgecolor="black",
+            zorder=5,
+        )
         for index, waypoint in enumerate(WAYPOINTS, start=1):
-            axes.annotate(f"$x_{index}$", waypoint, xytext=(-22, 2), textcoords="offset points",
-                          fontsize=13, color="crimson")
+            axes.annotate(
+                f"$x_{index}$",
+                waypoint,
+                xytext=(-22, 2),
+                textcoords="offset points",
+                fontsize=13,
+                color="crimson",
+            )
         axes.set_xlabel("x")
         axes.set_ylabel("y")
         axes.grid(alpha=0.3)
@@ -254,18 +327,37 @@ def _plot(solutions: list[StartSolution], switch: float | None, args, path: str)
     zoom.set_title("near $x_1$ (stretched x axis)", fontsize=11)
     if switch is not None:
         zoom.axhline(switch, color="gray", linewidth=0.8, linestyle=":")
-        zoom.annotate(f"switch, y = {switch:.3f}", (low[0] - 0.5 * pad[0], switch),
-                      xytext=(0, 4), textcoords="offset points", fontsize=9, color="gray")
-    colorbar = figure.colorbar(matplotlib.cm.ScalarMappable(norm, colormap), ax=zoom,
-                               shrink=0.85)
+        zoom.annotate(
+            f"switch, y = {switch:.3f}",
+            (low[0] - 0.5 * pad[0], switch),
+            xytext=(0, 4),
+            textcoords="offset points",
+            fontsize=9,
+            color="gray",
+        )
+    colorbar = figure.colorbar(matplotlib.cm.ScalarMappable(norm, colormap), ax=zoom, shrink=0.85)
     colorbar.set_label("start y offset")
     legend = [
         Line2D([], [], color="gray", linestyle="-", label="steers through $x_1$"),
         Line2D([], [], color="gray", linestyle="--", label="passes $x_1$, loops back"),
-        Line2D([], [], color="gray", marker="^", linestyle="none", markeredgecolor="black",
-               label=r"start, $\dot x=(0,1)$"),
-        Line2D([], [], color="crimson", marker="o", linestyle="none", markeredgecolor="black",
-               label="waypoints"),
+        Line2D(
+            [],
+            [],
+            color="gray",
+            marker="^",
+            linestyle="none",
+            markeredgecolor="black",
+            label=r"start, $\dot x=(0,1)$",
+        ),
+        Line2D(
+            [],
+            [],
+            color="crimson",
+            marker="o",
+            linestyle="none",
+            markeredgecolor="black",
+            label="waypoints",
+        ),
     ]
     overview.legend(handles=legend, loc="lower left", fontsize=9)
     figure.suptitle(
@@ -293,32 +385,40 @@ def run(args: argparse.Namespace) -> dict:
     for low, high in zip(solutions[:-1], solutions[1:], strict=True):
         if low.loops_back != high.loops_back:
             refined_low, refined_high = _refine_switch(study, low, high)
-            switches.append({
-                "y_offset": float(0.5 * (refined_low.y_offset + refined_high.y_offset)),
-                "bracket": [float(refined_low.y_offset), float(refined_high.y_offset)],
-                "from_loops_back": low.loops_back,
-                "total_time_below": float(np.sum(refined_low.best.tau)),
-                "total_time_above": float(np.sum(refined_high.best.tau)),
-                "cost": float(0.5 * (refined_low.best.cost + refined_high.best.cost)),
-            })
+            switches.append(
+                {
+                    "y_offset": float(0.5 * (refined_low.y_offset + refined_high.y_offset)),
+                    "bracket": [float(refined_low.y_offset), float(refined_high.y_offset)],
+                    "from_loops_back": low.loops_back,
+                    "total_time_below": float(np.sum(refined_low.best.tau)),
+                    "total_time_above": float(np.sum(refined_high.best.tau)),
+                    "cost": float(0.5 * (refined_low.best.cost + refined_high.best.cost)),
+                }
+            )
             jump = abs(switches[-1]["total_time_above"] - switches[-1]["total_time_below"])
             switches[-1]["total_time_jump"] = jump
             switches[-1]["discontinuous"] = bool(jump > JUMP_THRESHOLD_S)
     switch = switches[0]["y_offset"] if switches else None
 
-    print(f"{'y offset':>9} {'tau_1':>7} {'tau_2':>7} {'total':>7} {'cost':>8} "
-          f"{'steer':>8} {'loop':>8} {'overshoot':>9}  loops back")
+    print(
+        f"{'y offset':>9} {'tau_1':>7} {'tau_2':>7} {'total':>7} {'cost':>8} "
+        f"{'steer':>8} {'loop':>8} {'overshoot':>9}  loops back"
+    )
     for solution in solutions:
         result = solution.best
         steer = "-" if solution.cost_steer is None else f"{solution.cost_steer:8.3f}"
         loop = "-" if solution.cost_loop is None else f"{solution.cost_loop:8.3f}"
-        print(f"{solution.y_offset:9.3f} {result.tau[0]:7.3f} {result.tau[1]:7.3f} "
-              f"{np.sum(result.tau):7.3f} {result.cost:8.3f} {steer:>8} {loop:>8} "
-              f"{solution.overshoot:9.3f}  {'yes' if solution.loops_back else 'no'}")
+        print(
+            f"{solution.y_offset:9.3f} {result.tau[0]:7.3f} {result.tau[1]:7.3f} "
+            f"{np.sum(result.tau):7.3f} {result.cost:8.3f} {steer:>8} {loop:>8} "
+            f"{solution.overshoot:9.3f}  {'yes' if solution.loops_back else 'no'}"
+        )
     for item in switches:
         kind = "discontinuous" if item["discontinuous"] else "continuous"
-        print(f"switch at y offset {item['y_offset']:.4f} ({kind}): total time "
-              f"{item['total_time_below']:.3f} s -> {item['total_time_above']:.3f} s")
+        print(
+            f"switch at y offset {item['y_offset']:.4f} ({kind}): total time "
+            f"{item['total_time_below']:.3f} s -> {item['total_time_above']:.3f} s"
+        )
     if not switches:
         print("no switch between steering and looping back in this range")
 
@@ -347,9 +447,15 @@ def run(args: argparse.Namespace) -> dict:
         "switches": switches,
         "figure": figure_path,
         "settings": {
-            "waypoints": WAYPOINTS.tolist(), "start_velocity": START_VELOCITY.tolist(),
-            "x_offset": args.x_offset, "y_min": args.y_min, "y_max": args.y_max,
-            "count": args.count, "ctrl_cost": args.ctrl_cost, "time_cost": args.time_cost,
-            "margin": args.margin, "tau_min": options.tau_min,
+            "waypoints": WAYPOINTS.tolist(),
+            "start_velocity": START_VELOCITY.tolist(),
+            "x_offset": args.x_offset,
+            "y_min": args.y_min,
+            "y_max": args.y_max,
+            "count": args.count,
+            "ctrl_cost": args.ctrl_cost,
+            "time_cost": args.time_cost,
+            "margin": args.margin,
+            "tau_min": options.tau_min,
         },
     }

@@ -15,6 +15,7 @@ from types import ModuleType
 PROBLEMS: dict[str, str] = {
     "pushing": "problems.pushing",
     "pick_place": "problems.pick_place",
+    "point_sequence": "problems.point_sequence",
 }
 
 

@@ -10,8 +10,9 @@ shared by all waypoints. With the red centre :math:`b`, the stick tip :math:`s`,
 contact offset :math:`h` (box half width + tip radius) and the push height
 :math:`z_p`, the four phases are (constraints listed backward, as in the paper):
 
-4. ``push``: the placement touches the green box (:math:`\text{sd}(p, \text{green})
-   = \text{half}_\text{red}`) and the tip ends behind it, :math:`s = (p - h d, z_p)`;
+4. ``push``: the placement touches the green box (:math:`\text{sd}(p, \text{green})`
+   equals the red cube's extent towards it, see :func:`red_extent`) and the tip ends
+   behind it, :math:`s = (p - h d, z_p)`;
 3. ``push_contact``: the tip touches the red box opposite the placement,
    :math:`s = (b - h d, z_p)`, with :math:`p - b \parallel d`;
 2. ``pre_push``: the same, 3 cm further back;
@@ -21,7 +22,9 @@ Every waypoint also keeps the stick pointing forward along :math:`d` and downwar
 The placement lies on the push line through the box centre (within 2 mm), ahead of it.
 Running constraints of phases 2–4 keep the tip on the push line,
 :math:`|d \times (s - b)| \le w`, and behind the box, :math:`d^\top (s - b) + h \le m`
-(monitored only while pushing, where the box moves with the tip).
+(monitored only while pushing, where the box moves with the tip). In every phase the
+short path keeps the arm's collision spheres (forearm, wrist, hand, stick) 2 cm clear of
+an obstacle sphere (a parameter; far away when there is none).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from secmpc_casadi.collision import CollisionModel
 from secmpc_casadi.constraints import Scope, equality, inequality
 from secmpc_casadi.features import distances, frames, geometry
 from secmpc_casadi.kinematics import Kinematics
@@ -63,6 +67,8 @@ class PushingScene:
         behind_margin: m, how far the tip may pass the contact point (monitored).
         overshoot_tolerance: how far the red box may already be past the placement
             (at the end of a push the box reaches the placement).
+        obstacle_margin: clearance kept between the arm's collision spheres and an
+            obstacle sphere (short path only).
     """
 
     red_half: float = 0.04
@@ -76,6 +82,7 @@ class PushingScene:
     placement_line_tolerance: float = 0.002
     behind_margin: float = 0.02
     overshoot_tolerance: float = 0.02
+    obstacle_margin: float = 0.02
 
 
 def stick_kinematics(scene: PushingScene = PushingScene()) -> Kinematics:
@@ -101,6 +108,15 @@ def contact_offset(scene: PushingScene, push_yaw, box_yaw):
     beta = push_yaw - box_yaw
     support = (ca.cos(beta) ** 8 + ca.sin(beta) ** 8) ** 0.125
     return scene.red_half / support + scene.tip_radius
+
+
+def red_extent(scene: PushingScene, relative_yaw):
+    r"""How far the red cube reaches from its centre towards a face of the green cube
+    when turned by ``relative_yaw`` against it: :math:`a(|\cos\beta| + |\sin\beta|)
+    = a\sqrt{1 + |\sin 2\beta|}`, with the inner absolute value smoothed
+    (:math:`\sqrt{x^2 + 0.05^2}`: 1 mm long when the faces are parallel)."""
+    sine = ca.sin(2 * relative_yaw)
+    return scene.red_half * ca.sqrt(1 + ca.sqrt(sine**2 + 0.05**2))
 
 
 def _tip_target(scene: PushingScene, back: float, up: float):
@@ -177,6 +193,36 @@ def _placement_constraints(scene: PushingScene):
     )
 
 
+#: Links of the arm whose collision spheres avoid obstacles, with spheres per link.
+COLLISION_LINKS = {"panda_link5": 3, "panda_link6": 2, "panda_link7": 2, "panda_hand": 3}
+#: An obstacle parameter that never matters (far below the table).
+NO_OBSTACLE = np.array([0.0, 0.0, -10.0, 0.01])
+
+
+def collision_model(kinematics: Kinematics, scene: PushingScene = PushingScene()):
+    """Spheres fitted to the forearm, wrist and hand meshes, plus five along the stick."""
+    model = CollisionModel.from_urdf(
+        example_robot_urdf("panda"),
+        kinematics,
+        spheres_per_link=COLLISION_LINKS,
+        links=list(COLLISION_LINKS),
+    )
+    for distance in np.linspace(0.1, scene.stick_length - 0.1, 5):
+        model.add_sphere("panda_hand_tcp", [0.0, 0.0, distance], scene.tip_radius + 0.01)
+    return model
+
+
+def _obstacle_clearance(kinematics: Kinematics, scene: PushingScene):
+    """Every collision sphere at least ``obstacle_margin`` from the obstacle sphere."""
+    distances_to_obstacle = collision_model(kinematics, scene).sphere_distances_function()
+
+    def rows(s) -> ca.SX:
+        obstacle = s.param("obstacle")
+        return scene.obstacle_margin - distances_to_obstacle(s.q, obstacle[:3], obstacle[3])
+
+    return inequality("arm_clear_of_obstacle", rows, scope=Scope.SHORT_PATH)
+
+
 def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
     """The four-phase pushing problem for ``scene``."""
     kinematics = stick_kinematics(scene)
@@ -188,7 +234,7 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
         distance = distances.point_box(
             centre, green[:3], geometry.yaw_rotation(green[3]), [scene.green_half] * 3
         )
-        return distance - scene.red_half
+        return distance - red_extent(scene, s.param("red_box")[3] - green[3])
 
     def tip_at_push_end(s) -> ca.SX:
         placement = s.dof("placement")
@@ -244,9 +290,11 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
         parameters=(
             Parameter("red_box", 4, "red box centre x, y, z [m] and yaw [rad]"),
             Parameter("green_box", 4, "green box centre x, y, z [m] and yaw [rad]"),
+            Parameter("obstacle", 4, "obstacle sphere centre x, y, z and radius [m]"),
         ),
         home=PANDA_HOME,
         joint_limit_margin=0.05,
+        running=(_obstacle_clearance(kinematics, scene),),
         dof_guess=lambda p: placement_guess(p, scene),
     )
 
@@ -274,4 +322,5 @@ def sample_parameters(rng: np.random.Generator, scene: PushingScene = PushingSce
     return {
         "red_box": np.array([*red_xy, scene.red_half, rng.uniform(-0.3, 0.3)]),
         "green_box": np.array([*green_xy, scene.green_half, rng.uniform(-0.3, 0.3)]),
+        "obstacle": NO_OBSTACLE.copy(),
     }

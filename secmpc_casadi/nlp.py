@@ -296,6 +296,22 @@ class NlpSolver:
         )
 
 
+class NlpFamily:
+    """One transcription ``(x, p, f, g)`` whose solvers are built per options on first
+    use (e.g. a generated SQP for warm solves and IPOPT for cold starts and retries)."""
+
+    def __init__(self, name: str, x, p, f, g) -> None:
+        self.name = name
+        self._transcription = (x, p, f, g)
+        self._solvers: dict[NlpSolverOptions, NlpSolver] = {}
+
+    def solver(self, options: NlpSolverOptions) -> NlpSolver:
+        """The solver for ``options``, built (and compiled) on first use."""
+        if options not in self._solvers:
+            self._solvers[options] = NlpSolver(self.name, *self._transcription, options)
+        return self._solvers[options]
+
+
 def _objective_hessian(name: str, x, p, f, g) -> ca.Function:
     """``hess_lag`` for sqpmethod: σ ∇²f, the constraints' curvature dropped."""
     symbol = type(x)

@@ -252,9 +252,12 @@ class Symbols:
         return self.frame_pose(frame)[1]
 
 
+EVERY_PHASE = "every phase"
+
+
 @dataclass(frozen=True)
 class RowLabel:
-    """Where a constraint row comes from (for reports)."""
+    """Where a constraint row comes from (for reports); phase 0 is "every phase"."""
 
     phase: int
     phase_name: str
@@ -264,7 +267,8 @@ class RowLabel:
     scale: float
 
     def __str__(self) -> str:
-        return f"phase {self.phase} {self.role}: {self.constraint}"
+        where = f"phase {self.phase}" if self.phase else EVERY_PHASE
+        return f"{where} {self.role}: {self.constraint}"
 
 
 class SequenceProblem:
@@ -278,6 +282,10 @@ class SequenceProblem:
         parameters: quantities measured each cycle.
         home: home pose q_home (nq,) [default: ``kinematics.neutral()``].
         joint_limit_margin: distance kept from joint limits [rad or m].
+        running: running constraints of every phase (e.g. collision avoidance with
+            obstacles): imposed in the waypoints problem at every x_k and once per step in
+            the short path, but never monitored for backtracking (going back a phase
+            cannot repair a constraint that holds in all of them).
         dof_guess: optional ``parameters -> {dof name: value}`` heuristic giving the
             first guess of manipulation dofs from the measured scene (e.g. a push
             direction from the box to the target); used on cold starts and re-seeds.
@@ -298,6 +306,7 @@ class SequenceProblem:
         parameters: Sequence[Parameter] = (),
         home: npt.ArrayLike | None = None,
         joint_limit_margin: float = 0.0,
+        running: Sequence[Constraint] = (),
         dof_guess: Callable[[Mapping[str, np.ndarray]], Mapping[str, Any]] | None = None,
     ) -> None:
         self.name = check_name(name, "Problem")
@@ -315,6 +324,21 @@ class SequenceProblem:
                 raise InvalidInputError(f"phases must be Phase objects, got {phase!r}")
         self.dofs = tuple(dofs)
         self.parameters = tuple(parameters)
+        self.running = check_unique(running, "problem running")
+        for constraint in self.running:
+            if constraint.scope is Scope.MONITOR:
+                raise InvalidInputError(
+                    f"problem running constraint {constraint.name!r}: constraints of every "
+                    "phase are never monitored; Scope.MONITOR belongs in a phase"
+                )
+        common = {c.name for c in self.running}
+        for phase in self.phases:
+            clash = sorted(common & {c.name for c in phase.running})
+            if clash:
+                raise InvalidInputError(
+                    f"phase {phase.name!r} running constraints {clash} clash with the "
+                    "problem's running constraints"
+                )
         for what, items in (
             ("phase", self.phases),
             ("manipulation dof", self.dofs),
@@ -356,6 +380,7 @@ class SequenceProblem:
             self.running_function(k, Scope.WAYPOINTS)
             self.running_function(k, Scope.SHORT_PATH)
             self.running_function(k, Scope.MONITOR)
+        self.common_running_function()
 
     @property
     def num_phases(self) -> int:
@@ -497,16 +522,16 @@ class SequenceProblem:
         self, constraints: Sequence[Constraint], symbols: Symbols, k: int, role: str
     ) -> tuple[ca.SX, tuple[RowLabel, ...]]:
         blocks, labels = [], []
-        phase = self.phases[k - 1]
+        phase_name = self.phases[k - 1].name if k else EVERY_PHASE
         for constraint in constraints:
-            symbols.where = f"phase {k} ({phase.name}) {role}: {constraint.name}"
+            symbols.where = f"phase {k} ({phase_name}) {role}: {constraint.name}"
             try:
                 rows = constraint.rows(symbols)
             except InvalidInputError as error:
-                raise InvalidInputError(f"phase {k} ({phase.name}) {role}: {error}") from None
+                raise InvalidInputError(f"phase {k} ({phase_name}) {role}: {error}") from None
             blocks.append(rows)
             label = RowLabel(
-                k, phase.name, role, constraint.name, constraint.is_equality, constraint.scale
+                k, phase_name, role, constraint.name, constraint.is_equality, constraint.scale
             )
             labels.extend([label] * rows.numel())
         return (ca.vertcat(*blocks) if blocks else ca.SX(0, 1)), tuple(labels)
@@ -540,10 +565,34 @@ class SequenceProblem:
         ``"running_monitor"``)."""
         return self._phase_function(k, role)[1]
 
+    def common_running_function(self) -> ca.Function:
+        """The problem's running constraints of every phase for the short path,
+        ``<name>_common_running: (q, velocity, dofs, parameters) -> rows``; labels via
+        ``row_labels(0, "common_short_path")``."""
+        return self._phase_function(0, "common_short_path")[0]
+
     def _phase_function(self, k: int, role: str) -> tuple[ca.Function, tuple[RowLabel, ...]]:
-        self._check_phase(k)
+        if role != "common_short_path":
+            self._check_phase(k)
         key = (k, role)
         if key in self._functions:
+            return self._functions[key]
+        if role == "common_short_path":
+            stem = f"{self.name}_common_running"
+            velocity = ca.SX.sym("velocity", self.nq)
+            inputs, symbols = self._symbols(stem, velocity=velocity)
+            constraints = [c for c in self.running if c.scope is not Scope.WAYPOINTS]
+            rows, labels = self._rows(constraints, symbols, 0, "running")
+            inputs = [inputs[0], velocity, inputs[1], inputs[2]]
+            function = ca.Function(
+                stem,
+                inputs,
+                [rows],
+                ["q", "velocity", "dofs", "parameters"],
+                ["rows"],
+                dict(FUNCTION_OPTIONS),
+            )
+            self._functions[key] = (function, labels)
             return self._functions[key]
         phase = self.phases[k - 1]
         stem = f"{self.name}_phase{k}_{role}"
@@ -559,7 +608,11 @@ class SequenceProblem:
             previous_inputs, previous = self._symbols(stem)
             inputs, symbols = self._symbols(stem)
             symbols._previous = previous
-            constraints = [c for c in phase.running if c.scope in (Scope.BOTH, Scope.WAYPOINTS)]
+            constraints = [
+                c
+                for c in (*phase.running, *self.running)
+                if c.scope in (Scope.BOTH, Scope.WAYPOINTS)
+            ]
             rows, labels = self._rows(constraints, symbols, k, "running")
             inputs = previous_inputs[:2] + inputs[:2] + [inputs[2]]
             # One parameter vector: the previous configuration's symbols read the same one.

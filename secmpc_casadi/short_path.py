@@ -34,7 +34,7 @@ import numpy.typing as npt
 
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.nlp import NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.splines import CubicSpline
@@ -42,7 +42,7 @@ from secmpc_casadi.splines import CubicSpline
 
 def _default_solver() -> NlpSolverOptions:
     return NlpSolverOptions(
-        max_iterations=20, tolerance=1e-8, qp_max_iterations=50, objective_hessian=True
+        max_iterations=10, tolerance=1e-8, qp_max_iterations=50, objective_hessian=True
     )
 
 
@@ -206,6 +206,14 @@ class ShortPathSolver:
             labels.extend(block_labels * N)
             row_phase.extend([k] * (len(block_labels) * N))
             row_step.extend(np.repeat(np.arange(N), len(block_labels)))
+        common_labels = problem.row_labels(0, "common_short_path")
+        if common_labels:  # every phase: transcribed once per step, always active
+            function = problem.common_running_function().map(N)
+            rows = function(q, velocity, dofs, ca.repmat(parameters, 1, N))
+            blocks.append(ca.vec(rows * ca.DM([label.scale for label in common_labels])))
+            labels.extend(common_labels * N)
+            row_phase.extend([0] * (len(common_labels) * N))
+            row_step.extend(np.repeat(np.arange(N), len(common_labels)))
         self._row_phase = np.array(row_phase, dtype=int)
         self._row_step = np.array(row_step, dtype=int)
         scales = [label.scale for label in labels]
@@ -218,8 +226,7 @@ class ShortPathSolver:
         self.lbx = np.tile(problem.q_lower, N)
         self.ubx = np.tile(problem.q_upper, N)
         self.name = f"{problem.name}_short_path_{N}"
-        self._transcription = (z, p, cost, g)
-        self._solvers: dict[NlpSolverOptions, NlpSolver] = {}
+        self._family = NlpFamily(self.name, z, p, cost, g)
         self.solver(options.solver)
         self._lam_x = np.zeros(z.numel())
         self._lam_g = np.zeros(g.numel())
@@ -227,9 +234,7 @@ class ShortPathSolver:
 
     def solver(self, options: NlpSolverOptions) -> NlpSolver:
         """The NLP solver for ``options``, built (and compiled) on first use."""
-        if options not in self._solvers:
-            self._solvers[options] = NlpSolver(self.name, *self._transcription, options)
-        return self._solvers[options]
+        return self._family.solver(options)
 
     def prepare(self) -> None:
         """Build the retry solver now too."""
@@ -274,7 +279,7 @@ class ShortPathSolver:
         times = time + self.step_times
         reference_q = reference.position(times)  # (N, nq)
         p = np.concatenate([q, v, reference_q.ravel(), home, dofs.ravel(), parameters])
-        active = phases[self._row_step] == self._row_phase
+        active = (phases[self._row_step] == self._row_phase) | (self._row_phase == 0)
         lbg = np.where(active, np.where(self._equality, 0.0, -np.inf), -np.inf)
         ubg = np.where(active, 0.0, np.inf)
         guess = self._warm_guess(times, reference_q)

@@ -37,7 +37,7 @@ import numpy.typing as npt
 
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.nlp import NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 
@@ -247,17 +247,14 @@ class WaypointsNlp:
             ]
         )
         self.name = f"{problem.name}_waypoints_{count}"
-        self._transcription = (z, p, cost, g)
-        self._solvers: dict[NlpSolverOptions, NlpSolver] = {}
+        self._family = NlpFamily(self.name, z, p, cost, g)
         self.solver(options.solver)
         self.lam_x = np.zeros(z.numel())
         self.lam_g = np.zeros(g.numel())
 
     def solver(self, options: NlpSolverOptions) -> NlpSolver:
         """The NLP solver for ``options``, built (and compiled) on first use."""
-        if options not in self._solvers:
-            self._solvers[options] = NlpSolver(self.name, *self._transcription, options)
-        return self._solvers[options]
+        return self._family.solver(options)
 
     def pack(self, q: np.ndarray, dofs: np.ndarray) -> np.ndarray:
         """Decision vector from waypoints q (count, nq) and dofs (count, ndof)."""

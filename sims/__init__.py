@@ -8,7 +8,12 @@ definitions (constraints, waypoint layouts) live in ``problems/``.
 from __future__ import annotations
 
 import importlib
+import os
 from types import ModuleType
+
+# Offscreen rendering on machines without a display: EGL, chosen before mujoco loads.
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
 
 #: scenario name -> module that runs it.
 SCENARIOS: dict[str, str] = {

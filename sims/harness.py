@@ -25,6 +25,18 @@ from secmpc_casadi.cycle_log import CycleLog
 HOLD_FOR_S = 1.0  # the task must hold this long to count as success [s]
 
 
+def distribution(values) -> dict:
+    """``{"median", "p99", "max"}`` of a list of numbers (``None`` entries when empty)."""
+    array = np.asarray(values, dtype=float)
+    if array.size == 0:
+        return {"median": None, "p99": None, "max": None}
+    return {
+        "median": float(np.median(array)),
+        "p99": float(np.percentile(array, 99)),
+        "max": float(array.max()),
+    }
+
+
 @dataclass
 class RunOutcome:
     """What a run did; :meth:`summary` is the ``secmpc run`` JSON document."""
@@ -45,16 +57,7 @@ class RunOutcome:
     log: CycleLog = field(default_factory=CycleLog)
 
     def summary(self) -> dict:
-        def stats(values: list[float]) -> dict:
-            array = np.asarray(values, dtype=float)
-            if array.size == 0:
-                return {"median": None, "p99": None, "max": None}
-            return {
-                "median": float(np.median(array)),
-                "p99": float(np.percentile(array, 99)),
-                "max": float(array.max()),
-            }
-
+        stats = distribution
         return {
             "success": self.success,
             "completion_time": self.completion_time,
@@ -78,11 +81,14 @@ def run_loop(
     duration: float,
     period: float | None = None,
     verbose: bool = False,
+    latency: bool = False,
 ) -> RunOutcome:
     """Cycle ``mpc`` against ``world`` for up to ``duration`` seconds of world time.
 
     The run ends early once the task has held for :data:`HOLD_FOR_S` after the MPC
     finished its sequence. ``completion_time`` is when the final holding streak began.
+    With ``latency``, each cycle's path reaches the world only after the cycle's measured
+    compute time (the world's ``advance`` takes a ``delay``).
     """
     period = mpc.options.cycle_period_s if period is None else period
     outcome = RunOutcome()
@@ -95,7 +101,10 @@ def run_loop(
         outcome.log.append(report, q, qdot, {"task_error": world.task_error()})
         if verbose:
             print(report.summary())
-        q, qdot = world.advance(time, report.path, period)
+        if latency:
+            q, qdot = world.advance(time, report.path, period, delay=report.compute_ms / 1e3)
+        else:
+            q, qdot = world.advance(time, report.path, period)
         time += period
         if report.done and world.task_holds():
             held_since = time if held_since is None else held_since

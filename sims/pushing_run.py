@@ -8,10 +8,12 @@ the box does not rotate in this model. Without ``--kinematic`` the scene is simu
 with MuJoCo physics (issue 5).
 
 Interventions (``--interventions none|default|all`` or a comma-separated list):
-``move_red_box``, 0.4 s into the first push: the red box jumps 6 cm sideways and turns
-by 0.4 rad, so the push fails and the sequence must re-initiate;
-``move_green_box``, 3 s in: the target moves by 10 cm. ``default`` is ``move_red_box``;
-``all`` is both.
+``move_red_box``, 0.4 s into the first push: the red box jumps 6 cm sideways (to the
+side where it stays 2 cm clear of the green box) and turns by 0.4 rad, so the push fails
+and the sequence must re-initiate;
+``move_green_box``, 3 s in: the target moves by 10 cm; ``obstacle``, 1 s in: a sphere of
+4 cm radius appears where the middle of the stick will be 0.6 s later, for 3 s.
+``default`` is ``move_red_box``; ``all`` is all three.
 """
 
 from __future__ import annotations
@@ -27,9 +29,9 @@ from problems import pushing
 from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.features import geometry
-from sims.harness import RunOutcome, run_loop
+from sims.harness import run_loop
 
-INTERVENTIONS = ("move_red_box", "move_green_box")
+INTERVENTIONS = ("move_red_box", "move_green_box", "obstacle")
 DEFAULT_INTERVENTIONS = ("move_red_box",)
 PUSH_PHASE = 4
 
@@ -59,7 +61,115 @@ def box_distance(point: np.ndarray, box: np.ndarray, half: float) -> float:
     return float(np.linalg.norm(np.maximum(local, 0.0)) + min(local.max(), 0.0))
 
 
-class KinematicPushingWorld:
+def _square_corners(pose: np.ndarray, half: float) -> np.ndarray:
+    rotation = np.asarray(geometry.yaw_rotation(pose[3]))[:2, :2]
+    unit = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) * half
+    return pose[:2] + unit @ rotation.T
+
+
+def square_gap(a: np.ndarray, half_a: float, b: np.ndarray, half_b: float) -> float:
+    """Distance between two yawed squares (x, y, ·, yaw) in the plane [m]; when they
+    overlap, minus the smallest separating-axis penetration."""
+    corners = (_square_corners(a, half_a), _square_corners(b, half_b))
+    axes = []
+    for pose in (a, b):
+        rotation = np.asarray(geometry.yaw_rotation(pose[3]))[:2, :2]
+        axes.extend(rotation.T)
+    overlaps = []
+    for axis in axes:
+        pa, pb = corners[0] @ axis, corners[1] @ axis
+        overlaps.append(min(pa.max(), pb.max()) - max(pa.min(), pb.min()))
+    if min(overlaps) > 0:  # overlapping on every axis: they intersect
+        return -float(min(overlaps))
+    gap = np.inf
+    for points, other in ((corners[0], corners[1]), (corners[1], corners[0])):
+        for point in points:
+            for i in range(4):
+                start, end = other[i], other[(i + 1) % 4]
+                edge = end - start
+                t = np.clip((point - start) @ edge / (edge @ edge), 0.0, 1.0)
+                gap = min(gap, float(np.linalg.norm(point - start - t * edge)))
+    return gap
+
+
+class PushingExperimenter:
+    """The scripted interventions and the task check, shared by the pushing worlds.
+
+    A world subclass provides ``red``, ``green`` and ``obstacle`` as (x, y, z, yaw) /
+    (x, y, z, radius) arrays, readable and assignable.
+    """
+
+    def __init__(
+        self,
+        scene: pushing.PushingScene,
+        kinematics,
+        interventions: tuple[str, ...],
+        rng: np.random.Generator,
+    ) -> None:
+        self.scene = scene
+        self.kinematics = kinematics
+        self.pending = list(interventions)
+        self.rng = rng
+        self._obstacle_until: float | None = None
+        self._path = None
+        self._push_started: float | None = None
+
+    def measure(self, time: float) -> dict:
+        return {
+            "red_box": self.red.copy(),
+            "green_box": self.green.copy(),
+            "obstacle": self.obstacle.copy(),
+        }
+
+    def intervene(self, time: float, mpc: SecMPC) -> list[dict]:
+        applied = []
+        if mpc.phase == PUSH_PHASE and self._push_started is None:
+            self._push_started = time
+        if "move_red_box" in self.pending and self._push_started is not None:
+            if time - self._push_started >= 0.4:
+                self.pending.remove("move_red_box")
+                first = self.rng.choice([-1.0, 1.0])
+                direction = mpc.dofs_of_phase(PUSH_PHASE)[2]
+                sideways = np.array([-math.sin(direction), math.cos(direction)])
+                for sign in (first, -first):  # the side where it does not hit the green box
+                    moved = self.red.copy()
+                    moved[:2] += sign * 0.06 * sideways
+                    moved[3] += sign * 0.4
+                    gap = square_gap(moved, self.scene.red_half, self.green, self.scene.green_half)
+                    if gap >= 0.02:
+                        self.red = moved
+                        applied.append({"time": time, "kind": "move_red_box"})
+                        break
+        if "obstacle" in self.pending and time >= 1.0 and self._path is not None:
+            self.pending.remove("obstacle")
+            q = self._path.position(time + 0.6)
+            position, rotation = self.kinematics.frame_pose("panda_hand_tcp", q)
+            middle = position + rotation @ [0.0, 0.0, 0.5 * self.scene.stick_length]
+            self.obstacle = np.array([*middle, 0.04])
+            self._obstacle_until = time + 3.0
+            applied.append({"time": time, "kind": "obstacle", "position": middle.tolist()})
+        if self._obstacle_until is not None and time >= self._obstacle_until:
+            self.obstacle = pushing.NO_OBSTACLE.copy()
+            self._obstacle_until = None
+        if "move_green_box" in self.pending and time >= 3.0:
+            self.pending.remove("move_green_box")
+            angle = self.rng.uniform(-math.pi, math.pi)
+            candidate = self.green.copy()
+            candidate[:2] += 0.10 * np.array([math.cos(angle), math.sin(angle)])
+            if np.linalg.norm(candidate[:2] - self.red[:2]) > 0.15:
+                self.green = candidate
+                applied.append({"time": time, "kind": "move_green_box"})
+        return applied
+
+    def task_error(self) -> float:
+        """Gap between the red and the green cube on the table [m] (negative: overlap)."""
+        return square_gap(self.red, self.scene.red_half, self.green, self.scene.green_half)
+
+    def task_holds(self) -> bool:
+        return self.task_error() <= 0.01
+
+
+class KinematicPushingWorld(PushingExperimenter):
     """Perfect tracking and a quasi-static red box (see the module docstring)."""
 
     def __init__(
@@ -71,42 +181,14 @@ class KinematicPushingWorld:
         rng: np.random.Generator,
         substeps: int = 10,
     ) -> None:
-        self.scene = scene
+        super().__init__(scene, kinematics, interventions, rng)
         self.red = np.array(parameters["red_box"], dtype=float)
         self.green = np.array(parameters["green_box"], dtype=float)
-        self.kinematics = kinematics
-        self.pending = list(interventions)
-        self.rng = rng
+        self.obstacle = np.array(parameters["obstacle"], dtype=float)
         self.substeps = substeps
-        self._push_started: float | None = None
-
-    def measure(self, time: float) -> dict:
-        return {"red_box": self.red.copy(), "green_box": self.green.copy()}
-
-    def intervene(self, time: float, mpc: SecMPC) -> list[dict]:
-        applied = []
-        if mpc.phase == PUSH_PHASE and self._push_started is None:
-            self._push_started = time
-        if "move_red_box" in self.pending and self._push_started is not None:
-            if time - self._push_started >= 0.4:
-                self.pending.remove("move_red_box")
-                sign = self.rng.choice([-1.0, 1.0])
-                direction = mpc.dofs_of_phase(PUSH_PHASE)[2]
-                sideways = np.array([-math.sin(direction), math.cos(direction)])
-                self.red[:2] += sign * 0.06 * sideways
-                self.red[3] += sign * 0.4
-                applied.append({"time": time, "kind": "move_red_box"})
-        if "move_green_box" in self.pending and time >= 3.0:
-            self.pending.remove("move_green_box")
-            angle = self.rng.uniform(-math.pi, math.pi)
-            candidate = self.green.copy()
-            candidate[:2] += 0.10 * np.array([math.cos(angle), math.sin(angle)])
-            if np.linalg.norm(candidate[:2] - self.red[:2]) > 0.15:
-                self.green = candidate
-                applied.append({"time": time, "kind": "move_green_box"})
-        return applied
 
     def advance(self, time: float, path, duration: float):
+        self._path = path
         tip = self.kinematics.frame_position("stick_tip", path.position(time))
         for i in range(1, self.substeps + 1):
             q = path.position(time + duration * i / self.substeps)
@@ -142,17 +224,8 @@ class KinematicPushingWorld:
             low, high = (middle, high) if self._penetration(shifted, tip) > 0 else (low, middle)
         moved = self.red.copy()
         moved[:2] += high * direction
-        centre = np.array([*moved[:2], self.scene.red_half])
-        if box_distance(centre, self.green, self.scene.green_half) >= self.scene.red_half - 1e-3:
+        if square_gap(moved, self.scene.red_half, self.green, self.scene.green_half) >= -1e-3:
             self.red = moved
-
-    def task_error(self) -> float:
-        """Gap between red and green box (red approximated by its inscribed sphere) [m]."""
-        centre = np.array([*self.red[:2], self.scene.red_half])
-        return box_distance(centre, self.green, self.scene.green_half) - self.scene.red_half
-
-    def task_holds(self) -> bool:
-        return self.task_error() <= 0.01
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -172,7 +245,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", metavar="OUT.png", help="plot phase, τ, task error, compute")
     parser.add_argument("--log", metavar="OUT.npz", help="write the per-cycle log")
     parser.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")
-    parser.add_argument("--video", metavar="OUT.mp4", help="render a video (MuJoCo mode)")
+    parser.add_argument(
+        "--video", metavar="OUT.gif", help="render a video, .gif or .mp4 (MuJoCo mode)"
+    )
+    parser.add_argument(
+        "--latency",
+        action="store_true",
+        help="delay each cycle's path by its compute time (MuJoCo mode)",
+    )
+    parser.add_argument(
+        "--noise", type=float, default=0.0, help="std of measured box positions [m]"
+    )
     parser.add_argument("--verbose", action="store_true", help="print every cycle")
 
 
@@ -183,22 +266,42 @@ def run_pushing(
     kinematic: bool = True,
     mpc: SecMPC | None = None,
     verbose: bool = False,
-) -> tuple[RunOutcome, SecMPC]:
-    """One pushing run; returns the outcome and the controller (for reuse across runs)."""
-    if not kinematic:
-        raise InvalidInputError(
-            "the MuJoCo pushing simulation is not available yet; run with --kinematic"
-        )
+    latency: bool = False,
+    noise: float = 0.0,
+    video_every: int = 0,
+):
+    """One pushing run; returns the outcome, the controller (for reuse) and the world."""
     scene = pushing.PushingScene()
     if mpc is None:
-        mpc = SecMPC(pushing.build(scene), SecMPCOptions())
+        mpc = SecMPC(pushing.build(scene), pushing_options(kinematic))
         mpc.prepare()
     mpc.reset()
     rng = np.random.default_rng(seed)
     parameters = pushing.sample_parameters(rng, scene)
-    world = KinematicPushingWorld(scene, parameters, mpc.problem.kinematics, interventions, rng)
-    outcome = run_loop(mpc, world, pushing.INITIAL_CONFIGURATION, duration, verbose=verbose)
-    return outcome, mpc
+    kinematics = mpc.problem.kinematics
+    if kinematic:
+        world = KinematicPushingWorld(scene, parameters, kinematics, interventions, rng)
+    else:
+        from sims.pushing_mujoco import MujocoPushingWorld
+
+        world = MujocoPushingWorld(
+            scene, parameters, kinematics, interventions, rng, noise, latency, video_every
+        )
+    outcome = run_loop(
+        mpc,
+        world,
+        pushing.INITIAL_CONFIGURATION,
+        duration,
+        verbose=verbose,
+        latency=latency and not kinematic,
+    )
+    return outcome, mpc, world
+
+
+def pushing_options(kinematic: bool) -> SecMPCOptions:
+    """Controller options: the paper's defaults; with physics, the reference filter at
+    the joint controller's typical tracking error."""
+    return SecMPCOptions() if kinematic else SecMPCOptions(filter_radius=0.02)
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -206,9 +309,17 @@ def run(args: argparse.Namespace) -> dict:
     interventions = parse_interventions(args.interventions)
     if args.video and args.kinematic:
         raise InvalidInputError("--video needs the MuJoCo simulation (drop --kinematic)")
-    outcome, _ = run_pushing(
-        args.seed, interventions, args.duration, args.kinematic, verbose=args.verbose
+    outcome, mpc, world = run_pushing(
+        args.seed,
+        interventions,
+        args.duration,
+        args.kinematic,
+        verbose=args.verbose,
+        latency=args.latency,
+        noise=args.noise,
+        video_every=2 if args.video else 0,
     )
+
     summary = {
         "scenario": "pushing",
         "seed": args.seed,
@@ -219,6 +330,8 @@ def run(args: argparse.Namespace) -> dict:
     if args.plot:
         outcome.log.plot(args.plot, title=f"pushing, seed {args.seed}", task_error="task_error")
         print(f"wrote {args.plot}")
+    if args.video:
+        print(f"wrote {world.save_video(args.video, mpc.options.cycle_period_s)}")
     if args.log:
         print(f"wrote {outcome.log.save(args.log)}")
     if args.json:

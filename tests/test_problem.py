@@ -449,15 +449,23 @@ def test_dof_defaults() -> None:
 PUSHING_SCENE = {
     "red_box": np.array([0.5, 0.0, 0.04, 0.0]),
     "green_box": np.array([0.7, 0.1, 0.05, 0.2]),
+    "obstacle": np.array([0.0, 0.0, -10.0, 0.01]),
 }
 
 
 def test_parameter_vector_packs_in_declaration_order(pushing_problem: SequenceProblem) -> None:
     vector = pushing_problem.parameter_vector(
-        {"green_box": PUSHING_SCENE["green_box"], "red_box": PUSHING_SCENE["red_box"].tolist()}
+        {
+            "obstacle": PUSHING_SCENE["obstacle"],
+            "green_box": PUSHING_SCENE["green_box"],
+            "red_box": PUSHING_SCENE["red_box"].tolist(),
+        }
     )
     np.testing.assert_array_equal(
-        vector, np.concatenate([PUSHING_SCENE["red_box"], PUSHING_SCENE["green_box"]])
+        vector,
+        np.concatenate(
+            [PUSHING_SCENE["red_box"], PUSHING_SCENE["green_box"], PUSHING_SCENE["obstacle"]]
+        ),
     )
 
 
@@ -465,9 +473,11 @@ def test_parameter_vector_missing_entry_raises(pushing_problem: SequenceProblem)
     with pytest.raises(
         InvalidInputError,
         match=r"pushing: parameters missing \['green_box'\], unknown \[\]; "
-        r"expected \['green_box', 'red_box'\]",
+        r"expected \['green_box', 'obstacle', 'red_box'\]",
     ):
-        pushing_problem.parameter_vector({"red_box": PUSHING_SCENE["red_box"]})
+        pushing_problem.parameter_vector(
+            {"red_box": PUSHING_SCENE["red_box"], "obstacle": PUSHING_SCENE["obstacle"]}
+        )
 
 
 def test_parameter_vector_unknown_entry_raises(pushing_problem: SequenceProblem) -> None:

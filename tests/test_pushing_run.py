@@ -22,7 +22,7 @@ def mpc():
 
 
 def test_static_box_completes_every_phase(mpc):
-    outcome, _ = run_pushing(0, (), 20.0, mpc=mpc)
+    outcome, _, _ = run_pushing(0, (), 20.0, mpc=mpc)
     assert outcome.success
     assert outcome.backtracks == 0
     assert outcome.phase_progressions == 4
@@ -31,7 +31,7 @@ def test_static_box_completes_every_phase(mpc):
 
 
 def test_box_moved_mid_push_backtracks_and_reinitiates(mpc):
-    outcome, _ = run_pushing(0, ("move_red_box",), 25.0, mpc=mpc)
+    outcome, _, _ = run_pushing(0, ("move_red_box",), 25.0, mpc=mpc)
     assert [item["kind"] for item in outcome.interventions] == ["move_red_box"]
     moved_at = outcome.interventions[0]["time"]
     log = outcome.log

@@ -70,7 +70,9 @@ def test_pushing_waypoints_feasible_and_geometric(push_problem, push_solver, see
     np.testing.assert_allclose(tips[0][2], scene.push_height + scene.approach_height, atol=1e-6)
     np.testing.assert_allclose(tips[3][:2], [px, py] - h * direction, atol=1e-6)
     touch = _box_distance([px, py, scene.red_half], green, scene.green_half)
-    assert touch == pytest.approx(scene.red_half, abs=1e-6)
+    extent = float(pushing.red_extent(scene, red[3] - green[3]))
+    assert scene.red_half <= extent <= np.sqrt(2) * scene.red_half
+    assert touch == pytest.approx(extent, abs=1e-6)
     # The placement is straight ahead of the red box along the push direction.
     offset = np.array([px, py]) - red[:2]
     assert offset @ direction > 0
@@ -183,7 +185,7 @@ def test_ipopt_backend_is_selectable(push_problem):
     [
         (lambda p, q: ({**p, "red_box": [np.nan, 0, 0, 0]}, q), "red_box.*not finite"),
         (lambda p, q: ({**p, "red_box": [0, 0, 0]}, q), "red_box.*4 entries"),
-        (lambda p, q: ({"red_box": p["red_box"]}, q), "missing \\['green_box'\\]"),
+        (lambda p, q: ({"red_box": p["red_box"]}, q), "missing \\['green_box'"),
         (lambda p, q: ({**p, "blue_box": [0, 0, 0, 0]}, q), "unknown \\['blue_box'\\]"),
         (lambda p, q: (p, q[:6]), "measured q must have shape \\(7,\\)"),
         (lambda p, q: (p, np.full(7, np.inf)), "measured q is not finite"),

@@ -1,0 +1,203 @@
+"""The pushing scene simulated with MuJoCo physics.
+
+Physics runs at 2 ms steps. Between two SecMPC cycles (30 ms of simulated time) a joint
+controller tracks the short path: PD on the joint position and velocity errors plus
+MuJoCo's bias forces (gravity and Coriolis compensation), with Franka-like gains, so the
+robot lags its reference by a realistic few mrad when moving. The fingers are held by a
+PD loop; the stick is rigid in the hand. In ``latency`` mode, the new path reaches the
+joint controller only after the cycle's measured compute time; until then the previous
+path is tracked. Object poses are read from the simulator, with optional Gaussian noise
+(as from motion capture).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from problems import pushing
+from sims.mujoco_scene import (
+    ARM_JOINTS,
+    FINGER_JOINTS,
+    TIMESTEP_S,
+    pushing_model,
+    quaternion_yaw,
+    yaw_quaternion,
+)
+from sims.pushing_run import PushingExperimenter
+
+#: joint PD gains [Nm/rad], [Nm s/rad] (the Franka impedance controller's order).
+STIFFNESS = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
+DAMPING = np.array([50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0])
+FINGER_OPENING = 0.02
+
+
+class MujocoPushingWorld(PushingExperimenter):
+    """Pushing in MuJoCo; the world protocol of :mod:`sims.harness`.
+
+    Args:
+        scene: geometry (must match the controller's problem).
+        parameters: initial box poses and obstacle.
+        kinematics: the controller's kinematics (for the obstacle intervention).
+        interventions: names from :data:`sims.pushing_run.INTERVENTIONS`.
+        rng: seeded generator for interventions and sensor noise.
+        noise: standard deviation of the measured box positions [m] (yaw: 10× in rad).
+        latency: delay each path by its cycle's compute time.
+        video_every: render a frame every this many cycles (0: no video).
+    """
+
+    def __init__(
+        self,
+        scene: pushing.PushingScene,
+        parameters: dict,
+        kinematics,
+        interventions: tuple[str, ...],
+        rng: np.random.Generator,
+        noise: float = 0.0,
+        latency: bool = False,
+        video_every: int = 0,
+    ) -> None:
+        super().__init__(scene, kinematics, interventions, rng)
+        self.model = pushing_model(scene, parameters)
+        self.data = mujoco.MjData(self.model)
+        model = self.model
+        self._arm_q = np.array([model.joint(n).qposadr[0] for n in ARM_JOINTS])
+        self._arm_v = np.array([model.joint(n).dofadr[0] for n in ARM_JOINTS])
+        self._finger_q = np.array([model.joint(n).qposadr[0] for n in FINGER_JOINTS])
+        self._finger_v = np.array([model.joint(n).dofadr[0] for n in FINGER_JOINTS])
+        self._arm_motor = np.array([model.actuator(f"{n}_motor").id for n in ARM_JOINTS])
+        self._finger_motor = np.array([model.actuator(f"{n}_motor").id for n in FINGER_JOINTS])
+        red_joint = model.joint("red_box_free")
+        self._red_q, self._red_v = red_joint.qposadr[0], red_joint.dofadr[0]
+        self._green_mocap = model.body("green_box").mocapid[0]
+        self._obstacle_mocap = model.body("obstacle").mocapid[0]
+        self._obstacle_geom = model.geom("obstacle").id
+        self.noise = noise
+        self.latency = latency
+        self.video_every = video_every
+        self.frames: list[np.ndarray] = []
+        self._renderer = None
+        self._cycles = 0
+        self._previous_path = None
+        self.data.qpos[self._arm_q] = pushing.INITIAL_CONFIGURATION
+        self.data.qpos[self._finger_q] = FINGER_OPENING
+        self.red = np.asarray(parameters["red_box"], dtype=float)
+        self.green = np.asarray(parameters["green_box"], dtype=float)
+        self.obstacle = np.asarray(parameters["obstacle"], dtype=float)
+        mujoco.mj_forward(self.model, self.data)
+
+    # -- object poses, as the experimenter and the sensors see them -----------------
+    @property
+    def red(self) -> np.ndarray:
+        qpos = self.data.qpos[self._red_q : self._red_q + 7]
+        return np.array([*qpos[:3], quaternion_yaw(qpos[3:7])])
+
+    @red.setter
+    def red(self, pose: np.ndarray) -> None:
+        pose = np.asarray(pose, dtype=float)
+        self.data.qpos[self._red_q : self._red_q + 3] = pose[:3]
+        self.data.qpos[self._red_q + 3 : self._red_q + 7] = yaw_quaternion(pose[3])
+        self.data.qvel[self._red_v : self._red_v + 6] = 0.0
+
+    @property
+    def green(self) -> np.ndarray:
+        quaternion = self.data.mocap_quat[self._green_mocap]
+        return np.array([*self.data.mocap_pos[self._green_mocap], quaternion_yaw(quaternion)])
+
+    @green.setter
+    def green(self, pose: np.ndarray) -> None:
+        self.data.mocap_pos[self._green_mocap] = pose[:3]
+        self.data.mocap_quat[self._green_mocap] = yaw_quaternion(pose[3])
+
+    @property
+    def obstacle(self) -> np.ndarray:
+        radius = self.model.geom_size[self._obstacle_geom][0]
+        return np.array([*self.data.mocap_pos[self._obstacle_mocap], radius])
+
+    @obstacle.setter
+    def obstacle(self, sphere: np.ndarray) -> None:
+        self.data.mocap_pos[self._obstacle_mocap] = sphere[:3]
+        self.model.geom_size[self._obstacle_geom][0] = max(float(sphere[3]), 0.005)
+
+    def measure(self, time: float) -> dict:
+        measured = super().measure(time)
+        if self.noise > 0:
+            for name in ("red_box", "green_box"):
+                measured[name] = measured[name] + self.rng.normal(
+                    0.0, [self.noise, self.noise, 0.0, 10 * self.noise]
+                )
+        return measured
+
+    @property
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.data.qpos[self._arm_q].copy(), self.data.qvel[self._arm_v].copy()
+
+    def task_error(self) -> float:
+        """The exact gap between the red and green cubes (MuJoCo's geom distance) [m]."""
+        red = self.model.body("red_box").geomadr[0]
+        green = self.model.body("green_box").geomadr[0]
+        return float(mujoco.mj_geomDistance(self.model, self.data, red, green, 1.0, None))
+
+    # -- physics between two cycles ---------------------------------------------------
+    def advance(self, time: float, path, duration: float, delay: float = 0.0):
+        self._path = path
+        steps = max(1, round(duration / TIMESTEP_S))
+        data = self.data
+        for step in range(steps):
+            t = time + step * TIMESTEP_S
+            active = path
+            if self.latency and self._previous_path is not None and t < time + delay:
+                active = self._previous_path
+            q_reference, v_reference = active.position(t), active.velocity(t)
+            q, v = data.qpos[self._arm_q], data.qvel[self._arm_v]
+            torque = STIFFNESS * (q_reference - q) + DAMPING * (v_reference - v)
+            data.ctrl[self._arm_motor] = torque + data.qfrc_bias[self._arm_v]
+            finger_error = FINGER_OPENING - data.qpos[self._finger_q]
+            data.ctrl[self._finger_motor] = (
+                200.0 * finger_error
+                - 10.0 * data.qvel[self._finger_v]
+                + data.qfrc_bias[self._finger_v]
+            )
+            mujoco.mj_step(self.model, data)
+        self._previous_path = path
+        self._cycles += 1
+        if self.video_every and self._cycles % self.video_every == 0:
+            self.frames.append(self.render())
+        return self.state
+
+    # -- rendering ---------------------------------------------------------------------
+    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
+        """An RGB frame from the ``front`` camera (needs ``MUJOCO_GL=egl`` headless)."""
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, height, width)
+        self._renderer.update_scene(self.data, camera="front")
+        return self._renderer.render().copy()
+
+    def save_video(self, path: str | Path, cycle_s: float) -> Path:
+        """Write the rendered frames as a GIF (Pillow) or MP4 (needs imageio-ffmpeg)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        frame_s = cycle_s * self.video_every
+        if path.suffix.lower() == ".gif":
+            from PIL import Image
+
+            images = [Image.fromarray(frame) for frame in self.frames]
+            images[0].save(
+                path,
+                save_all=True,
+                append_images=images[1:],
+                duration=int(1000 * frame_s),
+                loop=0,
+            )
+            return path
+        try:
+            import imageio.v3 as iio
+        except ImportError:
+            raise RuntimeError(
+                f"writing {path.suffix} needs imageio with ffmpeg "
+                "(pip install imageio imageio-ffmpeg); or use a .gif path"
+            ) from None
+        iio.imwrite(path, np.stack(self.frames), fps=round(1 / frame_s))
+        return path
