@@ -1,6 +1,7 @@
 """Pushing over many seeds: success rate, completion time, backtracks and compute times.
 
-Runs ``secmpc run pushing`` for seeds 0..N−1 under each intervention set, with one
+Runs ``secmpc run pushing`` (MuJoCo physics, or ``--kinematic``) for seeds 0..N−1 under
+each intervention set, with one
 controller whose solvers are built (and compiled) before the first run, so cycle times
 exclude compilation. Reports, per intervention set: the success rate, completion time
 (mean ± std over successful runs), backtracks per run, and the distribution over all
@@ -16,7 +17,7 @@ import numpy as np
 from problems import pushing
 from secmpc_casadi.cycle import SecMPC
 from sims.harness import distribution
-from sims.pushing_run import parse_interventions, run_pushing
+from sims.pushing_run import parse_interventions, pushing_options, run_pushing
 
 DESCRIPTION = "pushing over seeds: success rate, completion time, backtracks, cycle times"
 
@@ -31,13 +32,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--duration", type=float, default=30.0, help="time limit per run [s]")
     parser.add_argument(
-        "--kinematic", action="store_true", help="perfect tracking (the only mode so far)"
+        "--kinematic", action="store_true", help="perfect tracking instead of MuJoCo physics"
     )
 
 
 def run(args: argparse.Namespace) -> dict:
     """Run every intervention set over the seeds and print one line per set."""
-    mpc = SecMPC(pushing.build())
+    mpc = SecMPC(pushing.build(), pushing_options(args.kinematic))
     mpc.prepare()
     results = {}
     for label in args.interventions.split(";"):

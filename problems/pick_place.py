@@ -16,6 +16,9 @@ held in the hand is :math:`c = p + R g`. Phases:
 3. ``pre_place``: :math:`c` 10 cm above its place on the green box (grasp constant);
 4. ``place``: :math:`c` on top of the green box (grasp constant), pointing down.
 
+While carrying (phases 3–4) the measured red box is monitored to stay within 2 cm of
+:math:`c`; a box taken from the hand makes the cycle backtrack.
+
 "Fingers across two faces" is :math:`(y^\top e_x)(y^\top e_y) = 0` for the hand's
 finger axis :math:`y` and the box axes :math:`e_x, e_y`: zero when the fingers close
 along either face normal, with a non-zero gradient there.
@@ -30,7 +33,7 @@ import casadi as ca
 import numpy as np
 
 from problems.pushing import PANDA_HOME
-from secmpc_casadi.constraints import equality, inequality
+from secmpc_casadi.constraints import Scope, equality, inequality
 from secmpc_casadi.features import constancy, frames, geometry
 from secmpc_casadi.kinematics import Kinematics
 from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
@@ -52,12 +55,15 @@ class PickPlaceScene:
             targets.
         grasp_range: bounds of the grasp offset along the TCP x and z axes (the finger
             axis y is centred within 5 mm).
+        hold_tolerance: how far the measured box may be from where the grasp holds it
+            before the carrying phases count as failed [m].
     """
 
     red_half: float = 0.025
     green_half: float = 0.05
     approach_height: float = 0.10
     grasp_range: float = 0.01
+    hold_tolerance: float = 0.02
 
 
 def hand_kinematics() -> Kinematics:
@@ -98,6 +104,13 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
         return s.param("green_box")[:3] + ca.DM([0.0, 0.0, stack_offset])
 
     keep_grasp = constancy("grasp_constant", lambda s: s.dof("grasp"))
+    # Monitored while carrying: the measured box is where the grasp says it is; if it is
+    # taken from the hand, the cycle backtracks (the scenario's table returns to phase 1).
+    box_in_hand = inequality(
+        "red_box_in_hand",
+        lambda s: ca.norm_2(_held_box_centre(s) - s.param("red_box")[:3]) - scene.hold_tolerance,
+        scope=Scope.MONITOR,
+    )
     down = _pointing_down()
     phases = (
         Phase(
@@ -130,7 +143,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
                 ),
                 *down,
             ),
-            (keep_grasp,),
+            (keep_grasp, box_in_hand),
         ),
         Phase(
             "place",
@@ -138,7 +151,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
                 equality("red_box_on_green_box", lambda s: _held_box_centre(s) - place_target(s)),
                 *down,
             ),
-            (keep_grasp,),
+            (keep_grasp, box_in_hand),
         ),
     )
     r = scene.grasp_range

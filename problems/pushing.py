@@ -11,8 +11,10 @@ contact offset :math:`h` (box half width + tip radius) and the push height
 :math:`z_p`, the four phases are (constraints listed backward, as in the paper):
 
 4. ``push``: the placement touches the green box (:math:`\text{sd}(p, \text{green})`
-   equals the red cube's extent towards it, see :func:`red_extent`) and the tip ends
-   behind it, :math:`s = (p - h d, z_p)`;
+   equals the red cube's extent along the direction of closest approach, see
+   :func:`red_extent`), the tip ends
+   behind it, :math:`s = (p - h d, z_p)`, and (checked, not solved for) the measured red
+   box has arrived at the placement;
 3. ``push_contact``: the tip touches the red box opposite the placement,
    :math:`s = (b - h d, z_p)`, with :math:`p - b \parallel d`;
 2. ``pre_push``: the same, 3 cm further back;
@@ -69,6 +71,8 @@ class PushingScene:
             (at the end of a push the box reaches the placement).
         obstacle_margin: clearance kept between the arm's collision spheres and an
             obstacle sphere (short path only).
+        arrival_tolerance: how close the measured red box must be to the placement for
+            the push waypoint to count as reached (monitored, not solved for).
     """
 
     red_half: float = 0.04
@@ -83,6 +87,7 @@ class PushingScene:
     behind_margin: float = 0.02
     overshoot_tolerance: float = 0.02
     obstacle_margin: float = 0.02
+    arrival_tolerance: float = 0.005
 
 
 def stick_kinematics(scene: PushingScene = PushingScene()) -> Kinematics:
@@ -110,13 +115,17 @@ def contact_offset(scene: PushingScene, push_yaw, box_yaw):
     return scene.red_half / support + scene.tip_radius
 
 
-def red_extent(scene: PushingScene, relative_yaw):
-    r"""How far the red cube reaches from its centre towards a face of the green cube
-    when turned by ``relative_yaw`` against it: :math:`a(|\cos\beta| + |\sin\beta|)
-    = a\sqrt{1 + |\sin 2\beta|}`, with the inner absolute value smoothed
-    (:math:`\sqrt{x^2 + 0.05^2}`: 1 mm long when the faces are parallel)."""
-    sine = ca.sin(2 * relative_yaw)
-    return scene.red_half * ca.sqrt(1 + ca.sqrt(sine**2 + 0.05**2))
+def red_extent(scene: PushingScene, red_yaw, normal):
+    r"""How far the red cube reaches from its centre along the unit vector ``normal``
+    (towards the green cube): the square's support function
+    :math:`a(|n^\top e_1| + |n^\top e_2|)`, with :math:`e_{1,2}` the red cube's axes and
+    each absolute value smoothed as :math:`\sqrt{x^2 + 0.05^2}` (at most 1 mm long).
+    Along the green cube's face normals this makes the touch exact; near its corners,
+    where the closest points are a green corner and a red face, it stops up to ~6 mm
+    short (seed 1 of the tests)."""
+    rotation = geometry.yaw_rotation(red_yaw)
+    smooth = [ca.sqrt(ca.dot(normal, rotation[:2, i]) ** 2 + 0.05**2) for i in (0, 1)]
+    return scene.red_half * (smooth[0] + smooth[1])
 
 
 def _tip_target(scene: PushingScene, back: float, up: float):
@@ -234,7 +243,10 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
         distance = distances.point_box(
             centre, green[:3], geometry.yaw_rotation(green[3]), [scene.green_half] * 3
         )
-        return distance - red_extent(scene, s.param("red_box")[3] - green[3])
+        # Direction of closest approach: the distance's gradient (face normal or radial).
+        gradient = ca.gradient(distance, placement)[:2]
+        normal = gradient / ca.sqrt(ca.sumsqr(gradient) + 1e-12)
+        return distance - red_extent(scene, s.param("red_box")[3], normal)
 
     def tip_at_push_end(s) -> ca.SX:
         placement = s.dof("placement")
@@ -266,6 +278,14 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
             (
                 equality("red_box_touches_green_box", touches_green),
                 equality("tip_at_push_end", tip_at_push_end),
+                inequality(
+                    "red_box_at_placement",
+                    lambda s: (
+                        ca.norm_2(s.param("red_box")[:2] - s.dof("placement")[:2])
+                        - scene.arrival_tolerance
+                    ),
+                    scope=Scope.MONITOR,
+                ),
                 *_placement_constraints(scene),
                 stick_pose,
             ),

@@ -93,6 +93,9 @@ class SecMPCOptions:
             measured state [rad]; ``None`` starts from the measured state.
         cycle_period_s: the intended cycle period (30 ms in the paper) [s]; used by the
             simulators.
+        recheck_done: once the sequence is done, keep checking the last waypoint's
+            constraints and re-enter phase K when they fail by more than θ̂ (a placed
+            object slid away, a push ended short). Not in the paper, whose runs end.
     """
 
     waypoints: WaypointsOptions = field(default_factory=WaypointsOptions)
@@ -103,6 +106,7 @@ class SecMPCOptions:
     backtracking: Mapping[int, int] | None = None
     filter_radius: float | None = None
     cycle_period_s: float = 0.03
+    recheck_done: bool = True
 
     def __post_init__(self) -> None:
         for name in ("waypoint_tolerance", "running_tolerance", "cycle_period_s"):
@@ -245,11 +249,12 @@ class SecMPC:
         return self._dofs[min(k, self.problem.num_phases) - 1]
 
     def waypoint_error(self, k: int, q: np.ndarray, parameters: np.ndarray) -> float:
-        """Violation of φ̂_k at configuration q with x_k's manipulation dofs."""
-        rows = np.asarray(
-            self.problem.waypoint_function(k)(q, self.dofs_of_phase(k), parameters)
-        ).ravel()
-        max_eq, max_ineq, _, _ = row_violations(self.problem.row_labels(k, "waypoint"), rows)
+        """Violation of φ̂_k (monitor-only rows included) at configuration q with x_k's
+        manipulation dofs."""
+        function = self.problem.waypoint_function(k, monitored=True)
+        rows = np.asarray(function(q, self.dofs_of_phase(k), parameters)).ravel()
+        labels = self.problem.row_labels(k, "waypoint_monitor")
+        max_eq, max_ineq, _, _ = row_violations(labels, rows)
         return max(max_eq, max_ineq)
 
     def running_error(
@@ -310,6 +315,10 @@ class SecMPC:
 
         # 3. backtrack while the running constraints of the current phase are violated.
         backtracks: list[tuple[int, int]] = []
+        if self.options.recheck_done and self.phase == K + 1 and phase_before == K + 1:
+            if self.waypoint_error(K, q, parameter_vector) > self.options.waypoint_tolerance:
+                backtracks.append((K + 1, K))  # the result was undone: re-enter phase K
+                self.timing.backtrack(K)
         running_error, running_worst = 0.0, None
         if self.phase <= K:
             running_error, running_worst = self.running_error(self.phase, q, qdot, parameter_vector)

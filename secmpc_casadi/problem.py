@@ -146,7 +146,9 @@ class Phase:
 
     Attributes:
         name: identifier used in reports (e.g. ``"pre_push"``).
-        waypoint: constraints on x_k (at least one row is required).
+        waypoint: constraints on x_k (at least one row is required). Those with
+            ``Scope.MONITOR`` are not solved for, only part of the check whether the
+            waypoint was reached (e.g. "the pushed box arrived").
         running: constraints while moving from x_{k-1} to x_k.
     """
 
@@ -158,8 +160,11 @@ class Phase:
         check_name(self.name, "Phase")
         waypoint = check_unique(self.waypoint, f"phase {self.name!r} waypoint")
         running = check_unique(self.running, f"phase {self.name!r} running")
-        if not waypoint:
-            raise InvalidInputError(f"phase {self.name!r} has no waypoint constraint")
+        if not any(c.scope is not Scope.MONITOR for c in waypoint):
+            raise InvalidInputError(
+                f"phase {self.name!r} has no waypoint constraint (monitor-only ones are "
+                "checked, not solved for)"
+            )
         object.__setattr__(self, "waypoint", waypoint)
         object.__setattr__(self, "running", running)
 
@@ -377,6 +382,7 @@ class SequenceProblem:
         self._functions: dict[tuple, tuple[ca.Function, tuple[RowLabel, ...]]] = {}
         for k in range(1, self.num_phases + 1):  # build now: bad specifications fail early
             self.waypoint_function(k)
+            self.waypoint_function(k, monitored=True)
             self.running_function(k, Scope.WAYPOINTS)
             self.running_function(k, Scope.SHORT_PATH)
             self.running_function(k, Scope.MONITOR)
@@ -540,9 +546,14 @@ class SequenceProblem:
         if not (isinstance(k, int) and 1 <= k <= self.num_phases):
             raise InvalidInputError(f"phase must be in 1..{self.num_phases}, got {k!r}")
 
-    def waypoint_function(self, k: int) -> ca.Function:
-        """φ̂_k as ``<name>_phase<k>_waypoint: (q, dofs, parameters) -> rows``, unscaled."""
-        return self._phase_function(k, "waypoint")[0]
+    def waypoint_function(self, k: int, monitored: bool = False) -> ca.Function:
+        """φ̂_k as ``<name>_phase<k>_waypoint: (q, dofs, parameters) -> rows``, unscaled.
+
+        The waypoints problem imposes the rows without ``Scope.MONITOR``; with
+        ``monitored`` the function has every row, as the cycle's waypoint check uses
+        (labels: ``row_labels(k, "waypoint_monitor")``).
+        """
+        return self._phase_function(k, "waypoint_monitor" if monitored else "waypoint")[0]
 
     def running_function(self, k: int, scope: Scope) -> ca.Function:
         """φ̄_k rows transcribed for ``scope``, unscaled.
@@ -596,9 +607,14 @@ class SequenceProblem:
             return self._functions[key]
         phase = self.phases[k - 1]
         stem = f"{self.name}_phase{k}_{role}"
-        if role == "waypoint":
+        if role in ("waypoint", "waypoint_monitor"):
             inputs, symbols = self._symbols(stem)
-            rows, labels = self._rows(phase.waypoint, symbols, k, "waypoint")
+            constraints = [
+                c
+                for c in phase.waypoint
+                if role == "waypoint_monitor" or c.scope is not Scope.MONITOR
+            ]
+            rows, labels = self._rows(constraints, symbols, k, "waypoint")
             if rows.numel() == 0:
                 raise InvalidInputError(
                     f"phase {k} ({phase.name}) waypoint constraints have no rows"

@@ -19,6 +19,7 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
 SCENARIOS: dict[str, str] = {
     "hunting": "sims.hunting_run",
     "pushing": "sims.pushing_run",
+    "pick_place": "sims.pick_place_run",
 }
 
 

@@ -21,8 +21,30 @@ import numpy as np
 
 from secmpc_casadi.cycle import CycleReport, SecMPC
 from secmpc_casadi.cycle_log import CycleLog
+from secmpc_casadi.exceptions import InvalidInputError
 
 HOLD_FOR_S = 1.0  # the task must hold this long to count as success [s]
+
+
+def parse_interventions(
+    value: str, available: tuple[str, ...], default: tuple[str, ...]
+) -> tuple[str, ...]:
+    """``none``, ``default``, ``all`` or a comma-separated list of names from
+    ``available``; raises :class:`InvalidInputError` naming unknown ones."""
+    if value == "none":
+        return ()
+    if value == "default":
+        return default
+    if value == "all":
+        return available
+    names = tuple(name.strip() for name in value.split(",") if name.strip())
+    unknown = [name for name in names if name not in available]
+    if unknown:
+        raise InvalidInputError(
+            f"unknown interventions {unknown}; choose none, default, all or from "
+            f"{', '.join(available)}"
+        )
+    return names
 
 
 def distribution(values) -> dict:

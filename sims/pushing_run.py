@@ -29,6 +29,7 @@ from problems import pushing
 from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.features import geometry
+from sims import harness
 from sims.harness import run_loop
 
 INTERVENTIONS = ("move_red_box", "move_green_box", "obstacle")
@@ -38,20 +39,7 @@ PUSH_PHASE = 4
 
 def parse_interventions(value: str) -> tuple[str, ...]:
     """``none``, ``default``, ``all`` or a comma-separated list of intervention names."""
-    if value == "none":
-        return ()
-    if value == "default":
-        return DEFAULT_INTERVENTIONS
-    if value == "all":
-        return INTERVENTIONS
-    names = tuple(name.strip() for name in value.split(",") if name.strip())
-    unknown = [name for name in names if name not in INTERVENTIONS]
-    if unknown:
-        raise InvalidInputError(
-            f"unknown interventions {unknown}; choose none, default, all or from "
-            f"{', '.join(INTERVENTIONS)}"
-        )
-    return names
+    return harness.parse_interventions(value, INTERVENTIONS, DEFAULT_INTERVENTIONS)
 
 
 def box_distance(point: np.ndarray, box: np.ndarray, half: float) -> float:
@@ -326,7 +314,7 @@ def run(args: argparse.Namespace) -> dict:
         "kinematic": args.kinematic,
         **outcome.summary(),
     }
-    _print(summary)
+    print_summary(summary)
     if args.plot:
         outcome.log.plot(args.plot, title=f"pushing, seed {args.seed}", task_error="task_error")
         print(f"wrote {args.plot}")
@@ -341,11 +329,13 @@ def run(args: argparse.Namespace) -> dict:
     return summary
 
 
-def _print(summary: dict) -> None:
+def print_summary(summary: dict) -> None:
+    """The one-screen summary of a ``secmpc run`` of a manipulation scenario."""
     verdict = "SUCCESS" if summary["success"] else "FAILED"
     done = summary["completion_time"]
     print(
-        f"pushing (seed {summary['seed']}, {'kinematic' if summary['kinematic'] else 'MuJoCo'}):"
+        f"{summary['scenario']} (seed {summary['seed']}, "
+        f"{'kinematic' if summary['kinematic'] else 'MuJoCo'}):"
         f" {verdict}" + (f" at {done:.2f} s" if done is not None else "")
     )
     print(

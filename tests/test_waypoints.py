@@ -14,6 +14,7 @@ from secmpc_casadi.features import geometry
 from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.waypoints import WaypointsOptions, WaypointsSolver
+from sims.pushing_run import square_gap
 
 SEEDS = (0, 1, 2, 3)
 
@@ -70,9 +71,11 @@ def test_pushing_waypoints_feasible_and_geometric(push_problem, push_solver, see
     np.testing.assert_allclose(tips[0][2], scene.push_height + scene.approach_height, atol=1e-6)
     np.testing.assert_allclose(tips[3][:2], [px, py] - h * direction, atol=1e-6)
     touch = _box_distance([px, py, scene.red_half], green, scene.green_half)
-    extent = float(pushing.red_extent(scene, red[3] - green[3]))
-    assert scene.red_half <= extent <= np.sqrt(2) * scene.red_half
-    assert touch == pytest.approx(extent, abs=1e-6)
+    # Touching in the exact geometry of the two cubes, within the task's 1 cm: the model
+    # is exact for face contacts and leaves a few mm near corner-to-corner ones.
+    gap = square_gap(np.array([px, py, 0.0, red[3]]), scene.red_half, green, scene.green_half)
+    assert -1e-3 <= gap <= 0.01
+    assert touch >= scene.red_half - 1e-6
     # The placement is straight ahead of the red box along the push direction.
     offset = np.array([px, py]) - red[:2]
     assert offset @ direction > 0

@@ -1,0 +1,191 @@
+"""``secmpc run pick_place``: stack the red box on the green box.
+
+``--kinematic`` only, for now: the robot tracks the short path exactly. Grasp model
+(documented simplification, no finger physics): the gripper closes when the controller
+passes the grasp waypoint (phase 2 → 3) with the box within 2.5 cm of the tool centre
+point; from then on the box moves rigidly with the hand at the relative pose it had
+when the gripper closed. It opens when the place waypoint is passed; the box then stays
+where it is, resting on the green box when placed there.
+
+Interventions (``--interventions none|default|all`` or a comma-separated list):
+``steal_box``, 0.5 s into carrying: the box is taken from the hand and put back on the
+table 15–20 cm away; ``move_green_box``, at the pre-place phase: the target moves by
+10 cm. ``default`` is ``steal_box``; ``all`` is both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from problems import pick_place
+from secmpc_casadi.cycle import SecMPC, SecMPCOptions
+from secmpc_casadi.exceptions import InvalidInputError
+from sims import harness
+from sims.harness import run_loop
+from sims.pushing_run import print_summary
+
+INTERVENTIONS = ("steal_box", "move_green_box")
+DEFAULT_INTERVENTIONS = ("steal_box",)
+GRASP_RADIUS = 0.025  # [m] the box centre must be this close to the TCP for a grasp
+CARRY_PHASES = (3, 4)
+
+
+def parse_interventions(value: str) -> tuple[str, ...]:
+    """``none``, ``default``, ``all`` or a comma-separated list of intervention names."""
+    return harness.parse_interventions(value, INTERVENTIONS, DEFAULT_INTERVENTIONS)
+
+
+def pick_place_options() -> SecMPCOptions:
+    """A box lost while carrying re-initiates from the pre-grasp approach."""
+    return SecMPCOptions(backtracking={3: 1, 4: 1})
+
+
+class KinematicPickPlaceWorld:
+    """Perfect tracking, the grasp model of the module docstring, the interventions."""
+
+    def __init__(self, scene, parameters, kinematics, interventions, rng) -> None:
+        self.scene = scene
+        self.red = np.array(parameters["red_box"], dtype=float)
+        self.green = np.array(parameters["green_box"], dtype=float)
+        self.kinematics = kinematics
+        self.pending = list(interventions)
+        self.rng = rng
+        self._held: tuple[np.ndarray, float] | None = None  # box offset in TCP, yaw offset
+        self._carry_started: float | None = None
+        self._phase = 1
+        self._q = None
+
+    def measure(self, time: float) -> dict:
+        return {"red_box": self.red.copy(), "green_box": self.green.copy()}
+
+    def _tcp(self, q):
+        return self.kinematics.frame_pose(pick_place.TCP, q)
+
+    def intervene(self, time: float, mpc: SecMPC) -> list[dict]:
+        applied = []
+        phase, self._phase = mpc.phase, mpc.phase
+        if self._q is not None:
+            self._gripper(phase)
+        if phase in CARRY_PHASES and self._held is not None and self._carry_started is None:
+            self._carry_started = time
+        if "steal_box" in self.pending and self._held is not None and self._carry_started:
+            if time - self._carry_started >= 0.5:
+                self.pending.remove("steal_box")
+                self._held = None
+                for _ in range(100):
+                    angle = self.rng.uniform(-math.pi, math.pi)
+                    distance = self.rng.uniform(0.15, 0.2)
+                    xy = self.red[:2] + distance * np.array([math.cos(angle), math.sin(angle)])
+                    if (
+                        0.35 <= xy[0] <= 0.6
+                        and abs(xy[1]) <= 0.3
+                        and np.linalg.norm(xy - self.green[:2]) > 0.15
+                    ):
+                        break
+                self.red = np.array([*xy, self.scene.red_half, self.rng.uniform(-0.5, 0.5)])
+                applied.append({"time": time, "kind": "steal_box"})
+        if "move_green_box" in self.pending and phase == 3:
+            self.pending.remove("move_green_box")
+            angle = self.rng.uniform(-math.pi, math.pi)
+            candidate = self.green.copy()
+            candidate[:2] += 0.10 * np.array([math.cos(angle), math.sin(angle)])
+            candidate[0] = np.clip(candidate[0], 0.35, 0.6)
+            candidate[1] = np.clip(candidate[1], -0.3, 0.3)
+            self.green = candidate
+            applied.append({"time": time, "kind": "move_green_box"})
+        return applied
+
+    def _gripper(self, phase: int) -> None:
+        """Close at phase 3 (grasp passed) if the box is within reach; open when done."""
+        position, rotation = self._tcp(self._q)
+        closing = phase in CARRY_PHASES
+        if closing and self._held is None and self._carry_started is None:
+            if np.linalg.norm(self.red[:3] - position) <= GRASP_RADIUS:
+                offset = rotation.T @ (self.red[:3] - position)
+                hand_yaw = math.atan2(rotation[1, 0], rotation[0, 0])
+                self._held = (offset, self.red[3] - hand_yaw)
+        if not closing and self._held is not None:
+            self._held = None  # released (placed, or backtracked to a phase before carrying)
+        if not closing:
+            self._carry_started = None
+
+    def advance(self, time: float, path, duration: float):
+        end = time + duration
+        self._q = path.position(end)
+        if self._held is not None:
+            position, rotation = self._tcp(self._q)
+            offset, yaw_offset = self._held
+            hand_yaw = math.atan2(rotation[1, 0], rotation[0, 0])
+            self.red = np.array([*(position + rotation @ offset), hand_yaw + yaw_offset])
+        return self._q, path.velocity(end)
+
+    def task_error(self) -> float:
+        """Distance of the red box from its place on top of the green box [m]."""
+        target = self.green[:3] + [0, 0, self.scene.green_half + self.scene.red_half]
+        return float(np.linalg.norm(self.red[:3] - target))
+
+    def task_holds(self) -> bool:
+        return self._held is None and self.task_error() <= 0.01
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``secmpc run pick_place``."""
+    parser.add_argument("--seed", type=int, default=0, help="scene and intervention seed")
+    parser.add_argument(
+        "--interventions",
+        default="default",
+        help="none, default, all, or a comma-separated list of: " + ", ".join(INTERVENTIONS),
+    )
+    parser.add_argument("--duration", type=float, default=30.0, help="time limit [s]")
+    parser.add_argument(
+        "--kinematic",
+        action="store_true",
+        help="perfect tracking and the grasp model (the only mode so far)",
+    )
+    parser.add_argument("--plot", metavar="OUT.png", help="plot phase, τ, task error, compute")
+    parser.add_argument("--log", metavar="OUT.npz", help="write the per-cycle log")
+    parser.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")
+    parser.add_argument("--verbose", action="store_true", help="print every cycle")
+
+
+def run_pick_place(
+    seed=0, interventions=DEFAULT_INTERVENTIONS, duration=30.0, mpc=None, verbose=False
+):
+    """One kinematic pick-and-place run; returns the outcome, controller and world."""
+    scene = pick_place.PickPlaceScene()
+    if mpc is None:
+        mpc = SecMPC(pick_place.build(scene), pick_place_options())
+        mpc.prepare()
+    mpc.reset()
+    rng = np.random.default_rng(seed)
+    parameters = pick_place.sample_parameters(rng, scene)
+    world = KinematicPickPlaceWorld(scene, parameters, mpc.problem.kinematics, interventions, rng)
+    outcome = run_loop(mpc, world, pick_place.INITIAL_CONFIGURATION, duration, verbose=verbose)
+    return outcome, mpc, world
+
+
+def run(args: argparse.Namespace) -> dict:
+    """Run, print a one-screen summary, write plot/log/JSON on request."""
+    if not args.kinematic:
+        raise InvalidInputError(
+            "the MuJoCo pick-and-place simulation is not available yet; run with --kinematic"
+        )
+    interventions = parse_interventions(args.interventions)
+    outcome, _, _ = run_pick_place(args.seed, interventions, args.duration, verbose=args.verbose)
+    summary = {"scenario": "pick_place", "seed": args.seed, "kinematic": True, **outcome.summary()}
+    print_summary(summary)
+    if args.plot:
+        outcome.log.plot(args.plot, title=f"pick_place, seed {args.seed}", task_error="task_error")
+        print(f"wrote {args.plot}")
+    if args.log:
+        print(f"wrote {outcome.log.save(args.log)}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return summary

@@ -1,0 +1,39 @@
+"""End to end: kinematic pick-and-place with the grasp model, with and without a box
+stolen from the hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from problems import pick_place
+from secmpc_casadi.cycle import SecMPC
+from sims.pick_place_run import pick_place_options, run_pick_place
+
+
+@pytest.fixture(scope="module")
+def mpc():
+    controller = SecMPC(pick_place.build(), pick_place_options())
+    controller.prepare()
+    return controller
+
+
+def test_static_pick_and_place_stacks_the_box(mpc):
+    outcome, _, world = run_pick_place(0, (), 20.0, mpc=mpc)
+    assert outcome.success
+    assert outcome.backtracks == 0 and outcome.phase_progressions == 4
+    assert world.task_error() <= 0.01
+
+
+def test_stolen_box_is_picked_again(mpc):
+    outcome, _, world = run_pick_place(1, ("steal_box",), 30.0, mpc=mpc)
+    assert [item["kind"] for item in outcome.interventions] == ["steal_box"]
+    log = outcome.log
+    stolen = outcome.interventions[0]["time"]
+    backtracked = log.column("time")[log.column("event_backtracked")]
+    assert backtracked.size and backtracked[0] >= stolen
+    # Backtracking goes to the pre-grasp approach (the scenario's table {3: 1, 4: 1}).
+    index = np.flatnonzero(log.column("event_backtracked"))[0]
+    assert log.column("phase")[index] == 1
+    assert outcome.success
+    assert world.task_error() <= 0.01
