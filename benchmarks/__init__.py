@@ -17,7 +17,7 @@ BENCHMARKS: dict[str, str] = {
     "regulator": "benchmarks.regulator",
     "hunting": "benchmarks.hunting",
     "timing": "benchmarks.timing_speed",
-    "pushing": "benchmarks.pushing",
+    "scenarios": "benchmarks.scenarios",
 }
 
 

@@ -16,6 +16,7 @@ PROBLEMS: dict[str, str] = {
     "pushing": "problems.pushing",
     "pick_place": "problems.pick_place",
     "point_sequence": "problems.point_sequence",
+    "quadrotor_gates": "problems.quadrotor_gates",
 }
 
 

@@ -96,6 +96,9 @@ class SecMPCOptions:
         recheck_done: once the sequence is done, keep checking the last waypoint's
             constraints and re-enter phase K when they fail by more than θ̂ (a placed
             object slid away, a push ended short). Not in the paper, whose runs end.
+        cyclic_parameters: never-done mode: parameter name → block size of parameters
+            holding one block per phase (e.g. ``{"gates": 4}``), given by the world in a
+            fixed order; the cycle rolls them so the next waypoint's block comes first.
     """
 
     waypoints: WaypointsOptions = field(default_factory=WaypointsOptions)
@@ -107,6 +110,7 @@ class SecMPCOptions:
     filter_radius: float | None = None
     cycle_period_s: float = 0.03
     recheck_done: bool = True
+    cyclic_parameters: Mapping[str, int] | None = None
 
     def __post_init__(self) -> None:
         for name in ("waypoint_tolerance", "running_tolerance", "cycle_period_s"):
@@ -294,6 +298,10 @@ class SecMPC:
         problem = self.problem
         q = problem.check_configuration(q, "measured q")
         qdot = problem.check_configuration(qdot, "measured qdot")
+        problem.parameter_vector(parameters)  # validates names, shapes, finiteness
+        original_parameters = parameters
+        passed_before = self.timing.passed
+        parameters = self._cyclic(parameters, passed_before)
         parameter_vector = problem.parameter_vector(parameters)
         home = problem.home if home is None else problem.check_configuration(home, "home")
         if not math.isfinite(time):
@@ -312,6 +320,14 @@ class SecMPC:
             return checked[-1]
 
         self.timing.advance(time, waypoint_error)
+        if self.timing.passed != passed_before and self.options.timing.never_done:
+            # Never-done passage: x_2..x_K become x_1..x_{K-1}, and the cyclic
+            # parameters roll with them.
+            self._q = np.roll(self._q, -1, axis=0)
+            self._dofs = np.roll(self._dofs, -1, axis=0)
+            self.waypoints.roll()
+            parameters = self._cyclic(original_parameters, self.timing.passed)
+            parameter_vector = problem.parameter_vector(parameters)
 
         # 3. backtrack while the running constraints of the current phase are violated.
         backtracks: list[tuple[int, int]] = []
@@ -391,6 +407,16 @@ class SecMPC:
             spline=timing.spline,
             compute_ms=(_time.perf_counter() - start) * 1e3,
         )
+
+    def _cyclic(self, parameters: Mapping[str, npt.ArrayLike], passed: int) -> dict:
+        """Roll the per-phase blocks of ``cyclic_parameters`` so the block of the next
+        waypoint comes first (never-done mode: the world reports them in fixed order)."""
+        parameters = dict(parameters)
+        K = self.problem.num_phases
+        for name, block in (self.options.cyclic_parameters or {}).items():
+            values = np.asarray(parameters[name], dtype=float).reshape(K, block)
+            parameters[name] = np.roll(values, -(passed % K), axis=0).ravel()
+        return parameters
 
     def _filtered_start(self, time: float, q: np.ndarray, qdot: np.ndarray):
         """Step 4: previous reference at ``time``, at most r from the measured state."""

@@ -152,6 +152,12 @@ class ShortPathResult:
         value = self.reference.velocity(t) + self.deviation.velocity(t)
         return np.where(inside[..., None] if value.ndim > 1 else inside, value, 0.0)
 
+    def acceleration(self, t: npt.ArrayLike) -> np.ndarray:
+        """Commanded acceleration (feed-forward for a tracking controller)."""
+        if self.reference is None or self.deviation is None:
+            return self.spline().evaluate(t, 2)
+        return self.reference.evaluate(t, 2) + self.deviation.evaluate(t, 2)
+
     def spline(self) -> CubicSpline:
         """Cubic Hermite interpolation through the step knots (for export)."""
         return CubicSpline(self.times, self.positions, self.velocities)

@@ -369,6 +369,13 @@ class WaypointsSolver:
         """Current warm start of all K waypoints' manipulation dofs, (K, ndof)."""
         return self._dofs.copy()
 
+    def roll(self) -> None:
+        """Never-done passage of x_1: the warm starts of x_2..x_K move up one place and
+        x_1's becomes x_K's."""
+        self._q = np.roll(self._q, -1, axis=0)
+        self._dofs = np.roll(self._dofs, -1, axis=0)
+        self._warm_multipliers = False
+
     def seed(self, q: npt.ArrayLike | None = None, dofs: npt.ArrayLike | None = None) -> None:
         """Set the warm start of all waypoints (e.g. from an offline solution)."""
         if q is not None:

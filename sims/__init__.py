@@ -20,6 +20,7 @@ SCENARIOS: dict[str, str] = {
     "hunting": "sims.hunting_run",
     "pushing": "sims.pushing_run",
     "pick_place": "sims.pick_place_run",
+    "quadrotor_gates": "sims.quadrotor_run",
 }
 
 

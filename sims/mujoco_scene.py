@@ -29,7 +29,12 @@ _COLLIDE = {"contype": 1, "conaffinity": 1}
 
 def panda_urdf_for_mujoco() -> str:
     """The Panda URDF text, ready for ``MjSpec.from_string``."""
-    text = example_robot_urdf("panda").read_text()
+    return urdf_for_mujoco("panda")
+
+
+def urdf_for_mujoco(robot: str) -> str:
+    """An example-robot-data URDF, ready for ``MjSpec.from_string`` (see the module)."""
+    text = example_robot_urdf(robot).read_text()
     text = re.sub(r"<visual>.*?</visual>", "", text, flags=re.S)
     text = re.sub(
         r'filename="(package://[^"]+)"',
@@ -146,3 +151,74 @@ def quaternion_yaw(quaternion: np.ndarray) -> float:
     """Yaw [rad] of a MuJoCo quaternion (w, x, y, z)."""
     w, x, y, z = quaternion
     return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def quadrotor_model(scene, gates: np.ndarray) -> mujoco.MjModel:
+    """The hector quadrotor (URDF mass and inertia) on a free joint with four rotor
+    actuators at ``sims.quadrotor_run.ARM`` on the body x and y axes (force along body z,
+    reaction torque about it), and the gates as static capsule frames."""
+    from problems.quadrotor_gates import gate_bars
+    from sims.quadrotor_run import ARM, TORQUE_PER_THRUST
+
+    spec = mujoco.MjSpec.from_string(urdf_for_mujoco("quadrotor_base"))
+    spec.option.timestep = TIMESTEP_S
+    body = spec.body("base_link")
+    body.add_freejoint(name="base_free")
+    for geom in spec.geoms:
+        geom.contype, geom.conaffinity = 0, 0
+        geom.rgba = [0.2, 0.2, 0.25, 1.0]
+    signs = (1.0, -1.0, 1.0, -1.0)  # spin directions: alternate reaction torques
+    for index, (x, y) in enumerate(((ARM, 0.0), (0.0, ARM), (-ARM, 0.0), (0.0, -ARM))):
+        body.add_site(name=f"rotor{index}", pos=[x, y, 0.02], size=[0.06, 0, 0])
+        actuator = spec.add_actuator(name=f"rotor{index}", target=f"rotor{index}")
+        actuator.trntype = mujoco.mjtTrn.mjTRN_SITE
+        actuator.gear = [0, 0, 1, 0, 0, signs[index] * TORQUE_PER_THRUST]
+        actuator.ctrllimited = False
+    world = spec.worldbody
+    world.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[4, 4, 0.1], rgba=[0.5, 0.55, 0.5, 1.0]
+    )
+    for k, gate in enumerate(np.asarray(gates)):
+        # A mocap body per gate, so the experimenter can displace it during the flight.
+        frame = world.add_body(
+            name=f"gate{k}", pos=gate[:3], quat=yaw_quaternion(gate[3]), mocap=True
+        )
+        for i, (a, b) in enumerate(gate_bars(np.zeros(4), scene)):
+            frame.add_geom(
+                name=f"gate{k}_bar{i}",
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                fromto=[*np.asarray(a, dtype=float).ravel(), *np.asarray(b, dtype=float).ravel()],
+                size=[scene.bar_radius, 0, 0],
+                rgba=[0.9, 0.5, 0.1, 1.0],
+                contype=0,
+                conaffinity=0,
+            )
+    world.add_light(name="key", pos=[0, 0, 5], dir=[0, 0, -1])
+    world.add_camera(name="front", pos=[0.0, -4.5, 3.5], xyaxes=[1, 0, 0, 0, 0.6, 0.8])
+    return spec.compile()
+
+
+class OffscreenCamera:
+    """Renders RGB frames of a model's camera (``MUJOCO_GL=egl`` on headless machines)."""
+
+    def __init__(self, model: mujoco.MjModel, camera: str = "front", width=640, height=480):
+        self.camera = camera
+        self._renderer = mujoco.Renderer(model, height, width)
+
+    def render(self, data: mujoco.MjData) -> np.ndarray:
+        self._renderer.update_scene(data, camera=self.camera)
+        return self._renderer.render().copy()
+
+
+def pick_place_view_model(scene, parameters: dict) -> mujoco.MjModel:
+    """A view of the kinematic pick-and-place run (no physics is stepped): the Panda,
+    the table, and both boxes as mocap bodies placed from the run's state."""
+    spec = panda_spec()
+    _add_stage(spec)
+    for name, half, rgba in (
+        ("red_box", scene.red_half, [0.85, 0.15, 0.15, 1.0]),
+        ("green_box", scene.green_half, [0.15, 0.7, 0.2, 1.0]),
+    ):
+        body = spec.worldbody.add_body(name=name, pos=parameters[name][:3], mocap=True)
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[half] * 3, rgba=rgba)
+    return spec.compile()

@@ -124,6 +124,32 @@ class KinematicPickPlaceWorld:
             self.red = np.array([*(position + rotation @ offset), hand_yaw + yaw_offset])
         return self._q, path.velocity(end)
 
+    def render(self) -> np.ndarray:
+        """An RGB frame of the current state (MuJoCo used as a viewer only)."""
+        import mujoco
+
+        from sims.mujoco_scene import (
+            ARM_JOINTS,
+            FINGER_JOINTS,
+            OffscreenCamera,
+            pick_place_view_model,
+            yaw_quaternion,
+        )
+
+        if getattr(self, "_view", None) is None:
+            model = pick_place_view_model(self.scene, self.measure(0.0))
+            self._view = (model, mujoco.MjData(model), OffscreenCamera(model))
+        model, data, camera = self._view
+        q = pick_place.INITIAL_CONFIGURATION if self._q is None else self._q
+        data.qpos[[model.joint(n).qposadr[0] for n in ARM_JOINTS]] = q
+        data.qpos[[model.joint(n).qposadr[0] for n in FINGER_JOINTS]] = 0.04
+        for name, pose in (("red_box", self.red), ("green_box", self.green)):
+            mocap = model.body(name).mocapid[0]
+            data.mocap_pos[mocap] = pose[:3]
+            data.mocap_quat[mocap] = yaw_quaternion(pose[3])
+        mujoco.mj_forward(model, data)
+        return camera.render(data)
+
     def task_error(self) -> float:
         """Distance of the red box from its place on top of the green box [m]."""
         target = self.green[:3] + [0, 0, self.scene.green_half + self.scene.red_half]

@@ -22,6 +22,7 @@ from sims.mujoco_scene import (
     ARM_JOINTS,
     FINGER_JOINTS,
     TIMESTEP_S,
+    OffscreenCamera,
     pushing_model,
     quaternion_yaw,
     yaw_quaternion,
@@ -171,9 +172,8 @@ class MujocoPushingWorld(PushingExperimenter):
     def render(self, width: int = 640, height: int = 480) -> np.ndarray:
         """An RGB frame from the ``front`` camera (needs ``MUJOCO_GL=egl`` headless)."""
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, height, width)
-        self._renderer.update_scene(self.data, camera="front")
-        return self._renderer.render().copy()
+            self._renderer = OffscreenCamera(self.model, "front", width, height)
+        return self._renderer.render(self.data)
 
     def save_video(self, path: str | Path, cycle_s: float) -> Path:
         """Write the rendered frames as a GIF (Pillow) or MP4 (needs imageio-ffmpeg)."""

@@ -347,7 +347,7 @@ def print_summary(summary: dict) -> None:
     cycle = summary["cycle_ms"]
     print(
         f"  cycle {cycle['median']:.2f} ms median, {cycle['p99']:.2f} p99, {cycle['max']:.1f} max"
-        f" over {summary['cycles']} cycles; final gap {summary['final_task_error'] * 100:.1f} cm"
+        f" over {summary['cycles']} cycles; final task error {summary['final_task_error']:.3g}"
     )
     for name, stats in summary["subproblem_ms"].items():
         if stats["median"] is not None:

@@ -1,0 +1,57 @@
+"""End to end: the quadrotor flies through the rolling gates (never-done SecMPC),
+kinematically and in MuJoCo with the geometric controller, a gate displaced mid-approach."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from problems import quadrotor_gates
+from secmpc_casadi import cli
+from secmpc_casadi.cycle import SecMPC
+from sims.quadrotor_run import flight_summary, gates_options, run_gates
+
+
+@pytest.fixture(scope="module")
+def mpc():
+    controller = SecMPC(quadrotor_gates.build(), gates_options())
+    controller.prepare()
+    return controller
+
+
+def test_kinematic_flight_passes_gates_in_order(mpc):
+    outcome, _, world = run_gates(0, (), 8.0, kinematic=True, mpc=mpc)
+    assert world.counter.missed == 0
+    assert world.counter.passed >= 4  # more than a lap of three gates in 8 s
+    assert mpc.phase == 1  # never done: the sequence rolls
+    assert outcome.phase_progressions == world.counter.passed
+
+
+def test_physical_flight_with_a_displaced_gate(mpc):
+    outcome, _, world = run_gates(0, ("displace_gate",), 10.0, kinematic=False, mpc=mpc)
+    assert [item["kind"] for item in outcome.interventions] == ["displace_gate"]
+    summary = flight_summary(outcome, world)
+    assert summary["gate_misses"] == 0
+    assert summary["gates_passed"] >= 4
+    assert summary["success"] is True
+
+
+def test_cli_quadrotor_contract(tmp_path):
+    out = tmp_path / "quad.json"
+    assert (
+        cli.main(["run", "quadrotor_gates", "--kinematic", "--duration", "6", "--json", str(out)])
+        == 0
+    )
+    summary = json.loads(out.read_text())
+    for key in (
+        "success",
+        "completion_time",
+        "backtracks",
+        "phase_progressions",
+        "interventions",
+        "cycle_ms",
+        "gates_passed",
+        "gate_misses",
+    ):
+        assert key in summary
