@@ -190,3 +190,66 @@ class PerfectTrackingWorld:
 
     def task_holds(self) -> bool:
         return True
+
+
+def add_run_arguments(
+    parser, interventions: tuple[str, ...], duration: float, kinematic_help: str
+) -> None:
+    """The options every ``secmpc run`` of a SecMPC scenario shares."""
+    parser.add_argument("--seed", type=int, default=0, help="scene and intervention seed")
+    parser.add_argument(
+        "--interventions",
+        default="default",
+        help="none, default, all, or a comma-separated list of: " + ", ".join(interventions),
+    )
+    parser.add_argument("--duration", type=float, default=duration, help="time limit [s]")
+    parser.add_argument("--kinematic", action="store_true", help=kinematic_help)
+    parser.add_argument("--plot", metavar="OUT.png", help="plot phase, τ, task error, compute")
+    parser.add_argument("--log", metavar="OUT.npz", help="write the per-cycle log")
+    parser.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")
+    parser.add_argument("--verbose", action="store_true", help="print every cycle")
+
+
+def write_outputs(args, summary: dict, outcome: RunOutcome, task_error: str | None) -> None:
+    """Print the summary and write the plot, log and JSON the options asked for."""
+    import json
+    from pathlib import Path
+
+    print_summary(summary)
+    if args.plot:
+        title = f"{summary['scenario']}, seed {summary['seed']}"
+        outcome.log.plot(args.plot, title=title, task_error=task_error)
+        print(f"wrote {args.plot}")
+    if args.log:
+        print(f"wrote {outcome.log.save(args.log)}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
+def print_summary(summary: dict) -> None:
+    """The one-screen summary of a ``secmpc run`` of a manipulation scenario."""
+    verdict = "SUCCESS" if summary["success"] else "FAILED"
+    done = summary["completion_time"]
+    print(
+        f"{summary['scenario']} (seed {summary['seed']}, "
+        f"{'kinematic' if summary['kinematic'] else 'MuJoCo'}):"
+        f" {verdict}" + (f" at {done:.2f} s" if done is not None else "")
+    )
+    print(
+        f"  progressions {summary['phase_progressions']}, backtracks {summary['backtracks']}, "
+        f"missed waypoints {summary['missed_waypoints']}, fallbacks {summary['fallbacks']}"
+    )
+    if "gates_passed" in summary:
+        print(f"  gates passed {summary['gates_passed']}, missed {summary['gate_misses']}")
+    for item in summary["interventions"]:
+        print(f"  intervention {item['kind']} at {item['time']:.2f} s")
+    cycle = summary["cycle_ms"]
+    print(
+        f"  cycle {cycle['median']:.2f} ms median, {cycle['p99']:.2f} p99, {cycle['max']:.1f} max"
+        f" over {summary['cycles']} cycles; final task error {summary['final_task_error']:.3g}"
+    )
+    for name, stats in summary["subproblem_ms"].items():
+        if stats["median"] is not None:
+            print(f"    {name:>10}: {stats['median']:.2f} ms median, {stats['p99']:.2f} p99")

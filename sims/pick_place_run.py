@@ -16,9 +16,7 @@ table 15–20 cm away; ``move_green_box``, at the pre-place phase: the target mo
 from __future__ import annotations
 
 import argparse
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -27,7 +25,6 @@ from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 from secmpc_casadi.exceptions import InvalidInputError
 from sims import harness
 from sims.harness import run_loop
-from sims.pushing_run import print_summary
 
 INTERVENTIONS = ("steal_box", "move_green_box")
 DEFAULT_INTERVENTIONS = ("steal_box",)
@@ -161,22 +158,9 @@ class KinematicPickPlaceWorld:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``secmpc run pick_place``."""
-    parser.add_argument("--seed", type=int, default=0, help="scene and intervention seed")
-    parser.add_argument(
-        "--interventions",
-        default="default",
-        help="none, default, all, or a comma-separated list of: " + ", ".join(INTERVENTIONS),
+    harness.add_run_arguments(
+        parser, INTERVENTIONS, 30.0, "perfect tracking and the grasp model (the only mode so far)"
     )
-    parser.add_argument("--duration", type=float, default=30.0, help="time limit [s]")
-    parser.add_argument(
-        "--kinematic",
-        action="store_true",
-        help="perfect tracking and the grasp model (the only mode so far)",
-    )
-    parser.add_argument("--plot", metavar="OUT.png", help="plot phase, τ, task error, compute")
-    parser.add_argument("--log", metavar="OUT.npz", help="write the per-cycle log")
-    parser.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")
-    parser.add_argument("--verbose", action="store_true", help="print every cycle")
 
 
 def run_pick_place(
@@ -204,14 +188,5 @@ def run(args: argparse.Namespace) -> dict:
     interventions = parse_interventions(args.interventions)
     outcome, _, _ = run_pick_place(args.seed, interventions, args.duration, verbose=args.verbose)
     summary = {"scenario": "pick_place", "seed": args.seed, "kinematic": True, **outcome.summary()}
-    print_summary(summary)
-    if args.plot:
-        outcome.log.plot(args.plot, title=f"pick_place, seed {args.seed}", task_error="task_error")
-        print(f"wrote {args.plot}")
-    if args.log:
-        print(f"wrote {outcome.log.save(args.log)}")
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
-        print(f"wrote {args.json}")
+    harness.write_outputs(args, summary, outcome, "task_error")
     return summary

@@ -19,9 +19,7 @@ and the sequence must re-initiate;
 from __future__ import annotations
 
 import argparse
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -218,21 +216,12 @@ class KinematicPushingWorld(PushingExperimenter):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``secmpc run pushing``."""
-    parser.add_argument("--seed", type=int, default=0, help="scene and intervention seed")
-    parser.add_argument(
-        "--interventions",
-        default="default",
-        help="none, default, all, or a comma-separated list of: " + ", ".join(INTERVENTIONS),
+    harness.add_run_arguments(
+        parser,
+        INTERVENTIONS,
+        30.0,
+        "perfect tracking and a quasi-static box instead of MuJoCo physics",
     )
-    parser.add_argument("--duration", type=float, default=30.0, help="time limit [s]")
-    parser.add_argument(
-        "--kinematic",
-        action="store_true",
-        help="perfect tracking and a quasi-static box instead of MuJoCo physics",
-    )
-    parser.add_argument("--plot", metavar="OUT.png", help="plot phase, τ, task error, compute")
-    parser.add_argument("--log", metavar="OUT.npz", help="write the per-cycle log")
-    parser.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")
     parser.add_argument(
         "--video", metavar="OUT.gif", help="render a video, .gif or .mp4 (MuJoCo mode)"
     )
@@ -244,7 +233,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--noise", type=float, default=0.0, help="std of measured box positions [m]"
     )
-    parser.add_argument("--verbose", action="store_true", help="print every cycle")
 
 
 def run_pushing(
@@ -314,41 +302,7 @@ def run(args: argparse.Namespace) -> dict:
         "kinematic": args.kinematic,
         **outcome.summary(),
     }
-    print_summary(summary)
-    if args.plot:
-        outcome.log.plot(args.plot, title=f"pushing, seed {args.seed}", task_error="task_error")
-        print(f"wrote {args.plot}")
     if args.video:
         print(f"wrote {world.save_video(args.video, mpc.options.cycle_period_s)}")
-    if args.log:
-        print(f"wrote {outcome.log.save(args.log)}")
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
-        print(f"wrote {args.json}")
+    harness.write_outputs(args, summary, outcome, "task_error")
     return summary
-
-
-def print_summary(summary: dict) -> None:
-    """The one-screen summary of a ``secmpc run`` of a manipulation scenario."""
-    verdict = "SUCCESS" if summary["success"] else "FAILED"
-    done = summary["completion_time"]
-    print(
-        f"{summary['scenario']} (seed {summary['seed']}, "
-        f"{'kinematic' if summary['kinematic'] else 'MuJoCo'}):"
-        f" {verdict}" + (f" at {done:.2f} s" if done is not None else "")
-    )
-    print(
-        f"  progressions {summary['phase_progressions']}, backtracks {summary['backtracks']}, "
-        f"missed waypoints {summary['missed_waypoints']}, fallbacks {summary['fallbacks']}"
-    )
-    for item in summary["interventions"]:
-        print(f"  intervention {item['kind']} at {item['time']:.2f} s")
-    cycle = summary["cycle_ms"]
-    print(
-        f"  cycle {cycle['median']:.2f} ms median, {cycle['p99']:.2f} p99, {cycle['max']:.1f} max"
-        f" over {summary['cycles']} cycles; final task error {summary['final_task_error']:.3g}"
-    )
-    for name, stats in summary["subproblem_ms"].items():
-        if stats["median"] is not None:
-            print(f"    {name:>10}: {stats['median']:.2f} ms median, {stats['p99']:.2f} p99")

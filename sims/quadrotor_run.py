@@ -19,8 +19,6 @@ into the approach of the second gate: that gate moves 30 cm sideways and turns 0
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 import numpy as np
 
@@ -31,7 +29,6 @@ from secmpc_casadi.timing import TimingOptions
 from secmpc_casadi.timing_mpc import TimingMPCOptions
 from sims import harness
 from sims.harness import run_loop
-from sims.pushing_run import print_summary
 
 INTERVENTIONS = ("displace_gate",)
 DEFAULT_INTERVENTIONS = ("displace_gate",)
@@ -205,18 +202,7 @@ class QuadrotorWorld:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``secmpc run quadrotor_gates``."""
-    parser.add_argument("--seed", type=int, default=0, help="gate layout and intervention seed")
-    parser.add_argument(
-        "--interventions",
-        default="default",
-        help="none, default, all, or a comma-separated list of: " + ", ".join(INTERVENTIONS),
-    )
-    parser.add_argument("--duration", type=float, default=20.0, help="flight time [s]")
-    parser.add_argument("--kinematic", action="store_true", help="perfect tracking")
-    parser.add_argument("--plot", metavar="OUT.png", help="plot phase, τ, misses, compute")
-    parser.add_argument("--log", metavar="OUT.npz", help="write the per-cycle log")
-    parser.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")
-    parser.add_argument("--verbose", action="store_true", help="print every cycle")
+    harness.add_run_arguments(parser, INTERVENTIONS, 20.0, "perfect tracking")
 
 
 def run_gates(
@@ -264,15 +250,5 @@ def run(args: argparse.Namespace) -> dict:
         args.seed, interventions, args.duration, args.kinematic, verbose=args.verbose
     )
     summary = {"seed": args.seed, "kinematic": args.kinematic, **flight_summary(outcome, world)}
-    print_summary(summary)
-    print(f"  gates passed {world.counter.passed}, missed {world.counter.missed}")
-    if args.plot:
-        outcome.log.plot(args.plot, title=f"quadrotor_gates, seed {args.seed}")
-        print(f"wrote {args.plot}")
-    if args.log:
-        print(f"wrote {outcome.log.save(args.log)}")
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
-        print(f"wrote {args.json}")
+    harness.write_outputs(args, summary, outcome, None)
     return summary
