@@ -33,10 +33,12 @@ def _pushing(kinematic):
 
 
 def _pick_place(kinematic):
-    mpc = SecMPC(pick_place.build(), pick_place_run.pick_place_options())
+    mpc = SecMPC(pick_place.build(), pick_place_run.pick_place_options(kinematic))
 
     def one(seed, interventions, duration):
-        outcome, _, _ = pick_place_run.run_pick_place(seed, interventions, duration, mpc)
+        outcome, _, _ = pick_place_run.run_pick_place(
+            seed, interventions, duration, mpc, kinematic=kinematic
+        )
         return outcome, outcome.summary()
 
     return mpc, one, pick_place_run.parse_interventions
@@ -72,8 +74,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> dict:
     """Run every intervention set over the seeds and print one line per set."""
-    if args.scenario == "pick_place" and not args.kinematic:
-        raise SystemExit("pick_place has no MuJoCo simulation yet; add --kinematic")
     mpc, one, parse = SCENARIOS[args.scenario](args.kinematic)
     mpc.prepare()
     results = {}

@@ -1,11 +1,15 @@
 """``secmpc run pick_place``: stack the red box on the green box.
 
-``--kinematic`` only, for now: the robot tracks the short path exactly. Grasp model
-(documented simplification, no finger physics): the gripper closes when the controller
-passes the grasp waypoint (phase 2 → 3) with the box within 2.5 cm of the tool centre
-point; from then on the box moves rigidly with the hand at the relative pose it had
-when the gripper closed. It opens when the place waypoint is passed; the box then stays
-where it is, resting on the green box when placed there.
+MuJoCo physics by default (:mod:`sims.pick_place_mujoco`); ``--kinematic`` tracks the
+short path exactly. Both use the same grasp model, a documented simplification without
+finger physics:
+
+- the gripper closes when the controller passes the grasp waypoint (phase 2 → 3) with the
+  box within 2.5 cm of the tool centre point;
+- the box then moves rigidly with the hand, at the relative pose it had when the gripper
+  closed;
+- the gripper opens when the place waypoint is passed, and the box stays where it is,
+  resting on the green box when it was placed there (in MuJoCo it falls and settles).
 
 Interventions (``--interventions none|default|all`` or a comma-separated list):
 ``steal_box``, 0.5 s into carrying: the box is taken from the hand and put back on the
@@ -22,7 +26,6 @@ import numpy as np
 
 from problems import pick_place
 from secmpc_casadi.cycle import SecMPC, SecMPCOptions
-from secmpc_casadi.exceptions import InvalidInputError
 from sims import harness
 from sims.harness import run_loop
 
@@ -37,9 +40,10 @@ def parse_interventions(value: str) -> tuple[str, ...]:
     return harness.parse_interventions(value, INTERVENTIONS, DEFAULT_INTERVENTIONS)
 
 
-def pick_place_options() -> SecMPCOptions:
-    """A box lost while carrying re-initiates from the pre-grasp approach."""
-    return SecMPCOptions(backtracking={3: 1, 4: 1})
+def pick_place_options(kinematic: bool = True) -> SecMPCOptions:
+    """A box lost while carrying re-initiates from the pre-grasp approach; with physics,
+    the reference filter at the joint controller's typical tracking error."""
+    return SecMPCOptions(backtracking={3: 1, 4: 1}, filter_radius=None if kinematic else 0.02)
 
 
 class KinematicPickPlaceWorld:
@@ -159,34 +163,46 @@ class KinematicPickPlaceWorld:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``secmpc run pick_place``."""
     harness.add_run_arguments(
-        parser, INTERVENTIONS, 30.0, "perfect tracking and the grasp model (the only mode so far)"
+        parser, INTERVENTIONS, 30.0, "perfect tracking instead of MuJoCo physics"
     )
 
 
 def run_pick_place(
-    seed=0, interventions=DEFAULT_INTERVENTIONS, duration=30.0, mpc=None, verbose=False
+    seed=0,
+    interventions=DEFAULT_INTERVENTIONS,
+    duration=30.0,
+    mpc=None,
+    verbose=False,
+    kinematic=True,
 ):
-    """One kinematic pick-and-place run; returns the outcome, controller and world."""
+    """One pick-and-place run; returns the outcome, controller and world."""
     scene = pick_place.PickPlaceScene()
     if mpc is None:
-        mpc = SecMPC(pick_place.build(scene), pick_place_options())
+        mpc = SecMPC(pick_place.build(scene), pick_place_options(kinematic))
         mpc.prepare()
     mpc.reset()
     rng = np.random.default_rng(seed)
     parameters = pick_place.sample_parameters(rng, scene)
-    world = KinematicPickPlaceWorld(scene, parameters, mpc.problem.kinematics, interventions, rng)
+    if kinematic:
+        world_class = KinematicPickPlaceWorld
+    else:
+        from sims.pick_place_mujoco import MujocoPickPlaceWorld as world_class
+    world = world_class(scene, parameters, mpc.problem.kinematics, interventions, rng)
     outcome = run_loop(mpc, world, pick_place.INITIAL_CONFIGURATION, duration, verbose=verbose)
     return outcome, mpc, world
 
 
 def run(args: argparse.Namespace) -> dict:
     """Run, print a one-screen summary, write plot/log/JSON on request."""
-    if not args.kinematic:
-        raise InvalidInputError(
-            "the MuJoCo pick-and-place simulation is not available yet; run with --kinematic"
-        )
     interventions = parse_interventions(args.interventions)
-    outcome, _, _ = run_pick_place(args.seed, interventions, args.duration, verbose=args.verbose)
-    summary = {"scenario": "pick_place", "seed": args.seed, "kinematic": True, **outcome.summary()}
+    outcome, _, _ = run_pick_place(
+        args.seed, interventions, args.duration, verbose=args.verbose, kinematic=args.kinematic
+    )
+    summary = {
+        "scenario": "pick_place",
+        "seed": args.seed,
+        "kinematic": args.kinematic,
+        **outcome.summary(),
+    }
     harness.write_outputs(args, summary, outcome, "task_error")
     return summary

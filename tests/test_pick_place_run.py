@@ -37,3 +37,17 @@ def test_stolen_box_is_picked_again(mpc):
     assert log.column("phase")[index] == 1
     assert outcome.success
     assert world.task_error() <= 0.01
+
+
+def test_physical_pick_and_place_with_a_stolen_box():
+    from sims.pick_place_run import pick_place_options as options
+
+    controller = SecMPC(pick_place.build(), options(kinematic=False))
+    outcome, _, world = run_pick_place(0, ("steal_box",), 25.0, mpc=controller, kinematic=False)
+    assert outcome.backtracks >= 1
+    assert outcome.success, outcome.summary()
+    assert world.task_error() <= 0.01
+    # The box rests on the green box under gravity after the release.
+    np.testing.assert_allclose(
+        world.red[2], world.green[2] + world.scene.green_half + world.scene.red_half, atol=3e-3
+    )

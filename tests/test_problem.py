@@ -732,7 +732,8 @@ def test_waypoints_scoped_constraints_are_only_in_the_waypoints_problem(
     for k in (3, 4):
         assert names(pick_place_problem, k, "running_waypoints") == ["grasp_constant"]
         assert names(pick_place_problem, k, "running_short_path") == []
-        assert names(pick_place_problem, k, "running_monitor") == []
+        # Only the monitor-scoped "box still in the hand" check; no constancy row.
+        assert names(pick_place_problem, k, "running_monitor") == ["red_box_in_hand"]
 
 
 def test_function_names_and_inputs(pushing_problem: SequenceProblem) -> None:

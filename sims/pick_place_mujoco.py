@@ -1,0 +1,140 @@
+"""Pick-and-place in MuJoCo: physical arm and box, and a documented grasp model.
+
+The arm is simulated as in the pushing scene: URDF kinematics and dynamics, PD plus
+bias-force joint control at 2 ms, reference filter r = 0.02 rad. The red box is a free
+body on the table that falls, slides and rests under gravity and contact. The green box
+is a mocap body.
+
+Grasp model: the gripper's decision is the kinematic world's. It closes when the grasp
+waypoint is passed with the box within 2.5 cm, and opens when the place waypoint is
+passed. While closed, the fingers move to the box width and the box is attached to the
+tool centre point at the relative pose it had when the gripper closed. Every physics
+step sets its pose and zeroes its velocity. This is not finger friction: a frictional
+finger grasp needs contact tuning that this scene does not attempt.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from problems import pick_place
+from sims.mujoco_scene import (
+    ARM_JOINTS,
+    FINGER_JOINTS,
+    TIMESTEP_S,
+    OffscreenCamera,
+    panda_spec,
+    quaternion_yaw,
+    yaw_quaternion,
+)
+from sims.pick_place_run import KinematicPickPlaceWorld
+from sims.pushing_mujoco import DAMPING, STIFFNESS
+
+OPEN = 0.04
+
+
+def pick_place_model(scene, parameters: dict) -> mujoco.MjModel:
+    """Panda with motors, the table, a free red box and a mocap green box."""
+    from sims.mujoco_scene import _COLLIDE, _add_motors, _add_stage
+
+    spec = panda_spec()
+    _add_motors(spec)
+    _add_stage(spec)
+    red = spec.worldbody.add_body(name="red_box", pos=parameters["red_box"][:3])
+    red.add_freejoint(name="red_box_free")
+    red.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[scene.red_half] * 3,
+        rgba=[0.85, 0.15, 0.15, 1.0],
+        mass=0.1,
+        friction=[0.6, 0.005, 0.0001],
+        **_COLLIDE,
+    )
+    green = spec.worldbody.add_body(name="green_box", pos=parameters["green_box"][:3], mocap=True)
+    green.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[scene.green_half] * 3,
+        rgba=[0.15, 0.7, 0.2, 1.0],
+        **_COLLIDE,
+    )
+    return spec.compile()
+
+
+class MujocoPickPlaceWorld(KinematicPickPlaceWorld):
+    """Pick-and-place with MuJoCo physics and the grasp model of the module docstring."""
+
+    def __init__(self, scene, parameters, kinematics, interventions, rng) -> None:
+        self.model = pick_place_model(scene, parameters)
+        self.data = mujoco.MjData(self.model)
+        model = self.model
+        self._arm_q = np.array([model.joint(n).qposadr[0] for n in ARM_JOINTS])
+        self._arm_v = np.array([model.joint(n).dofadr[0] for n in ARM_JOINTS])
+        self._finger_q = np.array([model.joint(n).qposadr[0] for n in FINGER_JOINTS])
+        self._finger_v = np.array([model.joint(n).dofadr[0] for n in FINGER_JOINTS])
+        self._arm_motor = np.array([model.actuator(f"{n}_motor").id for n in ARM_JOINTS])
+        self._finger_motor = np.array([model.actuator(f"{n}_motor").id for n in FINGER_JOINTS])
+        joint = model.joint("red_box_free")
+        self._red_q, self._red_v = joint.qposadr[0], joint.dofadr[0]
+        self._green_mocap = model.body("green_box").mocapid[0]
+        self._tcp_body = model.body(pick_place.TCP).id
+        self._camera = None
+        super().__init__(scene, parameters, kinematics, interventions, rng)
+        self.data.qpos[self._arm_q] = pick_place.INITIAL_CONFIGURATION
+        self.data.qpos[self._finger_q] = OPEN
+        mujoco.mj_forward(model, self.data)
+        self._q = self.data.qpos[self._arm_q].copy()
+
+    @property
+    def red(self) -> np.ndarray:
+        qpos = self.data.qpos[self._red_q : self._red_q + 7]
+        return np.array([*qpos[:3], quaternion_yaw(qpos[3:7])])
+
+    @red.setter
+    def red(self, pose) -> None:
+        pose = np.asarray(pose, dtype=float)
+        self.data.qpos[self._red_q : self._red_q + 3] = pose[:3]
+        self.data.qpos[self._red_q + 3 : self._red_q + 7] = yaw_quaternion(pose[3])
+        self.data.qvel[self._red_v : self._red_v + 6] = 0.0
+
+    @property
+    def green(self) -> np.ndarray:
+        quaternion = self.data.mocap_quat[self._green_mocap]
+        return np.array([*self.data.mocap_pos[self._green_mocap], quaternion_yaw(quaternion)])
+
+    @green.setter
+    def green(self, pose) -> None:
+        self.data.mocap_pos[self._green_mocap] = pose[:3]
+        self.data.mocap_quat[self._green_mocap] = yaw_quaternion(pose[3])
+
+    def advance(self, time: float, path, duration: float):
+        data = self.data
+        steps = max(1, round(duration / TIMESTEP_S))
+        for step in range(steps):
+            t = time + step * TIMESTEP_S
+            q, v = data.qpos[self._arm_q], data.qvel[self._arm_v]
+            torque = STIFFNESS * (path.position(t) - q) + DAMPING * (path.velocity(t) - v)
+            data.ctrl[self._arm_motor] = torque + data.qfrc_bias[self._arm_v]
+            opening = self.scene.red_half if self._held is not None else OPEN
+            error = opening - data.qpos[self._finger_q]
+            data.ctrl[self._finger_motor] = (
+                200.0 * error - 10.0 * data.qvel[self._finger_v] + data.qfrc_bias[self._finger_v]
+            )
+            mujoco.mj_step(self.model, data)
+            if self._held is not None:
+                self._carry()
+        self._q = data.qpos[self._arm_q].copy()
+        return self._q.copy(), data.qvel[self._arm_v].copy()
+
+    def _carry(self) -> None:
+        """The grasp model: the box at its grasped pose relative to the hand."""
+        position = self.data.xpos[self._tcp_body]
+        rotation = self.data.xmat[self._tcp_body].reshape(3, 3)
+        offset, yaw_offset = self._held
+        hand_yaw = float(np.arctan2(rotation[1, 0], rotation[0, 0]))
+        self.red = np.array([*(position + rotation @ offset), hand_yaw + yaw_offset])
+
+    def render(self) -> np.ndarray:
+        if self._camera is None:
+            self._camera = OffscreenCamera(self.model)
+        return self._camera.render(self.data)
