@@ -74,6 +74,7 @@ class RunOutcome:
         default_factory=lambda: {"waypoints": [], "timing": [], "short_path": []}
     )
     fallbacks: int = 0
+    frames: list = field(default_factory=list)
     duration: float = 0.0
     final_task_error: float = float("nan")
     log: CycleLog = field(default_factory=CycleLog)
@@ -104,18 +105,21 @@ def run_loop(
     period: float | None = None,
     verbose: bool = False,
     latency: bool = False,
+    video_every: int = 0,
 ) -> RunOutcome:
     """Cycle ``mpc`` against ``world`` for up to ``duration`` seconds of world time.
 
     The run ends early once the task has held for :data:`HOLD_FOR_S` after the MPC
     finished its sequence. ``completion_time`` is when the final holding streak began.
     With ``latency``, each cycle's path reaches the world only after the cycle's measured
-    compute time (the world's ``advance`` takes a ``delay``).
+    compute time (until then the world follows the previous path). With ``video_every``
+    = k, every k-th cycle the world's ``render()`` frame is kept in ``outcome.frames``.
     """
     period = mpc.options.cycle_period_s if period is None else period
     outcome = RunOutcome()
     q, qdot = np.asarray(q0, dtype=float), np.zeros_like(q0, dtype=float)
     time, held_since = 0.0, None
+    previous_path, cycles = None, 0
     while time < duration - 1e-9:
         outcome.interventions.extend(world.intervene(time, mpc))
         report: CycleReport = mpc.step(time, q, qdot, world.measure(time))
@@ -123,10 +127,14 @@ def run_loop(
         outcome.log.append(report, q, qdot, {"task_error": world.task_error()})
         if verbose:
             print(report.summary())
-        if latency:
-            q, qdot = world.advance(time, report.path, period, delay=report.compute_ms / 1e3)
-        else:
-            q, qdot = world.advance(time, report.path, period)
+        path = report.path
+        if latency and previous_path is not None:
+            path = DelayedPath(previous_path, report.path, time + report.compute_ms / 1e3)
+        previous_path = report.path
+        q, qdot = world.advance(time, path, period)
+        cycles += 1
+        if video_every and cycles % video_every == 0:
+            outcome.frames.append(world.render())
         time += period
         if report.done and world.task_holds():
             held_since = time if held_since is None else held_since
@@ -160,6 +168,25 @@ def _count(outcome: RunOutcome, report: CycleReport) -> None:
             CycleEvent.SHORT_PATH_FALLBACK,
         )
     )
+
+
+class DelayedPath:
+    """The previous cycle's path until ``switch_time``, then the new one (latency mode)."""
+
+    def __init__(self, previous, current, switch_time: float) -> None:
+        self.previous, self.current, self.switch_time = previous, current, switch_time
+
+    def _pick(self, t: float):
+        return self.previous if t < self.switch_time else self.current
+
+    def position(self, t: float) -> np.ndarray:
+        return self._pick(t).position(t)
+
+    def velocity(self, t: float) -> np.ndarray:
+        return self._pick(t).velocity(t)
+
+    def acceleration(self, t: float) -> np.ndarray:
+        return self._pick(t).acceleration(t)
 
 
 class PerfectTrackingWorld:
@@ -208,14 +235,41 @@ def add_run_arguments(
     parser.add_argument("--log", metavar="OUT.npz", help="write the per-cycle log")
     parser.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")
     parser.add_argument("--verbose", action="store_true", help="print every cycle")
+    parser.add_argument(
+        "--video", metavar="OUT.gif", help="render a video, .gif or .mp4 (MuJoCo mode)"
+    )
+    parser.add_argument(
+        "--latency",
+        action="store_true",
+        help="delay each cycle's path by its measured compute time (MuJoCo mode)",
+    )
+    parser.add_argument(
+        "--noise", type=float, default=0.0, help="std of measured object positions [m]"
+    )
+
+
+def check_physics_options(args) -> None:
+    """``--video`` and ``--latency`` need the physics simulation."""
+    if args.kinematic and (args.video or args.latency):
+        raise InvalidInputError(
+            "--video and --latency need the MuJoCo simulation (drop --kinematic)"
+        )
+
+
+VIDEO_EVERY = 2  # cycles per video frame (60 ms at the 30 ms period)
 
 
 def write_outputs(args, summary: dict, outcome: RunOutcome, task_error: str | None) -> None:
-    """Print the summary and write the plot, log and JSON the options asked for."""
+    """Print the summary and write the plot, log, video and JSON the options asked for."""
     import json
     from pathlib import Path
 
     print_summary(summary)
+    if getattr(args, "video", None):
+        from sims.mujoco_scene import save_video
+
+        frame_s = VIDEO_EVERY * summary.get("cycle_period_s", 0.03)
+        print(f"wrote {save_video(outcome.frames, args.video, frame_s)}")
     if args.plot:
         title = f"{summary['scenario']}, seed {summary['seed']}"
         outcome.log.plot(args.plot, title=title, task_error=task_error)

@@ -222,3 +222,30 @@ def pick_place_view_model(scene, parameters: dict) -> mujoco.MjModel:
         body = spec.worldbody.add_body(name=name, pos=parameters[name][:3], mocap=True)
         body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[half] * 3, rgba=rgba)
     return spec.compile()
+
+
+def save_video(frames: list, path, frame_s: float):
+    """Write RGB frames as a GIF (Pillow) or MP4 (needs imageio with ffmpeg)."""
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not frames:
+        raise RuntimeError("no frames were rendered")
+    if path.suffix.lower() == ".gif":
+        from PIL import Image
+
+        images = [Image.fromarray(frame) for frame in frames]
+        images[0].save(
+            path, save_all=True, append_images=images[1:], duration=int(1000 * frame_s), loop=0
+        )
+        return path
+    try:
+        import imageio.v3 as iio
+    except ImportError:
+        raise RuntimeError(
+            f"writing {path.suffix} needs imageio with ffmpeg "
+            "(pip install imageio imageio-ffmpeg); or use a .gif path"
+        ) from None
+    iio.imwrite(path, np.stack(frames), fps=round(1 / frame_s))
+    return path

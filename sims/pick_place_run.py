@@ -61,8 +61,16 @@ class KinematicPickPlaceWorld:
         self._phase = 1
         self._q = None
 
+    noise = 0.0  # std of measured box positions [m] (yaw 10×)
+
     def measure(self, time: float) -> dict:
-        return {"red_box": self.red.copy(), "green_box": self.green.copy()}
+        measured = {"red_box": self.red.copy(), "green_box": self.green.copy()}
+        if self.noise > 0:
+            sigma = [self.noise, self.noise, self.noise, 10 * self.noise]
+            measured = {
+                name: value + self.rng.normal(0.0, sigma) for name, value in measured.items()
+            }
+        return measured
 
     def _tcp(self, q):
         return self.kinematics.frame_pose(pick_place.TCP, q)
@@ -174,6 +182,9 @@ def run_pick_place(
     mpc=None,
     verbose=False,
     kinematic=True,
+    latency=False,
+    noise=0.0,
+    video_every=0,
 ):
     """One pick-and-place run; returns the outcome, controller and world."""
     scene = pick_place.PickPlaceScene()
@@ -188,15 +199,32 @@ def run_pick_place(
     else:
         from sims.pick_place_mujoco import MujocoPickPlaceWorld as world_class
     world = world_class(scene, parameters, mpc.problem.kinematics, interventions, rng)
-    outcome = run_loop(mpc, world, pick_place.INITIAL_CONFIGURATION, duration, verbose=verbose)
+    world.noise = noise
+    outcome = run_loop(
+        mpc,
+        world,
+        pick_place.INITIAL_CONFIGURATION,
+        duration,
+        verbose=verbose,
+        latency=latency and not kinematic,
+        video_every=video_every,
+    )
     return outcome, mpc, world
 
 
 def run(args: argparse.Namespace) -> dict:
     """Run, print a one-screen summary, write plot/log/JSON on request."""
+    harness.check_physics_options(args)
     interventions = parse_interventions(args.interventions)
     outcome, _, _ = run_pick_place(
-        args.seed, interventions, args.duration, verbose=args.verbose, kinematic=args.kinematic
+        args.seed,
+        interventions,
+        args.duration,
+        verbose=args.verbose,
+        kinematic=args.kinematic,
+        latency=args.latency,
+        noise=args.noise,
+        video_every=harness.VIDEO_EVERY if args.video else 0,
     )
     summary = {
         "scenario": "pick_place",

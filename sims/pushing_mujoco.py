@@ -4,15 +4,12 @@ Physics runs at 2 ms steps. Between two SecMPC cycles (30 ms of simulated time) 
 controller tracks the short path: PD on the joint position and velocity errors plus
 MuJoCo's bias forces (gravity and Coriolis compensation), with Franka-like gains, so the
 robot lags its reference by a realistic few mrad when moving. The fingers are held by a
-PD loop; the stick is rigid in the hand. In ``latency`` mode, the new path reaches the
-joint controller only after the cycle's measured compute time; until then the previous
-path is tracked. Object poses are read from the simulator, with optional Gaussian noise
+PD loop; the stick is rigid in the hand (latency mode: :class:`sims.harness.DelayedPath`).
+Object poses are read from the simulator, with optional Gaussian noise
 (as from motion capture).
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -45,8 +42,6 @@ class MujocoPushingWorld(PushingExperimenter):
         interventions: names from :data:`sims.pushing_run.INTERVENTIONS`.
         rng: seeded generator for interventions and sensor noise.
         noise: standard deviation of the measured box positions [m] (yaw: 10× in rad).
-        latency: delay each path by its cycle's compute time.
-        video_every: render a frame every this many cycles (0: no video).
     """
 
     def __init__(
@@ -57,8 +52,6 @@ class MujocoPushingWorld(PushingExperimenter):
         interventions: tuple[str, ...],
         rng: np.random.Generator,
         noise: float = 0.0,
-        latency: bool = False,
-        video_every: int = 0,
     ) -> None:
         super().__init__(scene, kinematics, interventions, rng)
         self.model = pushing_model(scene, parameters)
@@ -76,12 +69,7 @@ class MujocoPushingWorld(PushingExperimenter):
         self._obstacle_mocap = model.body("obstacle").mocapid[0]
         self._obstacle_geom = model.geom("obstacle").id
         self.noise = noise
-        self.latency = latency
-        self.video_every = video_every
-        self.frames: list[np.ndarray] = []
         self._renderer = None
-        self._cycles = 0
-        self._previous_path = None
         self.data.qpos[self._arm_q] = pushing.INITIAL_CONFIGURATION
         self.data.qpos[self._finger_q] = FINGER_OPENING
         self.red = np.asarray(parameters["red_box"], dtype=float)
@@ -141,17 +129,18 @@ class MujocoPushingWorld(PushingExperimenter):
         green = self.model.body("green_box").geomadr[0]
         return float(mujoco.mj_geomDistance(self.model, self.data, red, green, 1.0, None))
 
+    def push_arm(self, time: float) -> None:
+        """40 N sideways on the hand for 0.6 s (an external force, not a command)."""
+        self._force_until = time + 0.6
+
     # -- physics between two cycles ---------------------------------------------------
-    def advance(self, time: float, path, duration: float, delay: float = 0.0):
+    def advance(self, time: float, path, duration: float):
         self._path = path
         steps = max(1, round(duration / TIMESTEP_S))
         data = self.data
         for step in range(steps):
             t = time + step * TIMESTEP_S
-            active = path
-            if self.latency and self._previous_path is not None and t < time + delay:
-                active = self._previous_path
-            q_reference, v_reference = active.position(t), active.velocity(t)
+            q_reference, v_reference = path.position(t), path.velocity(t)
             q, v = data.qpos[self._arm_q], data.qvel[self._arm_v]
             torque = STIFFNESS * (q_reference - q) + DAMPING * (v_reference - v)
             data.ctrl[self._arm_motor] = torque + data.qfrc_bias[self._arm_v]
@@ -161,11 +150,10 @@ class MujocoPushingWorld(PushingExperimenter):
                 - 10.0 * data.qvel[self._finger_v]
                 + data.qfrc_bias[self._finger_v]
             )
+            hand = self.model.body("panda_hand").id
+            pushing_now = t < getattr(self, "_force_until", -1.0)
+            data.xfrc_applied[hand, :3] = [0.0, 40.0, 0.0] if pushing_now else 0.0
             mujoco.mj_step(self.model, data)
-        self._previous_path = path
-        self._cycles += 1
-        if self.video_every and self._cycles % self.video_every == 0:
-            self.frames.append(self.render())
         return self.state
 
     # -- rendering ---------------------------------------------------------------------
@@ -174,30 +162,3 @@ class MujocoPushingWorld(PushingExperimenter):
         if self._renderer is None:
             self._renderer = OffscreenCamera(self.model, "front", width, height)
         return self._renderer.render(self.data)
-
-    def save_video(self, path: str | Path, cycle_s: float) -> Path:
-        """Write the rendered frames as a GIF (Pillow) or MP4 (needs imageio-ffmpeg)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        frame_s = cycle_s * self.video_every
-        if path.suffix.lower() == ".gif":
-            from PIL import Image
-
-            images = [Image.fromarray(frame) for frame in self.frames]
-            images[0].save(
-                path,
-                save_all=True,
-                append_images=images[1:],
-                duration=int(1000 * frame_s),
-                loop=0,
-            )
-            return path
-        try:
-            import imageio.v3 as iio
-        except ImportError:
-            raise RuntimeError(
-                f"writing {path.suffix} needs imageio with ffmpeg "
-                "(pip install imageio imageio-ffmpeg); or use a .gif path"
-            ) from None
-        iio.imwrite(path, np.stack(self.frames), fps=round(1 / frame_s))
-        return path

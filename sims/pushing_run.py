@@ -13,7 +13,9 @@ side where it stays 2 cm clear of the green box) and turns by 0.4 rad, so the pu
 and the sequence must re-initiate;
 ``move_green_box``, 3 s in: the target moves by 10 cm; ``obstacle``, 1 s in: a sphere of
 4 cm radius appears where the middle of the stick will be 0.6 s later, for 3 s.
-``default`` is ``move_red_box``; ``all`` is all three.
+``push_arm``, 1.5 s in: the experimenter shoves the hand sideways with 40 N for 0.6 s (in
+``--kinematic`` mode: the state jumps by 0.1 rad on two joints). ``default`` is
+``move_red_box``; ``all`` is all four.
 """
 
 from __future__ import annotations
@@ -25,12 +27,11 @@ import numpy as np
 
 from problems import pushing
 from secmpc_casadi.cycle import SecMPC, SecMPCOptions
-from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.features import geometry
 from sims import harness
 from sims.harness import run_loop
 
-INTERVENTIONS = ("move_red_box", "move_green_box", "obstacle")
+INTERVENTIONS = ("move_red_box", "move_green_box", "obstacle", "push_arm")
 DEFAULT_INTERVENTIONS = ("move_red_box",)
 PUSH_PHASE = 4
 
@@ -137,6 +138,10 @@ class PushingExperimenter:
         if self._obstacle_until is not None and time >= self._obstacle_until:
             self.obstacle = pushing.NO_OBSTACLE.copy()
             self._obstacle_until = None
+        if "push_arm" in self.pending and time >= 1.5:
+            self.pending.remove("push_arm")
+            self.push_arm(time)
+            applied.append({"time": time, "kind": "push_arm"})
         if "move_green_box" in self.pending and time >= 3.0:
             self.pending.remove("move_green_box")
             angle = self.rng.uniform(-math.pi, math.pi)
@@ -146,6 +151,10 @@ class PushingExperimenter:
                 self.green = candidate
                 applied.append({"time": time, "kind": "move_green_box"})
         return applied
+
+    def push_arm(self, time: float) -> None:
+        """The experimenter shoves the arm (world-specific)."""
+        raise NotImplementedError
 
     def task_error(self) -> float:
         """Gap between the red and the green cube on the table [m] (negative: overlap)."""
@@ -173,8 +182,18 @@ class KinematicPushingWorld(PushingExperimenter):
         self.obstacle = np.array(parameters["obstacle"], dtype=float)
         self.substeps = substeps
 
+    def push_arm(self, time: float) -> None:
+        """Kinematic stand-in for a shove: the next state is displaced by 0.1 rad on the
+        first two joints (the robot then tracks from there)."""
+        self._shove = np.array([0.1, -0.1, 0, 0, 0, 0, 0])
+
     def advance(self, time: float, path, duration: float):
         self._path = path
+        shove = getattr(self, "_shove", None)
+        if shove is not None:
+            self._shove = None
+            end = time + duration
+            return path.position(end) + shove, path.velocity(end)
         tip = self.kinematics.frame_position("stick_tip", path.position(time))
         for i in range(1, self.substeps + 1):
             q = path.position(time + duration * i / self.substeps)
@@ -222,17 +241,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         30.0,
         "perfect tracking and a quasi-static box instead of MuJoCo physics",
     )
-    parser.add_argument(
-        "--video", metavar="OUT.gif", help="render a video, .gif or .mp4 (MuJoCo mode)"
-    )
-    parser.add_argument(
-        "--latency",
-        action="store_true",
-        help="delay each cycle's path by its compute time (MuJoCo mode)",
-    )
-    parser.add_argument(
-        "--noise", type=float, default=0.0, help="std of measured box positions [m]"
-    )
 
 
 def run_pushing(
@@ -260,9 +268,7 @@ def run_pushing(
     else:
         from sims.pushing_mujoco import MujocoPushingWorld
 
-        world = MujocoPushingWorld(
-            scene, parameters, kinematics, interventions, rng, noise, latency, video_every
-        )
+        world = MujocoPushingWorld(scene, parameters, kinematics, interventions, rng, noise)
     outcome = run_loop(
         mpc,
         world,
@@ -270,6 +276,7 @@ def run_pushing(
         duration,
         verbose=verbose,
         latency=latency and not kinematic,
+        video_every=video_every,
     )
     return outcome, mpc, world
 
@@ -283,8 +290,7 @@ def pushing_options(kinematic: bool) -> SecMPCOptions:
 def run(args: argparse.Namespace) -> dict:
     """Run, print a one-screen summary, write plot/log/JSON on request."""
     interventions = parse_interventions(args.interventions)
-    if args.video and args.kinematic:
-        raise InvalidInputError("--video needs the MuJoCo simulation (drop --kinematic)")
+    harness.check_physics_options(args)
     outcome, mpc, world = run_pushing(
         args.seed,
         interventions,
@@ -293,7 +299,7 @@ def run(args: argparse.Namespace) -> dict:
         verbose=args.verbose,
         latency=args.latency,
         noise=args.noise,
-        video_every=2 if args.video else 0,
+        video_every=harness.VIDEO_EVERY if args.video else 0,
     )
 
     summary = {
@@ -302,7 +308,5 @@ def run(args: argparse.Namespace) -> dict:
         "kinematic": args.kinematic,
         **outcome.summary(),
     }
-    if args.video:
-        print(f"wrote {world.save_video(args.video, mpc.options.cycle_period_s)}")
     harness.write_outputs(args, summary, outcome, "task_error")
     return summary

@@ -61,14 +61,17 @@ class GateCounter:
         self.missed = 0
         self.lap_times: list[float] = []
         self._previous: np.ndarray | None = None
+        self._last_crossing: dict[int, float] = {}  # gate → time of its last crossing
 
     def update(self, position: np.ndarray, gates: np.ndarray, time: float) -> None:
         if self._previous is not None:
-            for gate in gates:
+            for index, gate in enumerate(gates):
                 normal = np.asarray(geometry.yaw_rotation(gate[3]))
                 before = normal.T @ (self._previous - gate[:3])
                 after = normal.T @ (position - gate[:3])
-                if before[0] < 0 <= after[0]:
+                recent = time - self._last_crossing.get(index, -np.inf) < 1.0
+                if before[0] < 0 <= after[0] and not recent:  # one count per passage
+                    self._last_crossing[index] = time
                     inside = max(abs(after[1]), abs(after[2])) <= self.scene.opening_half
                     near = np.linalg.norm(after[1:]) < 3 * self.scene.opening_half
                     if inside:
@@ -95,8 +98,21 @@ class QuadrotorWorld:
         if not kinematic:
             self._setup_mujoco()
 
+    noise = 0.0  # std of measured gate positions [m] (yaw 10×)
+
     def measure(self, time: float) -> dict:
-        return {"gates": self.gates.ravel().copy()}
+        gates = self.gates.copy()
+        if self.noise > 0:
+            gates += self.rng.normal(0.0, [self.noise] * 3 + [10 * self.noise], gates.shape)
+        return {"gates": gates.ravel()}
+
+    def render(self) -> np.ndarray:
+        """An RGB frame from the ``front`` camera (MuJoCo mode)."""
+        from sims.mujoco_scene import OffscreenCamera
+
+        if getattr(self, "_camera", None) is None:
+            self._camera = OffscreenCamera(self.model)
+        return self._camera.render(self.data)
 
     def intervene(self, time: float, mpc: SecMPC) -> list[dict]:
         if "displace_gate" not in self.pending or mpc.timing.passed < 1:
@@ -212,6 +228,9 @@ def run_gates(
     kinematic=False,
     mpc=None,
     verbose=False,
+    latency=False,
+    noise=0.0,
+    video_every=0,
 ):
     """One flight; returns the outcome, the controller and the world."""
     scene = quadrotor_gates.GatesScene()
@@ -222,7 +241,17 @@ def run_gates(
     rng = np.random.default_rng(seed)
     parameters = quadrotor_gates.sample_parameters(rng, scene)
     world = QuadrotorWorld(scene, parameters, interventions, rng, kinematic)
-    outcome = run_loop(mpc, world, quadrotor_gates.INITIAL_CONFIGURATION, duration, verbose=verbose)
+    world.noise = noise
+    outcome = run_loop(
+        mpc,
+        world,
+        quadrotor_gates.INITIAL_CONFIGURATION,
+        duration,
+        verbose=verbose,
+        latency=latency and not kinematic,
+        video_every=video_every,
+    )
+
     return outcome, mpc, world
 
 
@@ -245,9 +274,17 @@ def flight_summary(outcome, world) -> dict:
 
 def run(args: argparse.Namespace) -> dict:
     """Fly, print a one-screen summary, write plot/log/JSON on request."""
+    harness.check_physics_options(args)
     interventions = parse_interventions(args.interventions)
     outcome, _, world = run_gates(
-        args.seed, interventions, args.duration, args.kinematic, verbose=args.verbose
+        args.seed,
+        interventions,
+        args.duration,
+        args.kinematic,
+        verbose=args.verbose,
+        latency=args.latency,
+        noise=args.noise,
+        video_every=harness.VIDEO_EVERY if args.video else 0,
     )
     summary = {"seed": args.seed, "kinematic": args.kinematic, **flight_summary(outcome, world)}
     harness.write_outputs(args, summary, outcome, None)
