@@ -85,6 +85,54 @@ def _add_stage(spec: mujoco.MjSpec) -> None:
     )
 
 
+def add_boxes(spec: mujoco.MjSpec, scene, parameters: dict, red_mass: float, red_friction: float):
+    """A free red cube and a mocap green cube (``scene.red_half``, ``scene.green_half``)."""
+    red = spec.worldbody.add_body(name="red_box", pos=parameters["red_box"][:3])
+    red.add_freejoint(name="red_box_free")
+    red.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[scene.red_half] * 3,
+        rgba=[0.85, 0.15, 0.15, 1.0],
+        mass=red_mass,
+        friction=[red_friction, 0.005, 0.0001],
+        **_COLLIDE,
+    )
+    green = spec.worldbody.add_body(name="green_box", pos=parameters["green_box"][:3], mocap=True)
+    green.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[scene.green_half] * 3,
+        rgba=[0.15, 0.7, 0.2, 1.0],
+        **_COLLIDE,
+    )
+
+
+class PandaHandles:
+    """Addresses of the Panda's joints and motors in a scene model, and its joint
+    controller: PD on the tracking errors plus MuJoCo's bias forces."""
+
+    #: joint PD gains [Nm/rad], [Nm s/rad] (the Franka impedance controller's order).
+    STIFFNESS = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
+    DAMPING = np.array([50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0])
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.arm_q = np.array([model.joint(n).qposadr[0] for n in ARM_JOINTS])
+        self.arm_v = np.array([model.joint(n).dofadr[0] for n in ARM_JOINTS])
+        self.finger_q = np.array([model.joint(n).qposadr[0] for n in FINGER_JOINTS])
+        self.finger_v = np.array([model.joint(n).dofadr[0] for n in FINGER_JOINTS])
+        self.arm_motor = np.array([model.actuator(f"{n}_motor").id for n in ARM_JOINTS])
+        self.finger_motor = np.array([model.actuator(f"{n}_motor").id for n in FINGER_JOINTS])
+
+    def control(self, data: mujoco.MjData, path, t: float, finger_opening: float) -> None:
+        """Set the motor torques that track ``path`` at time ``t`` and hold the fingers."""
+        q, v = data.qpos[self.arm_q], data.qvel[self.arm_v]
+        torque = self.STIFFNESS * (path.position(t) - q) + self.DAMPING * (path.velocity(t) - v)
+        data.ctrl[self.arm_motor] = torque + data.qfrc_bias[self.arm_v]
+        error = finger_opening - data.qpos[self.finger_q]
+        data.ctrl[self.finger_motor] = (
+            200.0 * error - 10.0 * data.qvel[self.finger_v] + data.qfrc_bias[self.finger_v]
+        )
+
+
 def pushing_model(scene, parameters: dict) -> mujoco.MjModel:
     """The pushing scene: Panda with the stick, a free red cube, a green cube (mocap, so
     the experimenter can move it but the red box cannot), an obstacle sphere (mocap,
@@ -112,23 +160,7 @@ def pushing_model(scene, parameters: dict) -> mujoco.MjModel:
         mass=0.01,
         **_COLLIDE,
     )
-    red = spec.worldbody.add_body(name="red_box", pos=parameters["red_box"][:3])
-    red.add_freejoint(name="red_box_free")
-    red.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[scene.red_half] * 3,
-        rgba=[0.85, 0.15, 0.15, 1.0],
-        mass=0.3,
-        friction=[0.4, 0.005, 0.0001],
-        **_COLLIDE,
-    )
-    green = spec.worldbody.add_body(name="green_box", pos=parameters["green_box"][:3], mocap=True)
-    green.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[scene.green_half] * 3,
-        rgba=[0.15, 0.7, 0.2, 1.0],
-        **_COLLIDE,
-    )
+    add_boxes(spec, scene, parameters, red_mass=0.3, red_friction=0.4)
     obstacle = spec.worldbody.add_body(name="obstacle", pos=parameters["obstacle"][:3], mocap=True)
     obstacle.add_geom(
         name="obstacle",

@@ -20,44 +20,26 @@ import numpy as np
 
 from problems import pick_place
 from sims.mujoco_scene import (
-    ARM_JOINTS,
-    FINGER_JOINTS,
     TIMESTEP_S,
     OffscreenCamera,
+    PandaHandles,
     panda_spec,
     quaternion_yaw,
     yaw_quaternion,
 )
 from sims.pick_place_run import KinematicPickPlaceWorld
-from sims.pushing_mujoco import DAMPING, STIFFNESS
 
 OPEN = 0.04
 
 
 def pick_place_model(scene, parameters: dict) -> mujoco.MjModel:
     """Panda with motors, the table, a free red box and a mocap green box."""
-    from sims.mujoco_scene import _COLLIDE, _add_motors, _add_stage
+    from sims.mujoco_scene import _add_motors, _add_stage, add_boxes
 
     spec = panda_spec()
     _add_motors(spec)
     _add_stage(spec)
-    red = spec.worldbody.add_body(name="red_box", pos=parameters["red_box"][:3])
-    red.add_freejoint(name="red_box_free")
-    red.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[scene.red_half] * 3,
-        rgba=[0.85, 0.15, 0.15, 1.0],
-        mass=0.1,
-        friction=[0.6, 0.005, 0.0001],
-        **_COLLIDE,
-    )
-    green = spec.worldbody.add_body(name="green_box", pos=parameters["green_box"][:3], mocap=True)
-    green.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[scene.green_half] * 3,
-        rgba=[0.15, 0.7, 0.2, 1.0],
-        **_COLLIDE,
-    )
+    add_boxes(spec, scene, parameters, red_mass=0.1, red_friction=0.6)
     return spec.compile()
 
 
@@ -68,22 +50,17 @@ class MujocoPickPlaceWorld(KinematicPickPlaceWorld):
         self.model = pick_place_model(scene, parameters)
         self.data = mujoco.MjData(self.model)
         model = self.model
-        self._arm_q = np.array([model.joint(n).qposadr[0] for n in ARM_JOINTS])
-        self._arm_v = np.array([model.joint(n).dofadr[0] for n in ARM_JOINTS])
-        self._finger_q = np.array([model.joint(n).qposadr[0] for n in FINGER_JOINTS])
-        self._finger_v = np.array([model.joint(n).dofadr[0] for n in FINGER_JOINTS])
-        self._arm_motor = np.array([model.actuator(f"{n}_motor").id for n in ARM_JOINTS])
-        self._finger_motor = np.array([model.actuator(f"{n}_motor").id for n in FINGER_JOINTS])
+        self.panda = PandaHandles(model)
         joint = model.joint("red_box_free")
         self._red_q, self._red_v = joint.qposadr[0], joint.dofadr[0]
         self._green_mocap = model.body("green_box").mocapid[0]
         self._tcp_body = model.body(pick_place.TCP).id
         self._camera = None
         super().__init__(scene, parameters, kinematics, interventions, rng)
-        self.data.qpos[self._arm_q] = pick_place.INITIAL_CONFIGURATION
-        self.data.qpos[self._finger_q] = OPEN
+        self.data.qpos[self.panda.arm_q] = pick_place.INITIAL_CONFIGURATION
+        self.data.qpos[self.panda.finger_q] = OPEN
         mujoco.mj_forward(model, self.data)
-        self._q = self.data.qpos[self._arm_q].copy()
+        self._q = self.data.qpos[self.panda.arm_q].copy()
 
     @property
     def red(self) -> np.ndarray:
@@ -112,19 +89,13 @@ class MujocoPickPlaceWorld(KinematicPickPlaceWorld):
         steps = max(1, round(duration / TIMESTEP_S))
         for step in range(steps):
             t = time + step * TIMESTEP_S
-            q, v = data.qpos[self._arm_q], data.qvel[self._arm_v]
-            torque = STIFFNESS * (path.position(t) - q) + DAMPING * (path.velocity(t) - v)
-            data.ctrl[self._arm_motor] = torque + data.qfrc_bias[self._arm_v]
             opening = self.scene.red_half if self._held is not None else OPEN
-            error = opening - data.qpos[self._finger_q]
-            data.ctrl[self._finger_motor] = (
-                200.0 * error - 10.0 * data.qvel[self._finger_v] + data.qfrc_bias[self._finger_v]
-            )
+            self.panda.control(data, path, t, opening)
             mujoco.mj_step(self.model, data)
             if self._held is not None:
                 self._carry()
-        self._q = data.qpos[self._arm_q].copy()
-        return self._q.copy(), data.qvel[self._arm_v].copy()
+        self._q = data.qpos[self.panda.arm_q].copy()
+        return self._q.copy(), data.qvel[self.panda.arm_v].copy()
 
     def _carry(self) -> None:
         """The grasp model: the box at its grasped pose relative to the hand."""

@@ -16,19 +16,15 @@ import numpy as np
 
 from problems import pushing
 from sims.mujoco_scene import (
-    ARM_JOINTS,
-    FINGER_JOINTS,
     TIMESTEP_S,
     OffscreenCamera,
+    PandaHandles,
     pushing_model,
     quaternion_yaw,
     yaw_quaternion,
 )
 from sims.pushing_run import PushingExperimenter
 
-#: joint PD gains [Nm/rad], [Nm s/rad] (the Franka impedance controller's order).
-STIFFNESS = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
-DAMPING = np.array([50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0])
 FINGER_OPENING = 0.02
 
 
@@ -57,12 +53,7 @@ class MujocoPushingWorld(PushingExperimenter):
         self.model = pushing_model(scene, parameters)
         self.data = mujoco.MjData(self.model)
         model = self.model
-        self._arm_q = np.array([model.joint(n).qposadr[0] for n in ARM_JOINTS])
-        self._arm_v = np.array([model.joint(n).dofadr[0] for n in ARM_JOINTS])
-        self._finger_q = np.array([model.joint(n).qposadr[0] for n in FINGER_JOINTS])
-        self._finger_v = np.array([model.joint(n).dofadr[0] for n in FINGER_JOINTS])
-        self._arm_motor = np.array([model.actuator(f"{n}_motor").id for n in ARM_JOINTS])
-        self._finger_motor = np.array([model.actuator(f"{n}_motor").id for n in FINGER_JOINTS])
+        self.panda = PandaHandles(model)
         red_joint = model.joint("red_box_free")
         self._red_q, self._red_v = red_joint.qposadr[0], red_joint.dofadr[0]
         self._green_mocap = model.body("green_box").mocapid[0]
@@ -70,8 +61,8 @@ class MujocoPushingWorld(PushingExperimenter):
         self._obstacle_geom = model.geom("obstacle").id
         self.noise = noise
         self._renderer = None
-        self.data.qpos[self._arm_q] = pushing.INITIAL_CONFIGURATION
-        self.data.qpos[self._finger_q] = FINGER_OPENING
+        self.data.qpos[self.panda.arm_q] = pushing.INITIAL_CONFIGURATION
+        self.data.qpos[self.panda.finger_q] = FINGER_OPENING
         self.red = np.asarray(parameters["red_box"], dtype=float)
         self.green = np.asarray(parameters["green_box"], dtype=float)
         self.obstacle = np.asarray(parameters["obstacle"], dtype=float)
@@ -121,7 +112,7 @@ class MujocoPushingWorld(PushingExperimenter):
 
     @property
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.data.qpos[self._arm_q].copy(), self.data.qvel[self._arm_v].copy()
+        return self.data.qpos[self.panda.arm_q].copy(), self.data.qvel[self.panda.arm_v].copy()
 
     def task_error(self) -> float:
         """The exact gap between the red and green cubes (MuJoCo's geom distance) [m]."""
@@ -140,16 +131,7 @@ class MujocoPushingWorld(PushingExperimenter):
         data = self.data
         for step in range(steps):
             t = time + step * TIMESTEP_S
-            q_reference, v_reference = path.position(t), path.velocity(t)
-            q, v = data.qpos[self._arm_q], data.qvel[self._arm_v]
-            torque = STIFFNESS * (q_reference - q) + DAMPING * (v_reference - v)
-            data.ctrl[self._arm_motor] = torque + data.qfrc_bias[self._arm_v]
-            finger_error = FINGER_OPENING - data.qpos[self._finger_q]
-            data.ctrl[self._finger_motor] = (
-                200.0 * finger_error
-                - 10.0 * data.qvel[self._finger_v]
-                + data.qfrc_bias[self._finger_v]
-            )
+            self.panda.control(data, path, t, FINGER_OPENING)
             hand = self.model.body("panda_hand").id
             pushing_now = t < getattr(self, "_force_until", -1.0)
             data.xfrc_applied[hand, :3] = [0.0, 40.0, 0.0] if pushing_now else 0.0
