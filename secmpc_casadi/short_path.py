@@ -39,15 +39,19 @@ from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.splines import CubicSpline
 
+#: Largest constraint violation [constraint units, m] of a usable short path: the best
+#: iterate of a capped SQP within 1 mm is tracked rather than paying for a retry.
+ACCEPTABLE_VIOLATION = 1e-3
+
 
 def _default_solver() -> NlpSolverOptions:
     return NlpSolverOptions(
-        max_iterations=10, tolerance=1e-8, qp_max_iterations=50, objective_hessian=True
+        max_iterations=6, tolerance=1e-8, qp_max_iterations=30, objective_hessian=True
     )
 
 
 def _default_retry_solver() -> NlpSolverOptions:
-    return NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=200, tolerance=1e-8)
+    return NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=30, tolerance=1e-8)
 
 
 @dataclass(frozen=True)
@@ -110,7 +114,8 @@ class ShortPathResult:
         status: solver status (``None`` for a hold path).
         iterations: solver iterations (all attempts).
         solve_ms: solver time (all attempts) [ms].
-        max_violation: largest violation of the active running constraints and bounds.
+        max_violation: largest violation of the active running constraints and bounds
+            (a path counts as usable up to :data:`ACCEPTABLE_VIOLATION`).
         worst_constraint: label of the worst row, or ``None``.
         fallback: the path is the previous valid one shifted in time, or a hold path.
         hold: no valid path existed: hold the start position.
@@ -314,7 +319,7 @@ class ShortPathSolver:
             # A feasible iterate is usable whatever the SQP said about the dual: a stalled
             # step (STEP_TOO_SMALL) near the optimum is as good as it gets this cycle.
             usable = result.status is not SolverStatus.INFEASIBLE
-            if usable and np.all(np.isfinite(result.x)) and violation <= 1e-4:
+            if usable and np.all(np.isfinite(result.x)) and violation <= ACCEPTABLE_VIOLATION:
                 if warm:
                     self._lam_x, self._lam_g = result.lam_x, result.lam_g
                 else:
