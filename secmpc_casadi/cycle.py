@@ -388,12 +388,8 @@ class SecMPC:
             time=time,
             phase=self.phase,
             tau=timing.tau.copy(),
-            waypoints=self.waypoints.waypoints[remaining]
-            if self.phase <= K
-            else np.zeros((0, problem.nq)),
-            waypoint_dofs=self.waypoints.waypoint_dofs[remaining]
-            if self.phase <= K
-            else np.zeros((0, problem.ndof)),
+            waypoints=self._q[remaining].copy(),
+            waypoint_dofs=self._dofs[remaining].copy(),
             events=tuple(events),
             backtracks=tuple(backtracks),
             waypoint_error=checked[-1] if checked else math.nan,

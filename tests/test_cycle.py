@@ -61,6 +61,8 @@ def test_consecutive_cycles_agree_modulo_the_time_shift(mpc):
     compared = 0
     while time < 1.5:
         report = mpc.step(time, q, qdot, parameters)
+        # The report carries the waypoints the cycle used: here the remaining targets.
+        np.testing.assert_allclose(report.waypoints, TARGETS[report.phase - 1 :], atol=1e-6)
         if previous is not None and not previous.events and not report.events:
             future = time + np.linspace(0.0, 0.8, 9)
             np.testing.assert_allclose(
