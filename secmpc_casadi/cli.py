@@ -211,8 +211,12 @@ def _bench(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     import sims
 
-    parser = argparse.ArgumentParser(prog=f"secmpc run {args.scenario}")
     scenario = sims.load(args.scenario)
+    parser = argparse.ArgumentParser(
+        prog=f"secmpc run {args.scenario}",
+        description=scenario.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     scenario.add_arguments(parser)
     scenario.run(parser.parse_args(args.options))
     return 0
