@@ -39,10 +39,6 @@ from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.splines import CubicSpline
 
-#: Largest constraint violation [constraint units, m] of a usable short path: the best
-#: iterate of a capped SQP within 1 mm is tracked rather than paying for a retry.
-ACCEPTABLE_VIOLATION = 1e-3
-
 
 def _default_solver() -> NlpSolverOptions:
     return NlpSolverOptions(
@@ -69,6 +65,11 @@ class ShortPathOptions:
             Hessian by default: the cost is least squares and the running constraints'
             curvature made ``qrqp`` stall on indefinite QPs; 35% faster per cycle).
         retry_solver: backend of the retry after a failed solve (``None``: no retry).
+        acceptable_violation: largest constraint violation [constraint units, m] of a
+            usable path: the best iterate of the capped SQP within it is tracked rather
+            than paying for the retry. The caps (6 SQP iterations of at most 30 QP
+            iterations, retry 30) bound a cycle when an obstacle appears; tasks that need
+            sharper paths (the quadrotor's gates) raise them.
     """
 
     horizon_s: float = 1.0
@@ -78,6 +79,7 @@ class ShortPathOptions:
     reference_acceleration: bool = True
     solver: NlpSolverOptions = field(default_factory=_default_solver)
     retry_solver: NlpSolverOptions | None = field(default_factory=_default_retry_solver)
+    acceptable_violation: float = 1e-3
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.step_s) and self.step_s > 0):
@@ -115,7 +117,7 @@ class ShortPathResult:
         iterations: solver iterations (all attempts).
         solve_ms: solver time (all attempts) [ms].
         max_violation: largest violation of the active running constraints and bounds
-            (a path counts as usable up to :data:`ACCEPTABLE_VIOLATION`).
+            (a path counts as usable up to ``acceptable_violation``).
         worst_constraint: label of the worst row, or ``None``.
         fallback: the path is the previous valid one shifted in time, or a hold path.
         hold: no valid path existed: hold the start position.
@@ -319,7 +321,8 @@ class ShortPathSolver:
             # A feasible iterate is usable whatever the SQP said about the dual: a stalled
             # step (STEP_TOO_SMALL) near the optimum is as good as it gets this cycle.
             usable = result.status is not SolverStatus.INFEASIBLE
-            if usable and np.all(np.isfinite(result.x)) and violation <= ACCEPTABLE_VIOLATION:
+            acceptable = self.options.acceptable_violation
+            if usable and np.all(np.isfinite(result.x)) and violation <= acceptable:
                 if warm:
                     self._lam_x, self._lam_g = result.lam_x, result.lam_g
                 else:

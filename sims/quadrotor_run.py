@@ -25,6 +25,8 @@ import numpy as np
 from problems import quadrotor_gates
 from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 from secmpc_casadi.features import geometry
+from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.short_path import ShortPathOptions
 from secmpc_casadi.timing import TimingOptions
 from secmpc_casadi.timing_mpc import TimingMPCOptions
 from sims import harness
@@ -45,7 +47,20 @@ def parse_interventions(value: str) -> tuple[str, ...]:
 def gates_options() -> SecMPCOptions:
     """Never-done sequence through the rolling gates, flown faster than the arm tasks
     (α = 0.05: about 2 m/s between gates); a gate counts within 5 cm."""
+    # Bending around a displaced gate's bars needs more SQP iterations than the defaults
+    # allow (with them, 6 of 10 seeds passed the displaced gate): 10 SQP iterations of
+    # up to 50 QP iterations, an IPOPT retry of up to 200, paths feasible to 0.1 mm.
+    short_path = ShortPathOptions(
+        solver=NlpSolverOptions(
+            max_iterations=10, tolerance=1e-8, qp_max_iterations=50, objective_hessian=True
+        ),
+        retry_solver=NlpSolverOptions(
+            backend=SolverBackend.IPOPT, max_iterations=200, tolerance=1e-8
+        ),
+        acceptable_violation=1e-4,
+    )
     return SecMPCOptions(
+        short_path=short_path,
         timing=TimingMPCOptions(timing=TimingOptions(ctrl_cost=0.05), never_done=True),
         waypoint_tolerance=0.05,
         cyclic_parameters={"gates": 4},
