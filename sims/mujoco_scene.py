@@ -281,3 +281,38 @@ def save_video(frames: list, path, frame_s: float):
         ) from None
     iio.imwrite(path, np.stack(frames), fps=round(1 / frame_s))
     return path
+
+
+class BoxPoses:
+    """The red box (free joint ``red_box_free``) and green box (mocap ``green_box``) of a
+    scene as (x, y, z, yaw) poses, readable and assignable; call :meth:`bind_boxes`."""
+
+    def bind_boxes(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        joint = model.joint("red_box_free")
+        self._box_data = data
+        self._red_q, self._red_v = joint.qposadr[0], joint.dofadr[0]
+        self._green_mocap = model.body("green_box").mocapid[0]
+
+    @property
+    def red(self) -> np.ndarray:
+        qpos = self._box_data.qpos[self._red_q : self._red_q + 7]
+        return np.array([*qpos[:3], quaternion_yaw(qpos[3:7])])
+
+    @red.setter
+    def red(self, pose) -> None:
+        pose = np.asarray(pose, dtype=float)
+        data = self._box_data
+        data.qpos[self._red_q : self._red_q + 3] = pose[:3]
+        data.qpos[self._red_q + 3 : self._red_q + 7] = yaw_quaternion(pose[3])
+        data.qvel[self._red_v : self._red_v + 6] = 0.0
+
+    @property
+    def green(self) -> np.ndarray:
+        quaternion = self._box_data.mocap_quat[self._green_mocap]
+        return np.array([*self._box_data.mocap_pos[self._green_mocap], quaternion_yaw(quaternion)])
+
+    @green.setter
+    def green(self, pose) -> None:
+        pose = np.asarray(pose, dtype=float)
+        self._box_data.mocap_pos[self._green_mocap] = pose[:3]
+        self._box_data.mocap_quat[self._green_mocap] = yaw_quaternion(pose[3])

@@ -21,11 +21,10 @@ import numpy as np
 from problems import pick_place
 from sims.mujoco_scene import (
     TIMESTEP_S,
+    BoxPoses,
     OffscreenCamera,
     PandaHandles,
     panda_spec,
-    quaternion_yaw,
-    yaw_quaternion,
 )
 from sims.pick_place_run import KinematicPickPlaceWorld
 
@@ -43,7 +42,7 @@ def pick_place_model(scene, parameters: dict) -> mujoco.MjModel:
     return spec.compile()
 
 
-class MujocoPickPlaceWorld(KinematicPickPlaceWorld):
+class MujocoPickPlaceWorld(BoxPoses, KinematicPickPlaceWorld):
     """Pick-and-place with MuJoCo physics and the grasp model of the module docstring."""
 
     def __init__(self, scene, parameters, kinematics, interventions, rng) -> None:
@@ -51,9 +50,7 @@ class MujocoPickPlaceWorld(KinematicPickPlaceWorld):
         self.data = mujoco.MjData(self.model)
         model = self.model
         self.panda = PandaHandles(model)
-        joint = model.joint("red_box_free")
-        self._red_q, self._red_v = joint.qposadr[0], joint.dofadr[0]
-        self._green_mocap = model.body("green_box").mocapid[0]
+        self.bind_boxes(model, self.data)
         self._tcp_body = model.body(pick_place.TCP).id
         self._camera = None
         super().__init__(scene, parameters, kinematics, interventions, rng)
@@ -61,28 +58,6 @@ class MujocoPickPlaceWorld(KinematicPickPlaceWorld):
         self.data.qpos[self.panda.finger_q] = OPEN
         mujoco.mj_forward(model, self.data)
         self._q = self.data.qpos[self.panda.arm_q].copy()
-
-    @property
-    def red(self) -> np.ndarray:
-        qpos = self.data.qpos[self._red_q : self._red_q + 7]
-        return np.array([*qpos[:3], quaternion_yaw(qpos[3:7])])
-
-    @red.setter
-    def red(self, pose) -> None:
-        pose = np.asarray(pose, dtype=float)
-        self.data.qpos[self._red_q : self._red_q + 3] = pose[:3]
-        self.data.qpos[self._red_q + 3 : self._red_q + 7] = yaw_quaternion(pose[3])
-        self.data.qvel[self._red_v : self._red_v + 6] = 0.0
-
-    @property
-    def green(self) -> np.ndarray:
-        quaternion = self.data.mocap_quat[self._green_mocap]
-        return np.array([*self.data.mocap_pos[self._green_mocap], quaternion_yaw(quaternion)])
-
-    @green.setter
-    def green(self, pose) -> None:
-        self.data.mocap_pos[self._green_mocap] = pose[:3]
-        self.data.mocap_quat[self._green_mocap] = yaw_quaternion(pose[3])
 
     def advance(self, time: float, path, duration: float):
         data = self.data

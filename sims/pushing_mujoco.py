@@ -17,18 +17,17 @@ import numpy as np
 from problems import pushing
 from sims.mujoco_scene import (
     TIMESTEP_S,
+    BoxPoses,
     OffscreenCamera,
     PandaHandles,
     pushing_model,
-    quaternion_yaw,
-    yaw_quaternion,
 )
 from sims.pushing_run import PushingExperimenter
 
 FINGER_OPENING = 0.02
 
 
-class MujocoPushingWorld(PushingExperimenter):
+class MujocoPushingWorld(BoxPoses, PushingExperimenter):
     """Pushing in MuJoCo; the world protocol of :mod:`sims.harness`.
 
     Args:
@@ -54,9 +53,7 @@ class MujocoPushingWorld(PushingExperimenter):
         self.data = mujoco.MjData(self.model)
         model = self.model
         self.panda = PandaHandles(model)
-        red_joint = model.joint("red_box_free")
-        self._red_q, self._red_v = red_joint.qposadr[0], red_joint.dofadr[0]
-        self._green_mocap = model.body("green_box").mocapid[0]
+        self.bind_boxes(model, self.data)
         self._obstacle_mocap = model.body("obstacle").mocapid[0]
         self._obstacle_geom = model.geom("obstacle").id
         self.noise = noise
@@ -69,28 +66,6 @@ class MujocoPushingWorld(PushingExperimenter):
         mujoco.mj_forward(self.model, self.data)
 
     # -- object poses, as the experimenter and the sensors see them -----------------
-    @property
-    def red(self) -> np.ndarray:
-        qpos = self.data.qpos[self._red_q : self._red_q + 7]
-        return np.array([*qpos[:3], quaternion_yaw(qpos[3:7])])
-
-    @red.setter
-    def red(self, pose: np.ndarray) -> None:
-        pose = np.asarray(pose, dtype=float)
-        self.data.qpos[self._red_q : self._red_q + 3] = pose[:3]
-        self.data.qpos[self._red_q + 3 : self._red_q + 7] = yaw_quaternion(pose[3])
-        self.data.qvel[self._red_v : self._red_v + 6] = 0.0
-
-    @property
-    def green(self) -> np.ndarray:
-        quaternion = self.data.mocap_quat[self._green_mocap]
-        return np.array([*self.data.mocap_pos[self._green_mocap], quaternion_yaw(quaternion)])
-
-    @green.setter
-    def green(self, pose: np.ndarray) -> None:
-        self.data.mocap_pos[self._green_mocap] = pose[:3]
-        self.data.mocap_quat[self._green_mocap] = yaw_quaternion(pose[3])
-
     @property
     def obstacle(self) -> np.ndarray:
         radius = self.model.geom_size[self._obstacle_geom][0]
