@@ -40,7 +40,7 @@ import numpy.typing as npt
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.nlp import SolverStatus
-from secmpc_casadi.problem import SequenceProblem, row_violations
+from secmpc_casadi.problem import SequenceProblem
 from secmpc_casadi.short_path import ShortPathOptions, ShortPathResult, ShortPathSolver
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.timing import TimingOptions
@@ -219,9 +219,6 @@ class SecMPC:
         )
         self.timing = TimingMPC(np.tile(problem.home, (problem.num_phases, 1)), timing_options)
         self.short_path = ShortPathSolver(problem, self.options.short_path)
-        self._monitor = [
-            problem.running_function(k, Scope.MONITOR) for k in range(1, problem.num_phases + 1)
-        ]
         self.reset()
 
     def reset(self) -> None:
@@ -256,20 +253,19 @@ class SecMPC:
         """Violation of φ̂_k (monitor-only rows included) at configuration q with x_k's
         manipulation dofs."""
         function = self.problem.waypoint_function(k, monitored=True)
-        rows = np.asarray(function(q, self.dofs_of_phase(k), parameters)).ravel()
-        labels = self.problem.row_labels(k, "waypoint_monitor")
-        max_eq, max_ineq, _, _ = row_violations(labels, rows)
+        rows = function(q, self.dofs_of_phase(k), parameters)
+        max_eq, max_ineq, _, _ = self.problem.violations(k, "waypoint_monitor", rows)
         return max(max_eq, max_ineq)
 
     def running_error(
         self, k: int, q: np.ndarray, v: np.ndarray, parameters: np.ndarray
     ) -> tuple[float, str | None]:
         """Violation of φ̄_k (every monitored row) at the measured state, and the worst."""
-        labels = self.problem.row_labels(k, "running_monitor")
-        if not labels:
+        if not self.problem.row_labels(k, "running_monitor"):
             return 0.0, None
-        rows = np.asarray(self._monitor[k - 1](q, v, self.dofs_of_phase(k), parameters))
-        _, _, worst, value = row_violations(labels, rows.ravel())
+        function = self.problem.running_function(k, Scope.MONITOR)
+        rows = function(q, v, self.dofs_of_phase(k), parameters)
+        _, _, worst, value = self.problem.violations(k, "running_monitor", rows)
         return value, worst
 
     # -- the cycle ---------------------------------------------------------------------
@@ -298,11 +294,9 @@ class SecMPC:
         problem = self.problem
         q = problem.check_configuration(q, "measured q")
         qdot = problem.check_configuration(qdot, "measured qdot")
-        problem.parameter_vector(parameters)  # validates names, shapes, finiteness
         original_parameters = parameters
         passed_before = self.timing.passed
-        parameters = self._cyclic(parameters, passed_before)
-        parameter_vector = problem.parameter_vector(parameters)
+        parameters, parameter_vector = self._measured(parameters, passed_before)
         home = problem.home if home is None else problem.check_configuration(home, "home")
         if not math.isfinite(time):
             raise InvalidInputError(f"time must be finite, got {time!r}")
@@ -326,8 +320,7 @@ class SecMPC:
             self._q = np.roll(self._q, -1, axis=0)
             self._dofs = np.roll(self._dofs, -1, axis=0)
             self.waypoints.roll()
-            parameters = self._cyclic(original_parameters, self.timing.passed)
-            parameter_vector = problem.parameter_vector(parameters)
+            parameters, parameter_vector = self._measured(original_parameters, self.timing.passed)
 
         # 3. backtrack while the running constraints of the current phase are violated.
         backtracks: list[tuple[int, int]] = []
@@ -404,15 +397,21 @@ class SecMPC:
             compute_ms=(_time.perf_counter() - start) * 1e3,
         )
 
-    def _cyclic(self, parameters: Mapping[str, npt.ArrayLike], passed: int) -> dict:
-        """Roll the per-phase blocks of ``cyclic_parameters`` so the block of the next
-        waypoint comes first (never-done mode: the world reports them in fixed order)."""
+    def _measured(
+        self, parameters: Mapping[str, npt.ArrayLike], passed: int
+    ) -> tuple[Mapping[str, npt.ArrayLike], np.ndarray]:
+        """Validate and pack the measured parameters (raises naming a bad one), rolling
+        the per-phase blocks of ``cyclic_parameters`` so the block of the next waypoint
+        comes first (never-done mode: the world reports them in a fixed order)."""
+        vector = self.problem.parameter_vector(parameters)
+        if not self.options.cyclic_parameters:
+            return parameters, vector
         parameters = dict(parameters)
         K = self.problem.num_phases
-        for name, block in (self.options.cyclic_parameters or {}).items():
+        for name, block in self.options.cyclic_parameters.items():
             values = np.asarray(parameters[name], dtype=float).reshape(K, block)
             parameters[name] = np.roll(values, -(passed % K), axis=0).ravel()
-        return parameters
+        return parameters, self.problem.parameter_vector(parameters)
 
     def _filtered_start(self, time: float, q: np.ndarray, qdot: np.ndarray):
         """Step 4: previous reference at ``time``, at most r from the measured state."""
