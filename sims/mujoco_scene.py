@@ -230,6 +230,18 @@ def quadrotor_model(scene, gates: np.ndarray) -> mujoco.MjModel:
     return spec.compile()
 
 
+class RendersFront:
+    """``render()`` of a world with ``model`` and ``data``: the ``front`` camera's RGB
+    frame, the renderer made on first use."""
+
+    _front_camera = None
+
+    def render(self) -> np.ndarray:
+        if self._front_camera is None:
+            self._front_camera = OffscreenCamera(self.model)
+        return self._front_camera.render(self.data)
+
+
 class OffscreenCamera:
     """Renders RGB frames of a model's camera (``MUJOCO_GL=egl`` on headless machines)."""
 

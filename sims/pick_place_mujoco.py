@@ -22,8 +22,8 @@ from problems import pick_place
 from sims.mujoco_scene import (
     TIMESTEP_S,
     BoxPoses,
-    OffscreenCamera,
     PandaHandles,
+    RendersFront,
     panda_spec,
 )
 from sims.pick_place_run import KinematicPickPlaceWorld
@@ -42,7 +42,7 @@ def pick_place_model(scene, parameters: dict) -> mujoco.MjModel:
     return spec.compile()
 
 
-class MujocoPickPlaceWorld(BoxPoses, KinematicPickPlaceWorld):
+class MujocoPickPlaceWorld(BoxPoses, RendersFront, KinematicPickPlaceWorld):
     """Pick-and-place with MuJoCo physics and the grasp model of the module docstring."""
 
     def __init__(self, scene, parameters, kinematics, interventions, rng) -> None:
@@ -52,7 +52,6 @@ class MujocoPickPlaceWorld(BoxPoses, KinematicPickPlaceWorld):
         self.panda = PandaHandles(model)
         self.bind_boxes(model, self.data)
         self._tcp_body = model.body(pick_place.TCP).id
-        self._camera = None
         super().__init__(scene, parameters, kinematics, interventions, rng)
         self.data.qpos[self.panda.arm_q] = pick_place.INITIAL_CONFIGURATION
         self.data.qpos[self.panda.finger_q] = OPEN
@@ -79,8 +78,3 @@ class MujocoPickPlaceWorld(BoxPoses, KinematicPickPlaceWorld):
         offset, yaw_offset = self._held
         hand_yaw = float(np.arctan2(rotation[1, 0], rotation[0, 0]))
         self.red = np.array([*(position + rotation @ offset), hand_yaw + yaw_offset])
-
-    def render(self) -> np.ndarray:
-        if self._camera is None:
-            self._camera = OffscreenCamera(self.model)
-        return self._camera.render(self.data)

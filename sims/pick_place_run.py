@@ -60,6 +60,7 @@ class KinematicPickPlaceWorld:
         self._carry_started: float | None = None
         self._phase = 1
         self._q = None
+        self._view = None  # (model, data, camera) of render(), made on first use
 
     noise = 0.0  # std of measured box positions [m] (yaw 10×)
 
@@ -145,8 +146,10 @@ class KinematicPickPlaceWorld:
             yaw_quaternion,
         )
 
-        if getattr(self, "_view", None) is None:
-            model = pick_place_view_model(self.scene, self.measure(0.0))
+        if self._view is None:
+            model = pick_place_view_model(
+                self.scene, {"red_box": self.red, "green_box": self.green}
+            )
             self._view = (model, mujoco.MjData(model), OffscreenCamera(model))
         model, data, camera = self._view
         q = pick_place.INITIAL_CONFIGURATION if self._q is None else self._q

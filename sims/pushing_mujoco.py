@@ -18,8 +18,8 @@ from problems import pushing
 from sims.mujoco_scene import (
     TIMESTEP_S,
     BoxPoses,
-    OffscreenCamera,
     PandaHandles,
+    RendersFront,
     pushing_model,
 )
 from sims.pushing_run import PushingExperimenter
@@ -27,7 +27,7 @@ from sims.pushing_run import PushingExperimenter
 FINGER_OPENING = 0.02
 
 
-class MujocoPushingWorld(BoxPoses, PushingExperimenter):
+class MujocoPushingWorld(BoxPoses, RendersFront, PushingExperimenter):
     """Pushing in MuJoCo; the world protocol of :mod:`sims.harness`.
 
     Args:
@@ -57,7 +57,10 @@ class MujocoPushingWorld(BoxPoses, PushingExperimenter):
         self._obstacle_mocap = model.body("obstacle").mocapid[0]
         self._obstacle_geom = model.geom("obstacle").id
         self.noise = noise
-        self._renderer = None
+        self._hand = model.body("panda_hand").id
+        self._red_geom = model.body("red_box").geomadr[0]
+        self._green_geom = model.body("green_box").geomadr[0]
+        self._force_until = -np.inf  # the push_arm intervention's end [s]
         self.data.qpos[self.panda.arm_q] = pushing.INITIAL_CONFIGURATION
         self.data.qpos[self.panda.finger_q] = FINGER_OPENING
         self.red = np.asarray(parameters["red_box"], dtype=float)
@@ -91,9 +94,11 @@ class MujocoPushingWorld(BoxPoses, PushingExperimenter):
 
     def task_error(self) -> float:
         """The exact gap between the red and green cubes (MuJoCo's geom distance) [m]."""
-        red = self.model.body("red_box").geomadr[0]
-        green = self.model.body("green_box").geomadr[0]
-        return float(mujoco.mj_geomDistance(self.model, self.data, red, green, 1.0, None))
+        return float(
+            mujoco.mj_geomDistance(
+                self.model, self.data, self._red_geom, self._green_geom, 1.0, None
+            )
+        )
 
     def push_arm(self, time: float) -> None:
         """40 N sideways on the hand for 0.6 s (an external force, not a command)."""
@@ -107,15 +112,8 @@ class MujocoPushingWorld(BoxPoses, PushingExperimenter):
         for step in range(steps):
             t = time + step * TIMESTEP_S
             self.panda.control(data, path, t, FINGER_OPENING)
-            hand = self.model.body("panda_hand").id
-            pushing_now = t < getattr(self, "_force_until", -1.0)
-            data.xfrc_applied[hand, :3] = [0.0, 40.0, 0.0] if pushing_now else 0.0
+            data.xfrc_applied[self._hand, :3] = [0.0, 40.0, 0.0] if t < self._force_until else 0.0
             mujoco.mj_step(self.model, data)
         return self.state
 
     # -- rendering ---------------------------------------------------------------------
-    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
-        """An RGB frame from the ``front`` camera (needs ``MUJOCO_GL=egl`` headless)."""
-        if self._renderer is None:
-            self._renderer = OffscreenCamera(self.model, "front", width, height)
-        return self._renderer.render(self.data)

@@ -181,6 +181,7 @@ class KinematicPushingWorld(PushingExperimenter):
         self.green = np.array(parameters["green_box"], dtype=float)
         self.obstacle = np.array(parameters["obstacle"], dtype=float)
         self.substeps = substeps
+        self._shove: np.ndarray | None = None  # pending push_arm displacement
 
     def push_arm(self, time: float) -> None:
         """Kinematic stand-in for a shove: the next state is displaced by 0.1 rad on the
@@ -189,7 +190,7 @@ class KinematicPushingWorld(PushingExperimenter):
 
     def advance(self, time: float, path, duration: float):
         self._path = path
-        shove = getattr(self, "_shove", None)
+        shove = self._shove
         if shove is not None:
             self._shove = None
             end = time + duration

@@ -31,6 +31,7 @@ from secmpc_casadi.timing import TimingOptions
 from secmpc_casadi.timing_mpc import TimingMPCOptions
 from sims import harness
 from sims.harness import run_loop
+from sims.mujoco_scene import RendersFront
 
 INTERVENTIONS = ("displace_gate",)
 DEFAULT_INTERVENTIONS = ("displace_gate",)
@@ -98,8 +99,9 @@ class GateCounter:
         self._previous = position.copy()
 
 
-class QuadrotorWorld:
-    """Gates, the interventions, and the vehicle (kinematic or MuJoCo)."""
+class QuadrotorWorld(RendersFront):
+    """Gates, the interventions, and the vehicle (kinematic or MuJoCo; ``render()`` in
+    MuJoCo mode)."""
 
     def __init__(self, scene, parameters, interventions, rng, kinematic: bool) -> None:
         self.scene = scene
@@ -120,14 +122,6 @@ class QuadrotorWorld:
         if self.noise > 0:
             gates += self.rng.normal(0.0, [self.noise] * 3 + [10 * self.noise], gates.shape)
         return {"gates": gates.ravel()}
-
-    def render(self) -> np.ndarray:
-        """An RGB frame from the ``front`` camera (MuJoCo mode)."""
-        from sims.mujoco_scene import OffscreenCamera
-
-        if getattr(self, "_camera", None) is None:
-            self._camera = OffscreenCamera(self.model)
-        return self._camera.render(self.data)
 
     def intervene(self, time: float, mpc: SecMPC) -> list[dict]:
         if "displace_gate" not in self.pending or mpc.timing.passed < 1:
