@@ -248,15 +248,22 @@ def add_run_arguments(
     )
 
 
-def check_physics_options(args) -> None:
-    """``--video`` and ``--latency`` need the physics simulation."""
+VIDEO_EVERY = 2  # cycles per video frame (60 ms at the 30 ms period)
+
+
+def run_options(args) -> dict:
+    """The keyword arguments every scenario's run function takes from the options of
+    :func:`add_run_arguments`; ``--video`` and ``--latency`` need the physics simulation."""
     if args.kinematic and (args.video or args.latency):
         raise InvalidInputError(
             "--video and --latency need the MuJoCo simulation (drop --kinematic)"
         )
-
-
-VIDEO_EVERY = 2  # cycles per video frame (60 ms at the 30 ms period)
+    return {
+        "verbose": args.verbose,
+        "latency": args.latency,
+        "noise": args.noise,
+        "video_every": VIDEO_EVERY if args.video else 0,
+    }
 
 
 def write_outputs(args, summary: dict, outcome: RunOutcome, task_error: str | None) -> None:

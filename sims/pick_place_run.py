@@ -217,17 +217,13 @@ def run_pick_place(
 
 def run(args: argparse.Namespace) -> dict:
     """Run, print a one-screen summary, write plot/log/JSON on request."""
-    harness.check_physics_options(args)
     interventions = parse_interventions(args.interventions)
     outcome, _, _ = run_pick_place(
         args.seed,
         interventions,
         args.duration,
-        verbose=args.verbose,
         kinematic=args.kinematic,
-        latency=args.latency,
-        noise=args.noise,
-        video_every=harness.VIDEO_EVERY if args.video else 0,
+        **harness.run_options(args),
     )
     summary = {
         "scenario": "pick_place",

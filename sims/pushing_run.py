@@ -291,16 +291,12 @@ def pushing_options(kinematic: bool) -> SecMPCOptions:
 def run(args: argparse.Namespace) -> dict:
     """Run, print a one-screen summary, write plot/log/JSON on request."""
     interventions = parse_interventions(args.interventions)
-    harness.check_physics_options(args)
     outcome, mpc, world = run_pushing(
         args.seed,
         interventions,
         args.duration,
         args.kinematic,
-        verbose=args.verbose,
-        latency=args.latency,
-        noise=args.noise,
-        video_every=harness.VIDEO_EVERY if args.video else 0,
+        **harness.run_options(args),
     )
 
     summary = {

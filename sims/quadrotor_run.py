@@ -283,17 +283,13 @@ def flight_summary(outcome, world) -> dict:
 
 def run(args: argparse.Namespace) -> dict:
     """Fly, print a one-screen summary, write plot/log/JSON on request."""
-    harness.check_physics_options(args)
     interventions = parse_interventions(args.interventions)
     outcome, _, world = run_gates(
         args.seed,
         interventions,
         args.duration,
         args.kinematic,
-        verbose=args.verbose,
-        latency=args.latency,
-        noise=args.noise,
-        video_every=harness.VIDEO_EVERY if args.video else 0,
+        **harness.run_options(args),
     )
     summary = {"seed": args.seed, "kinematic": args.kinematic, **flight_summary(outcome, world)}
     harness.write_outputs(args, summary, outcome, None)
