@@ -32,7 +32,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult
 
 DESCRIPTION = "timing-optimal 2D paths near a waypoint: steering through vs looping back"
@@ -105,27 +104,6 @@ def overshoot(result: TimingResult) -> float:
     return float(np.max((spline.position(times) - result.waypoints[0]) @ direction))
 
 
-def _guess(problem: TimingProblem, x0, v0, waypoints, tau, vels) -> TimingResult:
-    """An explicit initial guess (τ, v_{1:K−1}) as a warm start without multipliers."""
-    tau = np.asarray(tau, dtype=float)
-    vels = np.asarray(vels, dtype=float).reshape(problem.num_waypoints - 1, problem.dimension)
-    decision = problem.decision_vector(tau, vels)
-    return TimingResult(
-        np.asarray(x0, dtype=float),
-        np.asarray(v0, dtype=float),
-        waypoints,
-        tau,
-        vels,
-        float("nan"),
-        SolverStatus.SOLVED,
-        0,
-        0.0,
-        decision,
-        np.zeros(len(decision)),
-        np.zeros(problem.num_constraints),
-    )
-
-
 def _explicit_guesses(problem: TimingProblem, x0, v0, waypoints, ctrl_cost, time_cost):
     """τ_1 ∈ {distance/speed, 1, 2} s × v_1 ∈ {0, |ẋ| (x_2 − x_1)/|x_2 − x_1|}."""
     speed = max(float(np.linalg.norm(v0)), 1e-3)
@@ -136,7 +114,7 @@ def _explicit_guesses(problem: TimingProblem, x0, v0, waypoints, ctrl_cost, time
     along = speed * segment / np.linalg.norm(segment)
     for tau_1 in (max(distance / speed, 10 * problem.options.tau_min), 1.0, 2.0):
         for velocity in (np.zeros(2), along):
-            yield _guess(problem, x0, v0, waypoints, [tau_1, tau_2], velocity)
+            yield problem.guess(x0, v0, waypoints, [tau_1, tau_2], velocity)
 
 
 class _Study:

@@ -276,6 +276,36 @@ class TimingProblem:
             return np.concatenate([tau, np.linalg.norm(vels, axis=1)])
         return np.concatenate([tau, vels.ravel()])
 
+    def guess(
+        self,
+        x0: ArrayLike,
+        v0: ArrayLike,
+        waypoints: ArrayLike,
+        tau: ArrayLike,
+        vels: ArrayLike,
+        lam_x: np.ndarray | None = None,
+        lam_g: np.ndarray | None = None,
+    ) -> TimingResult:
+        """An explicit (τ, v_{1:K−1}) as a TimingResult, for ``solve(warm_start=...)`` or
+        as a kept reference (cost NaN, 0 iterations); multipliers default to zero."""
+        tau = np.asarray(tau, dtype=float)
+        vels = np.asarray(vels, dtype=float).reshape(self.num_waypoints - 1, self.dimension)
+        decision = self.decision_vector(tau, vels)
+        return TimingResult(
+            np.asarray(x0, dtype=float),
+            np.asarray(v0, dtype=float),
+            np.asarray(waypoints, dtype=float),
+            tau,
+            vels,
+            float("nan"),
+            SolverStatus.SOLVED,
+            0,
+            0.0,
+            decision,
+            np.zeros(len(decision)) if lam_x is None else lam_x,
+            np.zeros(self.num_constraints) if lam_g is None else lam_g,
+        )
+
     # -- solving --------------------------------------------------------------------
     def solve(
         self,

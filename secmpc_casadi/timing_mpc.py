@@ -356,28 +356,15 @@ class TimingMPC:
         if vels is None or vels.shape != (L - 1, self.dimension):
             vels = central_velocities(x, visible, tau)
         problem = self.problem(L)
-        decision = problem.decision_vector(tau, vels)
+        # Same problem and real multipliers (a hold fallback has none): reuse them.
         same_layout = (
             previous is not None
-            and len(previous.lam_x) == len(decision)
             and previous.num_waypoints == L
+            and previous.lam_x.size == previous.decision.size
         )
-        lam_x = previous.lam_x if same_layout else np.zeros(len(decision))
-        lam_g = previous.lam_g if same_layout else np.zeros(problem.num_constraints)
-        return TimingResult(
-            x,
-            v,
-            visible.copy(),
-            tau,
-            vels,
-            float("nan"),
-            SolverStatus.SOLVED,
-            0,
-            0.0,
-            decision,
-            lam_x,
-            lam_g,
-        )
+        if not same_layout:
+            return problem.guess(x, v, visible.copy(), tau, vels)
+        return problem.guess(x, v, visible.copy(), tau, vels, previous.lam_x, previous.lam_g)
 
     def _report(self, time, x, v, solution, events, status, iterations, solve_ms):
         if solution is None:
