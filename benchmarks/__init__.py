@@ -13,11 +13,11 @@ from types import ModuleType
 
 #: benchmark name -> module name, imported on demand (some import matplotlib).
 BENCHMARKS: dict[str, str] = {
-    "timing-2d": "benchmarks.timing_2d",
-    "regulator": "benchmarks.regulator",
-    "hunting": "benchmarks.hunting",
-    "timing": "benchmarks.timing_speed",
-    "scenarios": "benchmarks.scenarios",
+    "timing-2d": "secmpc_casadi.benchmarks.timing_2d",
+    "regulator": "secmpc_casadi.benchmarks.regulator",
+    "hunting": "secmpc_casadi.benchmarks.hunting",
+    "timing": "secmpc_casadi.benchmarks.timing_speed",
+    "scenarios": "secmpc_casadi.benchmarks.scenarios",
 }
 
 

@@ -13,48 +13,16 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-
-from problems import pick_place, pushing, quadrotor_gates
-from secmpc_casadi.cycle import SecMPC
-from sims import pick_place_run, pushing_run, quadrotor_run
-from sims.harness import distribution
+from secmpc_casadi.sims import pick_place_run, pushing_run, quadrotor_run
+from secmpc_casadi.sims.harness import distribution
+from secmpc_casadi.sims.scenario import run_scenario
 
 DESCRIPTION = "scenarios over seeds: success rate, completion time, backtracks, cycle times"
 
-
-def _pushing(kinematic):
-    mpc = SecMPC(pushing.build(), pushing_run.pushing_options(kinematic))
-
-    def one(seed, interventions, duration):
-        outcome, _, _ = pushing_run.run_pushing(seed, interventions, duration, kinematic, mpc)
-        return outcome, outcome.summary()
-
-    return mpc, one, pushing_run.parse_interventions
-
-
-def _pick_place(kinematic):
-    mpc = SecMPC(pick_place.build(), pick_place_run.pick_place_options(kinematic))
-
-    def one(seed, interventions, duration):
-        outcome, _, _ = pick_place_run.run_pick_place(
-            seed, interventions, duration, mpc, kinematic=kinematic
-        )
-        return outcome, outcome.summary()
-
-    return mpc, one, pick_place_run.parse_interventions
-
-
-def _quadrotor(kinematic):
-    mpc = SecMPC(quadrotor_gates.build(), quadrotor_run.gates_options())
-
-    def one(seed, interventions, duration):
-        outcome, _, world = quadrotor_run.run_gates(seed, interventions, duration, kinematic, mpc)
-        return outcome, quadrotor_run.flight_summary(outcome, world)
-
-    return mpc, one, quadrotor_run.parse_interventions
-
-
-SCENARIOS = {"pushing": _pushing, "pick_place": _pick_place, "quadrotor_gates": _quadrotor}
+SCENARIOS = {
+    scenario.name: scenario
+    for scenario in (pushing_run.SCENARIO, pick_place_run.SCENARIO, quadrotor_run.SCENARIO)
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -74,15 +42,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> dict:
     """Run every intervention set over the seeds and print one line per set."""
-    mpc, one, parse = SCENARIOS[args.scenario](args.kinematic)
+    scenario = SCENARIOS[args.scenario]
+    mpc = scenario.controller(args.kinematic)
     mpc.prepare()
     results = {}
     for label in args.interventions.split(";"):
-        interventions = parse(label)
+        interventions = scenario.parse_interventions(label)
         runs, cycles = [], []
         sub = {"waypoints": [], "timing": [], "short_path": []}
         for seed in range(args.seeds):
-            outcome, summary = one(seed, interventions, args.duration)
+            outcome, _, world = run_scenario(
+                scenario, seed, interventions, args.duration, args.kinematic, mpc
+            )
+            summary = scenario.summarize(outcome, world)
             runs.append(summary)
             cycles.extend(outcome.cycle_ms)
             for name, values in outcome.subproblem_ms.items():

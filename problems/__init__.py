@@ -2,7 +2,7 @@
 
 A task module exposes ``build() -> SequenceProblem``, ``sample_parameters(rng) -> dict``
 (a randomized initial scene) and ``INITIAL_CONFIGURATION`` (the robot's start). The
-``secmpc waypoints`` command and the tests read :data:`PROBLEMS`; ``sims.SCENARIOS``
+``secmpc waypoints`` command and the tests read :data:`PROBLEMS`; ``secmpc_casadi.sims.SCENARIOS``
 registers the runs.
 """
 
@@ -13,10 +13,10 @@ from types import ModuleType
 
 #: task name -> module defining it.
 PROBLEMS: dict[str, str] = {
-    "pushing": "problems.pushing",
-    "pick_place": "problems.pick_place",
-    "point_sequence": "problems.point_sequence",
-    "quadrotor_gates": "problems.quadrotor_gates",
+    "pushing": "secmpc_casadi.problems.pushing",
+    "pick_place": "secmpc_casadi.problems.pick_place",
+    "point_sequence": "secmpc_casadi.problems.point_sequence",
+    "quadrotor_gates": "secmpc_casadi.problems.quadrotor_gates",
 }
 
 

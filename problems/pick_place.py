@@ -31,17 +31,14 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+from secmpc_casadi.problems.panda import FINGERS_OPEN, PANDA_HOME, TCP, panda_kinematics
 
-from problems.pushing import PANDA_HOME
 from secmpc_casadi.constraints import Scope, equality, inequality
 from secmpc_casadi.features import constancy, frames, geometry
 from secmpc_casadi.kinematics import Kinematics
 from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
-from secmpc_casadi.robots import example_robot_urdf
 
 INITIAL_CONFIGURATION = PANDA_HOME
-TCP = "panda_hand_tcp"
-OPEN_FINGERS = {"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04}
 
 
 @dataclass(frozen=True)
@@ -68,7 +65,7 @@ class PickPlaceScene:
 
 def hand_kinematics() -> Kinematics:
     """Panda with the fingers locked open."""
-    return Kinematics.from_urdf(example_robot_urdf("panda"), locked_joints=OPEN_FINGERS)
+    return panda_kinematics(FINGERS_OPEN)
 
 
 def _held_box_centre(s) -> ca.SX:

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+from secmpc_casadi.problems.panda import FINGERS_ON_STICK, PANDA_HOME, panda_kinematics
 
 from secmpc_casadi.collision import CollisionModel
 from secmpc_casadi.constraints import Scope, equality, inequality
@@ -45,10 +46,7 @@ from secmpc_casadi.kinematics import Kinematics
 from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
 from secmpc_casadi.robots import example_robot_urdf
 
-#: Panda "ready" pose, the home of every Panda scenario [rad].
-PANDA_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 INITIAL_CONFIGURATION = PANDA_HOME
-PANDA_LOCKED_FINGERS = {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
 
 
 @dataclass(frozen=True)
@@ -92,9 +90,7 @@ class PushingScene:
 
 def stick_kinematics(scene: PushingScene = PushingScene()) -> Kinematics:
     """Panda (fingers locked) with a ``stick_tip`` frame along the hand's z axis."""
-    kinematics = Kinematics.from_urdf(
-        example_robot_urdf("panda"), locked_joints=PANDA_LOCKED_FINGERS
-    )
+    kinematics = panda_kinematics(FINGERS_ON_STICK)
     return kinematics.add_frame("stick_tip", "panda_hand_tcp", [0.0, 0.0, scene.stick_length])
 
 

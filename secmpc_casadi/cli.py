@@ -189,7 +189,7 @@ def _json_default(value: Any) -> Any:
 
 # -- secmpc bench ----------------------------------------------------------------------------
 def _bench(args: argparse.Namespace) -> int:
-    import benchmarks
+    from secmpc_casadi import benchmarks
 
     module = benchmarks.load(args.name)
     parser = argparse.ArgumentParser(
@@ -209,7 +209,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 # -- secmpc run ----------------------------------------------------------------------------
 def _run(args: argparse.Namespace) -> int:
-    import sims
+    from secmpc_casadi import sims
 
     scenario = sims.load(args.scenario)
     parser = argparse.ArgumentParser(
@@ -234,7 +234,7 @@ def waypoints_report(
     ``iterations``, ``warm_solve_ms`` (median of re-solves from the solution),
     ``parameters``.
     """
-    import problems
+    from secmpc_casadi import problems
     from secmpc_casadi.waypoints import WaypointsOptions, WaypointsSolver
 
     module = problems.load(task)
@@ -317,9 +317,7 @@ def _add_registry_command(
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``secmpc`` argument parser."""
-    import benchmarks
-    import problems
-    import sims
+    from secmpc_casadi import benchmarks, problems, sims
 
     parser = argparse.ArgumentParser(
         prog="secmpc", description="Sequence-of-Constraints MPC: solvers, scenarios, benchmarks."

@@ -1,7 +1,7 @@
 r"""Declarative constraints: a name, a kind, a scale and an expression factory.
 
 A constraint is a small immutable object; a phase is a tuple of them. The factory
-receives the symbols of one configuration (a :class:`~secmpc_casadi.problem.Symbols`)
+receives the symbols of one configuration (a :class:`~secmpc_casadi.symbols.Symbols`)
 and returns a CasADi column, so the same constraint can be transcribed into the
 waypoints problem (at :math:`x_k`, with :math:`x_{k-1}` as ``symbols.previous``) and
 into the short-path problem (at :math:`\xi(t)`, with :math:`\dot\xi(t)` as
@@ -19,16 +19,13 @@ import math
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import casadi as ca
 
 from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.symbols import Symbols
 
-if TYPE_CHECKING:
-    from secmpc_casadi.problem import Symbols
-
-Expression = Callable[["Symbols"], ca.SX]
+Expression = Callable[[Symbols], ca.SX]
 """A constraint's expression factory: symbols of one configuration → CasADi column."""
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")

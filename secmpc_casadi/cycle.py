@@ -1,8 +1,10 @@
 r"""The SecMPC cycle (paper Algorithm 1): waypoints, timing and short path every cycle.
 
-:class:`SecMPC` keeps the phase :math:`\kappa`, the delta times :math:`\tau`, the
-waypoints and the previous short path. One :meth:`SecMPC.step` call per control cycle,
-with the measured robot state (q, q̇), the measured parameters and the real time:
+:class:`SecMPC` owns the phase :math:`\kappa` (a
+:class:`~secmpc_casadi.phase_sequence.PhaseSequence`), the timing of the remaining
+waypoints (a :class:`~secmpc_casadi.timing_plan.TimingPlan`), the waypoints and the last
+short path. One :meth:`SecMPC.step` call per control cycle, with the measured robot state
+(q, q̇), the measured parameters and the real time:
 
 1. :math:`\delta` = time since the last cycle, :math:`\tau_\kappa \gets \tau_\kappa -
    \delta`;
@@ -20,15 +22,13 @@ with the measured robot state (q, q̇), the measured parameters and the real tim
 
 The manipulation dofs of the waypoints are read by the checks of steps 2–3 and by the
 short path as parameters. A sub-problem failure never raises: the last valid result is
-reused and reported (:class:`CycleEvent`), and with nothing valid yet the cycle returns
-a hold-position path. Bad measurements (shapes, NaN, unknown names) raise
-:class:`~secmpc_casadi.exceptions.InvalidInputError` before any solver runs.
+reused and reported (:class:`CycleEvent`, :class:`CycleStatus`), and with nothing valid
+yet the cycle returns a hold-position path. Bad measurements (shapes, NaN, unknown
+names) raise :class:`~secmpc_casadi.exceptions.InvalidInputError` before any solver runs.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import enum
 import math
 import time as _time
 from collections.abc import Mapping
@@ -38,41 +38,41 @@ import numpy as np
 import numpy.typing as npt
 
 from secmpc_casadi.constraints import Scope
+from secmpc_casadi.cycle_report import (
+    NOT_CHECKED,
+    CycleEvent,
+    CycleReport,
+    CycleStatus,
+    SubProblemReport,
+    cycle_status,
+)
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
-from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import SequenceProblem
 from secmpc_casadi.short_path import ShortPathOptions, ShortPathResult, ShortPathSolver
 from secmpc_casadi.splines import CubicSpline
+from secmpc_casadi.symbols import Role
 from secmpc_casadi.timing import TimingOptions
-from secmpc_casadi.timing_mpc import TimingEvent, TimingMPC, TimingMPCOptions
+from secmpc_casadi.timing_plan import (
+    BacktrackTiming,
+    CutoffReference,
+    TimingPlan,
+    TimingPlanReport,
+)
 from secmpc_casadi.waypoints import WaypointsOptions, WaypointsResult, WaypointsSolver
 
-
-class CycleEvent(enum.Enum):
-    """What happened in one cycle (several may happen at once)."""
-
-    PROGRESSED = "progressed"
-    MISSED = "missed"
-    BACKTRACKED = "backtracked"
-    CUTOFF = "cutoff"
-    DONE = "done"
-    WAYPOINTS_FALLBACK = "waypoints_fallback"
-    TIMING_FALLBACK = "timing_fallback"
-    SHORT_PATH_FALLBACK = "short_path_fallback"
-    HOLD = "hold"
+__all__ = [
+    "CycleEvent",
+    "CycleReport",
+    "CycleStatus",
+    "SecMPC",
+    "SecMPCOptions",
+    "SubProblemReport",
+]
 
 
-_TIMING_EVENTS = {
-    TimingEvent.PROGRESSED: CycleEvent.PROGRESSED,
-    TimingEvent.MISSED: CycleEvent.MISSED,
-    TimingEvent.CUTOFF: CycleEvent.CUTOFF,
-    TimingEvent.DONE: CycleEvent.DONE,
-    TimingEvent.FALLBACK: CycleEvent.TIMING_FALLBACK,
-}
-
-
-def _default_timing() -> TimingMPCOptions:
-    return TimingMPCOptions(timing=TimingOptions(time_cost=1.0, ctrl_cost=1.0), cutoff_s=0.1)
+def _default_timing() -> TimingOptions:
+    return TimingOptions(time_cost=1.0, ctrl_cost=1.0)
 
 
 @dataclass(frozen=True)
@@ -81,9 +81,11 @@ class SecMPCOptions:
 
     Attributes:
         waypoints: the waypoints problem.
-        timing: the timing loop (costs, ε = ``cutoff_s`` = 0.1 s, τ_init); its
-            ``waypoint_tolerance`` is unused here (see ``waypoint_tolerance``).
+        timing: the timing problem (costs α, limits, solver).
         short_path: horizon H = 1 s in steps of 0.1 s, weights, solver.
+        cutoff_s: ε, no timing re-optimization when τ_κ ≤ ε [s].
+        tau_init_s: τ_init, the delta time a missed or re-entered waypoint restarts
+            with [s].
         waypoint_tolerance: θ̂, largest violation of φ̂_κ at the measured state for which
             the waypoint counts as reached [constraint units, m for positions].
         running_tolerance: θ̄, violation of φ̄_κ at the measured state above which the
@@ -96,27 +98,43 @@ class SecMPCOptions:
         recheck_done: once the sequence is done, keep checking the last waypoint's
             constraints and re-enter phase K when they fail by more than θ̂ (a placed
             object slid away, a push ended short). Not in the paper, whose runs end.
+        never_done: cycle through the sequence indefinitely (e.g. gates).
         cyclic_parameters: never-done mode: parameter name → block size of parameters
             holding one block per phase (e.g. ``{"gates": 4}``), given by the world in a
             fixed order; the cycle rolls them so the next waypoint's block comes first.
+        cutoff_reference: the reference under the cutoff, see
+            :class:`~secmpc_casadi.timing_plan.CutoffReference`.
+        backtrack_timing: what a backtrack resets, see
+            :class:`~secmpc_casadi.timing_plan.BacktrackTiming`.
     """
 
     waypoints: WaypointsOptions = field(default_factory=WaypointsOptions)
-    timing: TimingMPCOptions = field(default_factory=_default_timing)
+    timing: TimingOptions = field(default_factory=_default_timing)
     short_path: ShortPathOptions = field(default_factory=ShortPathOptions)
+    cutoff_s: float = 0.1
+    tau_init_s: float = 1.0
     waypoint_tolerance: float = 0.01
     running_tolerance: float = 0.02
     backtracking: Mapping[int, int] | None = None
     filter_radius: float | None = None
     cycle_period_s: float = 0.03
     recheck_done: bool = True
+    never_done: bool = False
     cyclic_parameters: Mapping[str, int] | None = None
+    cutoff_reference: CutoffReference = CutoffReference.REBUILD
+    backtrack_timing: BacktrackTiming = BacktrackTiming.ALL
 
     def __post_init__(self) -> None:
         for name in ("waypoint_tolerance", "running_tolerance", "cycle_period_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InvalidOptionError(f"{name} must be positive, got {value!r}")
+        if not (math.isfinite(self.cutoff_s) and self.cutoff_s >= 0):
+            raise InvalidOptionError(f"cutoff_s must be ≥ 0 [s], got {self.cutoff_s!r}")
+        if not (math.isfinite(self.tau_init_s) and self.tau_init_s > self.timing.tau_min):
+            raise InvalidOptionError(
+                f"tau_init_s must exceed tau_min={self.timing.tau_min} [s], got {self.tau_init_s!r}"
+            )
         if self.filter_radius is not None and not (
             math.isfinite(self.filter_radius) and self.filter_radius >= 0
         ):
@@ -131,75 +149,30 @@ class SecMPCOptions:
                         f"backtracking maps a phase to an earlier one, got {source} -> {target}"
                     )
             object.__setattr__(self, "backtracking", table)
+        for name, kind in (
+            ("cutoff_reference", CutoffReference),
+            ("backtrack_timing", BacktrackTiming),
+        ):
+            try:
+                object.__setattr__(self, name, kind(getattr(self, name)))
+            except ValueError:
+                valid = ", ".join(repr(item.value) for item in kind)
+                raise InvalidOptionError(
+                    f"{name} must be one of {valid}, got {getattr(self, name)!r}"
+                ) from None
 
 
 @dataclass(frozen=True)
-class SubProblemReport:
-    """Status, iterations and time of one sub-problem in one cycle (``None``: skipped)."""
-
-    status: SolverStatus | None
-    iterations: int
-    solve_ms: float
-
-
-@dataclass(frozen=True)
-class CycleReport:
-    """Result of one cycle.
-
-    Attributes:
-        time: real time of the cycle [s].
-        phase: κ after this cycle (1-based; K + 1 once done).
-        tau: τ of the remaining waypoints [s].
-        waypoints: robot dofs of x_{κ:K} used this cycle.
-        waypoint_dofs: manipulation dofs of x_{κ:K}.
-        events: what happened.
-        backtracks: (from, to) phase pairs of this cycle's backtracks.
-        waypoint_error: violation of φ̂_κ at the measured state in step 2 (NaN when no
-            transition was expected, so nothing was checked).
-        running_error: violation of φ̄_κ at the measured state (step 3's check).
-        running_worst: label of the worst running row.
-        waypoints_report, timing_report, short_path_report: per sub-problem.
-        waypoints_result: the waypoints solve (feasibility, worst constraint).
-        path: the short path to track.
-        spline: ξ*, the timing spline from the reference start state.
-        compute_ms: wall time of the whole cycle [ms].
-    """
+class _Measurement:
+    """One cycle's validated input."""
 
     time: float
-    phase: int
-    tau: np.ndarray
-    waypoints: np.ndarray
-    waypoint_dofs: np.ndarray
-    events: tuple[CycleEvent, ...]
-    backtracks: tuple[tuple[int, int], ...]
-    waypoint_error: float
-    running_error: float
-    running_worst: str | None
-    waypoints_report: SubProblemReport
-    timing_report: SubProblemReport
-    short_path_report: SubProblemReport
-    waypoints_result: WaypointsResult | None
-    path: ShortPathResult
-    spline: CubicSpline | None
-    compute_ms: float
-
-    @property
-    def done(self) -> bool:
-        return CycleEvent.DONE in self.events
-
-    def summary(self) -> str:
-        events = ",".join(e.value for e in self.events) or "-"
-        tau = np.array2string(self.tau, precision=2) if self.tau.size else "[]"
-        text = (
-            f"t={self.time:6.2f} phase {self.phase} tau {tau} events {events} "
-            f"({self.compute_ms:.1f} ms)"
-        )
-        if self.backtracks:
-            text += f"; running {self.running_worst}"
-        result = self.waypoints_result
-        if result is not None and not result.feasible:
-            text += f"; waypoints {result.worst_constraint}: {result.worst_violation:.3g}"
-        return text
+    q: np.ndarray
+    qdot: np.ndarray
+    raw_parameters: Mapping[str, npt.ArrayLike]
+    parameters: Mapping[str, npt.ArrayLike]  # cyclic blocks rolled to the current phase
+    vector: np.ndarray  # ``parameters`` packed
+    home: np.ndarray
 
 
 class SecMPC:
@@ -213,18 +186,25 @@ class SecMPC:
     def __init__(self, problem: SequenceProblem, options: SecMPCOptions | None = None):
         self.problem = problem
         self.options = options or SecMPCOptions()
-        self.waypoints = WaypointsSolver(problem, self.options.waypoints)
-        timing_options = dataclasses.replace(
-            self.options.timing, waypoint_tolerance=self.options.waypoint_tolerance
+        options = self.options
+        self.sequence = PhaseSequence(problem.num_phases, options.never_done)
+        self.waypoints = WaypointsSolver(problem, options.waypoints)
+        self.timing_plan = TimingPlan(
+            problem.nq,
+            options.timing,
+            options.cutoff_s,
+            options.tau_init_s,
+            options.cutoff_reference,
+            options.backtrack_timing,
         )
-        self.timing = TimingMPC(np.tile(problem.home, (problem.num_phases, 1)), timing_options)
-        self.short_path = ShortPathSolver(problem, self.options.short_path)
+        self.short_path = ShortPathSolver(problem, options.short_path)
         self.reset()
 
     def reset(self) -> None:
         """Back to phase 1 with no warm starts."""
+        self.sequence.reset()
         self.waypoints.reset()
-        self.timing.reset()
+        self.timing_plan.reset()
         self.short_path.reset()
         K = self.problem.num_phases
         # The waypoints the cycle acts on: the last valid (feasible or fallback) solution
@@ -236,13 +216,13 @@ class SecMPC:
     def prepare(self) -> None:
         """Build and compile every sub-problem this controller can need."""
         self.waypoints.prepare()
-        self.timing.prepare()
+        self.timing_plan.prepare(self.problem.num_phases)
         self.short_path.prepare()
 
     @property
     def phase(self) -> int:
         """κ (K + 1 once done)."""
-        return self.timing.phase
+        return self.sequence.phase
 
     # -- checks at the measured state ------------------------------------------------
     def dofs_of_phase(self, k: int) -> np.ndarray:
@@ -254,18 +234,18 @@ class SecMPC:
         manipulation dofs."""
         function = self.problem.waypoint_function(k, monitored=True)
         rows = function(q, self.dofs_of_phase(k), parameters)
-        max_eq, max_ineq, _, _ = self.problem.violations(k, "waypoint_monitor", rows)
+        max_eq, max_ineq, _, _ = self.problem.violations(k, Role.WAYPOINT_CHECK, rows)
         return max(max_eq, max_ineq)
 
     def running_error(
         self, k: int, q: np.ndarray, v: np.ndarray, parameters: np.ndarray
     ) -> tuple[float, str | None]:
         """Violation of φ̄_k (every monitored row) at the measured state, and the worst."""
-        if not self.problem.row_labels(k, "running_monitor"):
+        if not self.problem.row_labels(k, Role.RUNNING_CHECK):
             return 0.0, None
         function = self.problem.running_function(k, Scope.MONITOR)
         rows = function(q, v, self.dofs_of_phase(k), parameters)
-        _, _, worst, value = self.problem.violations(k, "running_monitor", rows)
+        _, _, worst, value = self.problem.violations(k, Role.RUNNING_CHECK, rows)
         return value, worst
 
     # -- the cycle ---------------------------------------------------------------------
@@ -291,113 +271,201 @@ class SecMPC:
                 time going backwards; nothing is solved then.
         """
         start = _time.perf_counter()
-        problem = self.problem
-        q = problem.check_configuration(q, "measured q")
-        qdot = problem.check_configuration(qdot, "measured qdot")
-        original_parameters = parameters
-        passed_before = self.timing.passed
-        parameters, parameter_vector = self._measured(parameters, passed_before)
-        home = problem.home if home is None else problem.check_configuration(home, "home")
-        if not math.isfinite(time):
-            raise InvalidInputError(f"time must be finite, got {time!r}")
-        if self._last_time is not None and time < self._last_time:
-            raise InvalidInputError(f"time went backwards: {time} < {self._last_time}")
-        self._last_time = time
-        K = problem.num_phases
-
-        # 1-2. shift τ_κ, progress or miss.
-        phase_before = self.phase
-        checked: list[float] = []
-
-        def waypoint_error() -> float:  # evaluated only when a transition is expected
-            checked.append(self.waypoint_error(phase_before, q, parameter_vector))
-            return checked[-1]
-
-        self.timing.advance(time, waypoint_error)
-        if self.timing.passed != passed_before and self.options.timing.never_done:
-            # Never-done passage: x_2..x_K become x_1..x_{K-1}, and the cyclic
-            # parameters roll with them.
-            self._q = np.roll(self._q, -1, axis=0)
-            self._dofs = np.roll(self._dofs, -1, axis=0)
-            self.waypoints.roll()
-            parameters, parameter_vector = self._measured(original_parameters, self.timing.passed)
-
-        # 3. backtrack while the running constraints of the current phase are violated.
-        backtracks: list[tuple[int, int]] = []
-        if self.options.recheck_done and self.phase == K + 1 and phase_before == K + 1:
-            if self.waypoint_error(K, q, parameter_vector) > self.options.waypoint_tolerance:
-                backtracks.append((K + 1, K))  # the result was undone: re-enter phase K
-                self.timing.backtrack(K)
-        running_error, running_worst = 0.0, None
-        if self.phase <= K:
-            running_error, running_worst = self.running_error(self.phase, q, qdot, parameter_vector)
-            while self.phase > 1 and running_error > self.options.running_tolerance:
-                table = self.options.backtracking or {}
-                target = table.get(self.phase, self.phase - 1)
-                backtracks.append((self.phase, target))
-                self.timing.backtrack(target)
-                running_error, running_worst = self.running_error(
-                    self.phase, q, qdot, parameter_vector
-                )
-
-        # 4. reference filter.
-        q_start, v_start = self._filtered_start(time, q, qdot)
-
-        # 5. waypoints, timing (unless cutoff), spline, short path.
+        measured = self._measurement(time, q, qdot, parameters, home)
         events: list[CycleEvent] = []
-        waypoints_report = SubProblemReport(None, 0, 0.0)
-        result = None
-        if self.phase <= K:
-            result = self.waypoints.solve(self.phase, q_start, parameters, home=home)
-            waypoints_report = SubProblemReport(result.status, result.iterations, result.solve_ms)
-            if not result.feasible:
-                events.append(CycleEvent.WAYPOINTS_FALLBACK)
-            if result.feasible or result.fallback:  # else keep the cycle's last waypoints
-                self._q[self.phase - 1 :] = result.q
-                self._dofs[self.phase - 1 :] = result.dofs
-            self.timing.set_waypoints(self._q)
-        timing = self.timing.plan(time, q_start, v_start)
-        events.extend(_TIMING_EVENTS[e] for e in timing.events if e in _TIMING_EVENTS)
-        if backtracks:
-            events.insert(0, CycleEvent.BACKTRACKED)
-        timing_report = SubProblemReport(timing.status, timing.iterations, timing.solve_ms)
-
-        spline = timing.spline
-        if spline is None:  # done: hold the final waypoint
-            final = self._q[-1]
-            spline = CubicSpline([time, time + 1.0], [q_start, final], [v_start, np.zeros_like(q)])
-        phases, step_dofs = self._step_phases(time, spline)
-        path = self.short_path.solve(
-            time, q_start, v_start, spline, phases, step_dofs, parameter_vector, home
-        )
-        if path.fallback:
-            events.append(CycleEvent.SHORT_PATH_FALLBACK)
-        if path.hold:
-            events.append(CycleEvent.HOLD)
-        short_path_report = SubProblemReport(path.status, path.iterations, path.solve_ms)
-
-        remaining = slice(min(self.phase, K + 1) - 1, None)
+        delta = 0.0 if self._last_time is None else time - self._last_time  # line 1
+        self._last_time = time
+        measured, waypoint_error = self._shift_and_transit(delta, measured, events)  # 2–8
+        backtracks, running = self._backtrack(measured, events)  # lines 9–11
+        q_start, v_start = self.filtered_start(time, measured.q, measured.qdot)  # line 12
+        result, waypoints_report = self._solve_waypoints(q_start, measured, events)  # 13
+        timing = self._solve_timing(time, q_start, v_start, events)  # lines 14–17
+        path = self._solve_short_path(time, q_start, v_start, timing, measured, events)  # 18
+        remaining = slice(min(self.phase, self.problem.num_phases + 1) - 1, None)
+        events = tuple(events)
         return CycleReport(
             time=time,
             phase=self.phase,
+            passed=self.sequence.passed,
+            status=cycle_status(events),
             tau=timing.tau.copy(),
             waypoints=self._q[remaining].copy(),
             waypoint_dofs=self._dofs[remaining].copy(),
-            events=tuple(events),
+            events=events,
             backtracks=tuple(backtracks),
-            waypoint_error=checked[-1] if checked else math.nan,
-            running_error=float(running_error),
-            running_worst=running_worst,
+            waypoint_error=waypoint_error,
+            running_error=float(running[0]),
+            running_worst=running[1],
             waypoints_report=waypoints_report,
-            timing_report=timing_report,
-            short_path_report=short_path_report,
+            timing_report=SubProblemReport(timing.status, timing.iterations, timing.solve_ms),
+            short_path_report=SubProblemReport(path.status, path.iterations, path.solve_ms),
             waypoints_result=result,
             path=path,
             spline=timing.spline,
             compute_ms=(_time.perf_counter() - start) * 1e3,
         )
 
-    def _measured(
+    def _measurement(self, time, q, qdot, parameters, home) -> _Measurement:
+        """Validate one cycle's input (raises naming the bad one)."""
+        problem = self.problem
+        q = problem.check_configuration(q, "measured q")
+        qdot = problem.check_configuration(qdot, "measured qdot")
+        rolled, vector = self._rolled(parameters, self.sequence.passed)
+        home = problem.home if home is None else problem.check_configuration(home, "home")
+        if not math.isfinite(time):
+            raise InvalidInputError(f"time must be finite, got {time!r}")
+        if self._last_time is not None and time < self._last_time:
+            raise InvalidInputError(f"time went backwards: {time} < {self._last_time}")
+        return _Measurement(time, q, qdot, parameters, rolled, vector, home)
+
+    def _shift_and_transit(
+        self, delta: float, measured: _Measurement, events: list[CycleEvent]
+    ) -> tuple[_Measurement, float]:
+        """Lines 2–8: τ_κ ← τ_κ − δ; on τ_κ < 0 progress if φ̂_κ holds, else miss.
+
+        Returns the measurement (with cyclic parameters rolled after a never-done
+        passage) and the waypoint error checked (NaN when no transition was expected).
+        """
+        if self.sequence.done:
+            return measured, NOT_CHECKED
+        tau_current = self.timing_plan.shift(delta)
+        if tau_current is None or tau_current >= 0:
+            return measured, NOT_CHECKED
+        error = self.waypoint_error(self.phase, measured.q, measured.vector)
+        if error > self.options.waypoint_tolerance:
+            self.timing_plan.restart_first()
+            events.append(CycleEvent.MISSED)
+            return measured, error
+        transition = self.sequence.progress()
+        events.append(CycleEvent.PROGRESSED)
+        if transition is Transition.DONE:
+            events.append(CycleEvent.DONE)
+        if self.options.never_done:
+            # x_2..x_K become x_1..x_{K-1}, and the cyclic parameters roll with them.
+            self._q = np.roll(self._q, -1, axis=0)
+            self._dofs = np.roll(self._dofs, -1, axis=0)
+            self.waypoints.roll()
+            rolled, vector = self._rolled(measured.raw_parameters, self.sequence.passed)
+            measured = _Measurement(
+                measured.time,
+                measured.q,
+                measured.qdot,
+                measured.raw_parameters,
+                rolled,
+                vector,
+                measured.home,
+            )
+        self.timing_plan.progress(self.sequence.remaining)
+        return measured, error
+
+    def _backtrack(
+        self, measured: _Measurement, events: list[CycleEvent]
+    ) -> tuple[list[tuple[int, int]], tuple[float, str | None]]:
+        """Lines 9–11: while φ̄_κ fails at the measured state and κ > 1, go back a phase
+        (the backtracking table's entry); with ``recheck_done``, a done sequence whose
+        last waypoint no longer holds re-enters phase K."""
+        K = self.problem.num_phases
+        backtracks: list[tuple[int, int]] = []
+        was_done = self.sequence.done and CycleEvent.DONE not in events
+        if self.options.recheck_done and was_done:
+            if (
+                self.waypoint_error(K, measured.q, measured.vector)
+                > self.options.waypoint_tolerance
+            ):
+                backtracks.append((K + 1, K))  # the result was undone: re-enter phase K
+                self._go_back(K)
+        running: tuple[float, str | None] = (0.0, None)
+        if self.phase <= K:
+            running = self.running_error(self.phase, measured.q, measured.qdot, measured.vector)
+            while self.phase > 1 and running[0] > self.options.running_tolerance:
+                target = (self.options.backtracking or {}).get(self.phase, self.phase - 1)
+                backtracks.append((self.phase, target))
+                self._go_back(target)
+                running = self.running_error(self.phase, measured.q, measured.qdot, measured.vector)
+        if backtracks:
+            events.insert(0, CycleEvent.BACKTRACKED)
+        return backtracks, running
+
+    def _go_back(self, target: int) -> None:
+        reentered = self.sequence.backtrack(target)
+        self.timing_plan.backtrack(reentered, self.sequence.remaining)
+
+    def filtered_start(
+        self, time: float, q: np.ndarray, qdot: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Line 12, the reference filter: the start state of this cycle's reference is
+        the previous short path at ``time``, moved towards the measured (q, q̇) until it
+        is at most r (``filter_radius``) away; the measured state when r is ``None``."""
+        radius = self.options.filter_radius
+        previous = self.short_path.previous
+        if radius is None or previous is None or time > previous.times[-1]:
+            return q, qdot
+        q_reference, v_reference = previous.position(time), previous.velocity(time)
+        distance = float(np.linalg.norm(q_reference - q))
+        if distance <= radius:
+            return q_reference, v_reference
+        weight = radius / distance  # share of the way from measured to reference
+        return q + weight * (q_reference - q), qdot + weight * (v_reference - qdot)
+
+    def _solve_waypoints(
+        self, q_start: np.ndarray, measured: _Measurement, events: list[CycleEvent]
+    ) -> tuple[WaypointsResult | None, SubProblemReport]:
+        """Line 13: x_{κ:K}; the cycle keeps its last valid waypoints on a failure."""
+        if self.sequence.done:
+            return None, SubProblemReport(None, 0, 0.0)
+        result = self.waypoints.solve(self.phase, q_start, measured.parameters, home=measured.home)
+        if not result.feasible:
+            events.append(CycleEvent.WAYPOINTS_FALLBACK)
+        if result.feasible or result.fallback:  # else keep the cycle's last waypoints
+            self._q[self.phase - 1 :] = result.q
+            self._dofs[self.phase - 1 :] = result.dofs
+        return result, SubProblemReport(result.status, result.iterations, result.solve_ms)
+
+    def _solve_timing(
+        self, time: float, q_start: np.ndarray, v_start: np.ndarray, events: list[CycleEvent]
+    ) -> TimingPlanReport:
+        """Lines 14–17: the timing of x_{κ:K} unless τ_κ ≤ ε (cutoff), and ξ*."""
+        if self.sequence.done:
+            if CycleEvent.DONE not in events:
+                events.append(CycleEvent.DONE)
+            remaining = self._q[:0]
+        else:
+            remaining = self._q[self.phase - 1 :]
+        timing = self.timing_plan.plan(time, q_start, v_start, remaining)
+        if timing.cutoff:
+            events.append(CycleEvent.CUTOFF)
+        if timing.fallback:
+            events.append(CycleEvent.TIMING_FALLBACK)
+        return timing
+
+    def _solve_short_path(
+        self,
+        time: float,
+        q_start: np.ndarray,
+        v_start: np.ndarray,
+        timing: TimingPlanReport,
+        measured: _Measurement,
+        events: list[CycleEvent],
+    ) -> ShortPathResult:
+        """Line 18: the short path ξ^H tracking ξ* under the running constraints (done:
+        towards the final waypoint, at rest)."""
+        spline = timing.spline
+        if spline is None:  # done: hold the final waypoint
+            final = self._q[-1]
+            spline = CubicSpline(
+                [time, time + 1.0], [q_start, final], [v_start, np.zeros_like(q_start)]
+            )
+        phases, step_dofs = self._step_phases(time, spline)
+        path = self.short_path.solve(
+            time, q_start, v_start, spline, phases, step_dofs, measured.vector, measured.home
+        )
+        if path.fallback:
+            events.append(CycleEvent.SHORT_PATH_FALLBACK)
+        if path.hold:
+            events.append(CycleEvent.HOLD)
+        return path
+
+    def _rolled(
         self, parameters: Mapping[str, npt.ArrayLike], passed: int
     ) -> tuple[Mapping[str, npt.ArrayLike], np.ndarray]:
         """Validate and pack the measured parameters (raises naming a bad one), rolling
@@ -413,24 +481,13 @@ class SecMPC:
             parameters[name] = np.roll(values, -(passed % K), axis=0).ravel()
         return parameters, self.problem.parameter_vector(parameters)
 
-    def _filtered_start(self, time: float, q: np.ndarray, qdot: np.ndarray):
-        """Step 4: previous reference at ``time``, at most r from the measured state."""
-        radius = self.options.filter_radius
-        previous = self.short_path._previous
-        if radius is None or previous is None or time > previous.times[-1]:
-            return q, qdot
-        q_reference, v_reference = previous.position(time), previous.velocity(time)
-        distance = float(np.linalg.norm(q_reference - q))
-        if distance <= radius:
-            return q_reference, v_reference
-        weight = radius / distance  # share of the way from measured to reference
-        return q + weight * (q_reference - q), qdot + weight * (v_reference - qdot)
-
     def _step_phases(self, time: float, spline: CubicSpline) -> tuple[np.ndarray, np.ndarray]:
         """Phase k(t_i) active at each short-path step and its waypoint's dofs."""
         K = self.problem.num_phases
         times = time + self.short_path.step_times
-        passed = np.searchsorted(spline.times[1:], times, side="left")
+        knots = spline.times[1:]
+        upcoming = knots[knots >= time]  # a kept ξ* (cutoff) still has passed knots
+        passed = np.searchsorted(upcoming, times, side="left")
         phases = np.minimum(min(self.phase, K) + passed, K)
         dofs = np.array([self.dofs_of_phase(k) for k in phases]).reshape(len(times), -1)
         return phases.astype(int), dofs

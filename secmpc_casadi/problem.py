@@ -31,8 +31,9 @@ import numpy as np
 import numpy.typing as npt
 
 from secmpc_casadi.constraints import Constraint, Scope, check_name, check_unique
-from secmpc_casadi.exceptions import InvalidFrameError, InvalidInputError
+from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.kinematics import FUNCTION_OPTIONS, Kinematics
+from secmpc_casadi.symbols import Role, Symbols
 
 
 def _vector(value: npt.ArrayLike | None, size: int, default: float, what: str) -> np.ndarray:
@@ -169,94 +170,6 @@ class Phase:
         object.__setattr__(self, "running", running)
 
 
-class Symbols:
-    """The symbols of one configuration, handed to constraint expression factories.
-
-    Attributes:
-        q: robot dofs (nq,) (SX column).
-        where: description used in error messages.
-    """
-
-    def __init__(
-        self,
-        problem: SequenceProblem,
-        q: ca.SX,
-        dofs: ca.SX,
-        parameters: ca.SX,
-        *,
-        previous: Symbols | None = None,
-        velocity: ca.SX | None = None,
-        where: str = "",
-    ) -> None:
-        self._problem = problem
-        self.q = q
-        self._dofs = problem.split_dofs(dofs)
-        self._parameters = problem.split_parameters(parameters)
-        self._previous = previous
-        self._velocity = velocity
-        self.where = where
-        self._poses: dict[str, tuple[ca.SX, ca.SX]] = {}
-
-    @property
-    def kinematics(self) -> Kinematics:
-        return self._problem.kinematics
-
-    @property
-    def previous(self) -> Symbols:
-        """Symbols of x_{k-1} (running constraints in the waypoints problem only)."""
-        if self._previous is None:
-            raise InvalidInputError(
-                f"{self.where}: the previous configuration is only available to running "
-                "constraints of the waypoints problem (use scope=Scope.WAYPOINTS)"
-            )
-        return self._previous
-
-    @property
-    def velocity(self) -> ca.SX:
-        """Robot velocity q̇ (running constraints in the short-path problem only)."""
-        if self._velocity is None:
-            raise InvalidInputError(
-                f"{self.where}: the velocity is only available to running constraints of "
-                "the short-path problem (use scope=Scope.SHORT_PATH)"
-            )
-        return self._velocity
-
-    def dof(self, name: str) -> ca.SX:
-        """Manipulation dof block ``name`` (size,)."""
-        if name not in self._dofs:
-            raise InvalidInputError(
-                f"unknown manipulation dof {name!r}; valid: {sorted(self._dofs)}"
-            )
-        return self._dofs[name]
-
-    def param(self, name: str) -> ca.SX:
-        """Measured parameter ``name`` (size,)."""
-        if name not in self._parameters:
-            raise InvalidInputError(
-                f"unknown parameter {name!r}; valid: {sorted(self._parameters)}"
-            )
-        return self._parameters[name]
-
-    def frame_pose(self, frame: str) -> tuple[ca.SX, ca.SX]:
-        """World position (3,) and rotation (3, 3) of a kinematics frame."""
-        if frame not in self._poses:
-            try:
-                function = self.kinematics.frame_pose_function(frame)
-            except InvalidFrameError as error:
-                raise InvalidInputError(str(error)) from None
-            position, rotation = function(self.q)
-            self._poses[frame] = (position, rotation)
-        return self._poses[frame]
-
-    def frame_position(self, frame: str) -> ca.SX:
-        """World position (3,) of a kinematics frame [m]."""
-        return self.frame_pose(frame)[0]
-
-    def frame_rotation(self, frame: str) -> ca.SX:
-        """Rotation (3, 3) from the frame's axes to world axes."""
-        return self.frame_pose(frame)[1]
-
-
 EVERY_PHASE = "every phase"
 
 
@@ -266,14 +179,14 @@ class RowLabel:
 
     phase: int
     phase_name: str
-    role: str  # "waypoint" or "running"
+    role: Role
     constraint: str
     equality: bool
     scale: float
 
     def __str__(self) -> str:
         where = f"phase {self.phase}" if self.phase else EVERY_PHASE
-        return f"{where} {self.role}: {self.constraint}"
+        return f"{where} {self.role.family}: {self.constraint}"
 
 
 class SequenceProblem:
@@ -522,19 +435,28 @@ class SequenceProblem:
         q = ca.SX.sym("q", self.nq)
         dofs = ca.SX.sym("dofs", self.ndof)
         parameters = ca.SX.sym("parameters", self.nparam)
-        return [q, dofs, parameters], Symbols(self, q, dofs, parameters, where=where, **extra)
+        symbols = Symbols(
+            self.kinematics,
+            q,
+            self.split_dofs(dofs),
+            self.split_parameters(parameters),
+            where=where,
+            **extra,
+        )
+        return [q, dofs, parameters], symbols
 
     def _rows(
-        self, constraints: Sequence[Constraint], symbols: Symbols, k: int, role: str
+        self, constraints: Sequence[Constraint], symbols: Symbols, k: int, role: Role
     ) -> tuple[ca.SX, tuple[RowLabel, ...]]:
         blocks, labels = [], []
         phase_name = self.phases[k - 1].name if k else EVERY_PHASE
         for constraint in constraints:
-            symbols.where = f"phase {k} ({phase_name}) {role}: {constraint.name}"
+            where = f"phase {k} ({phase_name}) {role.family}"
+            symbols.where = f"{where}: {constraint.name}"
             try:
                 rows = constraint.rows(symbols)
             except InvalidInputError as error:
-                raise InvalidInputError(f"phase {k} ({phase_name}) {role}: {error}") from None
+                raise InvalidInputError(f"{where}: {error}") from None
             blocks.append(rows)
             label = RowLabel(
                 k, phase_name, role, constraint.name, constraint.is_equality, constraint.scale
@@ -542,124 +464,125 @@ class SequenceProblem:
             labels.extend([label] * rows.numel())
         return (ca.vertcat(*blocks) if blocks else ca.SX(0, 1)), tuple(labels)
 
-    def _check_phase(self, k: int) -> None:
-        if not (isinstance(k, int) and 1 <= k <= self.num_phases):
+    def check_phase(self, k: int) -> int:
+        """Return ``k`` if it is a phase of this problem (1..K), else raise."""
+        if not (isinstance(k, int | np.integer) and 1 <= k <= self.num_phases):
             raise InvalidInputError(f"phase must be in 1..{self.num_phases}, got {k!r}")
+        return int(k)
 
     def waypoint_function(self, k: int, monitored: bool = False) -> ca.Function:
         """φ̂_k as ``<name>_phase<k>_waypoint: (q, dofs, parameters) -> rows``, unscaled.
 
-        The waypoints problem imposes the rows without ``Scope.MONITOR``; with
-        ``monitored`` the function has every row, as the cycle's waypoint check uses
-        (labels: ``row_labels(k, "waypoint_monitor")``).
+        The waypoints problem imposes the rows without ``Scope.MONITOR``
+        (:attr:`Role.WAYPOINT`); with ``monitored`` the function has every row, as the
+        cycle's waypoint check uses (:attr:`Role.WAYPOINT_CHECK`).
         """
-        return self._phase_function(k, "waypoint_monitor" if monitored else "waypoint")[0]
+        return self.function(k, Role.WAYPOINT_CHECK if monitored else Role.WAYPOINT)
 
     def running_function(self, k: int, scope: Scope) -> ca.Function:
         """φ̄_k rows transcribed for ``scope``, unscaled.
 
-        WAYPOINTS (rows imposed in the waypoints problem):
+        WAYPOINTS (rows imposed in the waypoints problem, :attr:`Role.RUNNING_WAYPOINTS`):
         ``(q_previous, dofs_previous, q, dofs, parameters) -> rows``;
-        SHORT_PATH (rows imposed at each short-path step) and MONITOR (rows checked at
-        the measured state, every scope but WAYPOINTS):
-        ``(q, velocity, dofs, parameters) -> rows``.
+        SHORT_PATH (rows imposed at each short-path step, :attr:`Role.RUNNING_SHORT_PATH`)
+        and MONITOR (rows checked at the measured state, every scope but WAYPOINTS,
+        :attr:`Role.RUNNING_CHECK`): ``(q, velocity, dofs, parameters) -> rows``.
         """
-        if scope is Scope.BOTH:
+        roles = {
+            Scope.WAYPOINTS: Role.RUNNING_WAYPOINTS,
+            Scope.SHORT_PATH: Role.RUNNING_SHORT_PATH,
+            Scope.MONITOR: Role.RUNNING_CHECK,
+        }
+        if scope not in roles:
             raise InvalidInputError(
                 "running_function needs Scope.WAYPOINTS, Scope.SHORT_PATH or Scope.MONITOR"
             )
-        return self._phase_function(k, f"running_{scope.value}")[0]
+        return self.function(k, roles[scope])
 
-    def row_labels(self, k: int, role: str) -> tuple[RowLabel, ...]:
-        """Labels of the rows of :meth:`waypoint_function` (``role="waypoint"``) or
-        :meth:`running_function` (``"running_<scope value>"``, e.g.
-        ``"running_monitor"``)."""
-        return self._phase_function(k, role)[1]
+    def function(self, k: int, role: Role | str) -> ca.Function:
+        """The rows of phase ``k`` (0 for :attr:`Role.COMMON_SHORT_PATH`) with ``role``."""
+        return self._phase_function(k, Role(role))[0]
+
+    def row_labels(self, k: int, role: Role | str) -> tuple[RowLabel, ...]:
+        """Labels of the rows of :meth:`function` ``(k, role)``, e.g. of
+        :meth:`waypoint_function` with :attr:`Role.WAYPOINT`."""
+        return self._phase_function(k, Role(role))[1]
 
     def common_running_function(self) -> ca.Function:
         """The problem's running constraints of every phase for the short path,
         ``<name>_common_running: (q, velocity, dofs, parameters) -> rows``; labels via
-        ``row_labels(0, "common_short_path")``."""
-        return self._phase_function(0, "common_short_path")[0]
+        ``row_labels(0, Role.COMMON_SHORT_PATH)``."""
+        return self.function(0, Role.COMMON_SHORT_PATH)
 
-    def _phase_function(self, k: int, role: str) -> tuple[ca.Function, tuple[RowLabel, ...]]:
-        if role != "common_short_path":
-            self._check_phase(k)
+    def _phase_function(self, k: int, role: Role) -> tuple[ca.Function, tuple[RowLabel, ...]]:
+        if role is not Role.COMMON_SHORT_PATH:
+            self.check_phase(k)
         key = (k, role)
         if key in self._functions:
             return self._functions[key]
-        if role == "common_short_path":
+        velocity = ca.SX.sym("velocity", self.nq)
+        state_names = ["q", "velocity", "dofs", "parameters"]
+        if role is Role.COMMON_SHORT_PATH:
             stem = f"{self.name}_common_running"
-            velocity = ca.SX.sym("velocity", self.nq)
             inputs, symbols = self._symbols(stem, velocity=velocity)
             constraints = [c for c in self.running if c.scope is not Scope.WAYPOINTS]
-            rows, labels = self._rows(constraints, symbols, 0, "running")
-            inputs = [inputs[0], velocity, inputs[1], inputs[2]]
-            function = ca.Function(
-                stem,
-                inputs,
-                [rows],
-                ["q", "velocity", "dofs", "parameters"],
-                ["rows"],
-                dict(FUNCTION_OPTIONS),
-            )
-            self._functions[key] = (function, labels)
-            return self._functions[key]
-        phase = self.phases[k - 1]
-        stem = f"{self.name}_phase{k}_{role}"
-        if role in ("waypoint", "waypoint_monitor"):
+            rows, labels = self._rows(constraints, symbols, 0, role)
+            inputs, names = [inputs[0], velocity, inputs[1], inputs[2]], state_names
+        elif role in (Role.WAYPOINT, Role.WAYPOINT_CHECK):
+            phase = self.phases[k - 1]
+            stem = f"{self.name}_phase{k}_{role.value}"
             inputs, symbols = self._symbols(stem)
             constraints = [
                 c
                 for c in phase.waypoint
-                if role == "waypoint_monitor" or c.scope is not Scope.MONITOR
+                if role is Role.WAYPOINT_CHECK or c.scope is not Scope.MONITOR
             ]
-            rows, labels = self._rows(constraints, symbols, k, "waypoint")
+            rows, labels = self._rows(constraints, symbols, k, role)
             if rows.numel() == 0:
                 raise InvalidInputError(
                     f"phase {k} ({phase.name}) waypoint constraints have no rows"
                 )
             names = ["q", "dofs", "parameters"]
-        elif role == "running_waypoints":
+        elif role is Role.RUNNING_WAYPOINTS:
+            phase = self.phases[k - 1]
+            stem = f"{self.name}_phase{k}_{role.value}"
             previous_inputs, previous = self._symbols(stem)
-            inputs, symbols = self._symbols(stem)
-            symbols._previous = previous
+            inputs, symbols = self._symbols(stem, previous=previous)
             constraints = [
                 c
                 for c in (*phase.running, *self.running)
                 if c.scope in (Scope.BOTH, Scope.WAYPOINTS)
             ]
-            rows, labels = self._rows(constraints, symbols, k, "running")
+            rows, labels = self._rows(constraints, symbols, k, role)
             inputs = previous_inputs[:2] + inputs[:2] + [inputs[2]]
             # One parameter vector: the previous configuration's symbols read the same one.
             rows = ca.substitute(rows, previous_inputs[2], inputs[4])
             names = ["q_previous", "dofs_previous", "q", "dofs", "parameters"]
         else:
-            velocity = ca.SX.sym("velocity", self.nq)
+            phase = self.phases[k - 1]
+            stem = f"{self.name}_phase{k}_{role.value}"
             inputs, symbols = self._symbols(stem, velocity=velocity)
             excluded = (
                 (Scope.WAYPOINTS,)
-                if role == "running_monitor"
+                if role is Role.RUNNING_CHECK
                 else (Scope.WAYPOINTS, Scope.MONITOR)
             )
             constraints = [c for c in phase.running if c.scope not in excluded]
-            rows, labels = self._rows(constraints, symbols, k, "running")
-            inputs = [inputs[0], velocity, inputs[1], inputs[2]]
-            names = ["q", "velocity", "dofs", "parameters"]
+            rows, labels = self._rows(constraints, symbols, k, role)
+            inputs, names = [inputs[0], velocity, inputs[1], inputs[2]], state_names
         function = ca.Function(stem, inputs, [rows], names, ["rows"], dict(FUNCTION_OPTIONS))
         self._functions[key] = (function, labels)
         return self._functions[key]
 
     def violations(
-        self, k: int, role: str, rows: npt.ArrayLike
+        self, k: int, role: Role | str, rows: npt.ArrayLike
     ) -> tuple[float, float, str | None, float]:
         """Max equality and inequality violation of a phase's rows, and the worst row.
 
         Returns:
             ``(max_eq, max_ineq, worst_label, worst_value)``; label ``None`` if no rows.
         """
-        labels = self.row_labels(k, role)
-        return row_violations(labels, rows)
+        return row_violations(self.row_labels(k, role), rows)
 
 
 def row_violations(

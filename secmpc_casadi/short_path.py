@@ -38,6 +38,7 @@ from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.splines import CubicSpline
+from secmpc_casadi.symbols import Role
 
 
 def _default_solver() -> NlpSolverOptions:
@@ -209,7 +210,7 @@ class ShortPathSolver:
 
         blocks, labels, row_phase, row_step = [], [], [], []
         for k in range(1, problem.num_phases + 1):
-            block_labels = problem.row_labels(k, "running_short_path")
+            block_labels = problem.row_labels(k, Role.RUNNING_SHORT_PATH)
             if not block_labels:
                 continue
             function = problem.running_function(k, Scope.SHORT_PATH).map(N)
@@ -219,7 +220,7 @@ class ShortPathSolver:
             labels.extend(block_labels * N)
             row_phase.extend([k] * (len(block_labels) * N))
             row_step.extend(np.repeat(np.arange(N), len(block_labels)))
-        common_labels = problem.row_labels(0, "common_short_path")
+        common_labels = problem.row_labels(0, Role.COMMON_SHORT_PATH)
         if common_labels:  # every phase: transcribed once per step, always active
             function = problem.common_running_function().map(N)
             rows = function(q, velocity, dofs, ca.repmat(parameters, 1, N))
@@ -259,6 +260,11 @@ class ShortPathSolver:
         self._previous = None
         self._lam_x[:] = 0
         self._lam_g[:] = 0
+
+    @property
+    def previous(self) -> ShortPathResult | None:
+        """The last valid path (``None`` before the first, or after :meth:`reset`)."""
+        return self._previous
 
     @property
     def step_times(self) -> np.ndarray:

@@ -270,8 +270,8 @@ class TimingProblem:
     def decision_vector(self, tau: ArrayLike, vels: ArrayLike) -> np.ndarray:
         """The NLP decision vector of (τ, v_{1:K−1}); in tangent mode v_k is projected."""
         K, d = self.num_waypoints, self.dimension
-        tau = _checked("tau", tau, (K,))
-        vels = _checked("vels", vels, (K - 1, d))
+        tau = checked_array("tau", tau, (K,))
+        vels = checked_array("vels", vels, (K - 1, d))
         if self.options.tangent_velocities:
             return np.concatenate([tau, np.linalg.norm(vels, axis=1)])
         return np.concatenate([tau, vels.ravel()])
@@ -328,9 +328,9 @@ class TimingProblem:
             time_cost, ctrl_cost, tau_min: override the options for this call.
         """
         K, d = self.num_waypoints, self.dimension
-        x0 = _checked("x0", x0, (d,))
-        v0 = _checked("v0", v0, (d,))
-        waypoints = _checked("waypoints", waypoints, (K, d))
+        x0 = checked_array("x0", x0, (d,))
+        v0 = checked_array("v0", v0, (d,))
+        waypoints = checked_array("waypoints", waypoints, (K, d))
         time_cost = self.options.time_cost if time_cost is None else float(time_cost)
         ctrl_cost = self.options.ctrl_cost if ctrl_cost is None else float(ctrl_cost)
         tau_min = self.options.tau_min if tau_min is None else float(tau_min)
@@ -494,7 +494,7 @@ def _limit_constraints(x0, v0, x1, v1, tau, limits: dict) -> list:
     return rows
 
 
-def _checked(name: str, value: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
+def checked_array(name: str, value: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as error:

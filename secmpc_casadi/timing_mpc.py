@@ -1,8 +1,8 @@
 """Timing MPC: the timing sub-problem run in a receding-horizon loop over a waypoint sequence.
 
-This is the timing-and-phase part of the paper's Algorithm 1 (the waypoints and short-path
-sub-problems are left to :mod:`secmpc_casadi.cycle`). Each call of :meth:`TimingMPC.step`
-at real time t with measured state (x, ẋ):
+This is the timing-and-phase part of the paper's Algorithm 1 for a sequence of given
+waypoints (the waypoints and short-path sub-problems are :mod:`secmpc_casadi.cycle`'s).
+Each call of :meth:`TimingMPC.step` at real time t with measured state (x, ẋ):
 
 1. shifts the timing by the real time δ since the last cycle, τ_κ ← τ_κ − δ;
 2. on an expected transition (τ_κ < 0) progresses the phase κ if the waypoint was
@@ -16,6 +16,10 @@ Phases are counted from 1 as in the paper: phase κ means waypoints x_{κ:K} rem
 Backtracking (κ ← κ − 1 with τ reinitialized) is exposed as :meth:`TimingMPC.backtrack`
 for a caller that monitors running constraints. In "never done" mode the sequence is
 cyclic: a passed waypoint is appended again at the end, so K waypoints always remain.
+
+The phase is a :class:`~secmpc_casadi.phase_sequence.PhaseSequence` and the timing a
+:class:`~secmpc_casadi.timing_plan.TimingPlan`, the same two pieces the SecMPC cycle
+drives.
 """
 
 from __future__ import annotations
@@ -30,16 +34,10 @@ from numpy.typing import ArrayLike
 
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.splines import CubicSpline
-from secmpc_casadi.timing import (
-    TimingOptions,
-    TimingProblem,
-    TimingResult,
-    _checked,
-    central_velocities,
-)
-
-_MIN_PIECE_S = 1e-9  # shortest piece the kept reference may have [s]
+from secmpc_casadi.timing import TimingOptions, TimingProblem, checked_array
+from secmpc_casadi.timing_plan import BacktrackTiming, CutoffReference, TimingPlan
 
 
 class TimingEvent(enum.Enum):
@@ -66,6 +64,10 @@ class TimingMPCOptions:
             all). ``lookahead=1`` gives a sequence of 1-waypoint approaches that each end
             at rest, the paper's baseline.
         never_done: cycle through the sequence indefinitely (e.g. gates).
+        cutoff_reference: the reference under the cutoff (see
+            :class:`~secmpc_casadi.timing_plan.CutoffReference`).
+        backtrack_timing: what a backtrack resets (see
+            :class:`~secmpc_casadi.timing_plan.BacktrackTiming`).
     """
 
     timing: TimingOptions = field(default_factory=TimingOptions)
@@ -74,6 +76,8 @@ class TimingMPCOptions:
     waypoint_tolerance: float = 1e-2
     lookahead: int | None = None
     never_done: bool = False
+    cutoff_reference: CutoffReference = CutoffReference.REBUILD
+    backtrack_timing: BacktrackTiming = BacktrackTiming.ALL
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cutoff_s) and self.cutoff_s >= 0):
@@ -90,6 +94,17 @@ class TimingMPCOptions:
             not isinstance(self.lookahead, int) or self.lookahead < 1
         ):
             raise InvalidOptionError(f"lookahead must be None or ≥ 1, got {self.lookahead!r}")
+        for name, kind in (
+            ("cutoff_reference", CutoffReference),
+            ("backtrack_timing", BacktrackTiming),
+        ):
+            try:
+                object.__setattr__(self, name, kind(getattr(self, name)))
+            except ValueError:
+                valid = ", ".join(repr(item.value) for item in kind)
+                raise InvalidOptionError(
+                    f"{name} must be one of {valid}, got {getattr(self, name)!r}"
+                ) from None
 
 
 @dataclass(frozen=True)
@@ -142,21 +157,36 @@ class TimingMPC:
             raise InvalidInputError(f"waypoints must have shape (K ≥ 1, d), got {waypoints.shape}")
         self.options = options or TimingMPCOptions()
         self.dimension = waypoints.shape[1]
-        self._waypoints = _checked("waypoints", waypoints, waypoints.shape)
-        self._problems: dict[int, TimingProblem] = {}
+        self._waypoints = checked_array("waypoints", waypoints, waypoints.shape)
+        options = self.options
+        self.sequence = PhaseSequence(waypoints.shape[0], options.never_done)
+        self.timing_plan = TimingPlan(
+            self.dimension,
+            options.timing,
+            options.cutoff_s,
+            options.tau_init_s,
+            options.cutoff_reference,
+            options.backtrack_timing,
+        )
         self.reset()
 
     # -- state ----------------------------------------------------------------------
     def reset(self) -> None:
         """Back to phase 1 with no timing (the next step cold-starts)."""
-        self.phase = 1
-        self.passed = 0
-        self._done = False
+        self.sequence.reset()
+        self.timing_plan.reset()
         self._last_time: float | None = None
-        self._solution: TimingResult | None = None
-        self._tau_override: np.ndarray | None = None
-        self._planned: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
         self._pending_events: list[TimingEvent] = []
+
+    @property
+    def phase(self) -> int:
+        """κ (1-based; K + 1 once done)."""
+        return self.sequence.phase
+
+    @property
+    def passed(self) -> int:
+        """Waypoints passed so far (grows past K in never-done mode)."""
+        return self.sequence.passed
 
     @property
     def num_waypoints(self) -> int:
@@ -175,15 +205,11 @@ class TimingMPC:
 
     def set_waypoints(self, waypoints: ArrayLike) -> None:
         """Replace x_{1:K} (same shape), e.g. after measuring moved objects."""
-        self._waypoints = _checked("waypoints", waypoints, self._waypoints.shape)
+        self._waypoints = checked_array("waypoints", waypoints, self._waypoints.shape)
 
     def problem(self, num_waypoints: int) -> TimingProblem:
         """The timing problem for that many waypoints, built once and cached."""
-        if num_waypoints not in self._problems:
-            self._problems[num_waypoints] = TimingProblem(
-                num_waypoints, self.dimension, self.options.timing
-            )
-        return self._problems[num_waypoints]
+        return self.timing_plan.problem(num_waypoints)
 
     def prepare(self) -> None:
         """Build (compile or load) every timing problem this loop can need, so that no
@@ -191,10 +217,11 @@ class TimingMPC:
         largest = self.num_waypoints
         if self.options.lookahead is not None:
             largest = min(largest, self.options.lookahead)
-        for count in range(1, largest + 1):
-            self.problem(count)
+        self.timing_plan.prepare(largest)
 
     def _visible(self) -> np.ndarray:
+        if self.sequence.done:
+            return self._waypoints[:0]
         remaining = self._waypoints[self.phase - 1 :]
         if self.options.lookahead is not None:
             remaining = remaining[: self.options.lookahead]
@@ -202,13 +229,8 @@ class TimingMPC:
 
     def backtrack(self, to_phase: int | None = None) -> None:
         """Return to an earlier phase (default κ − 1); its τ restart from τ_init."""
-        target = self.phase - 1 if to_phase is None else int(to_phase)
-        if not 1 <= target <= self.phase:
-            raise InvalidInputError(f"cannot backtrack from phase {self.phase} to {to_phase}")
-        self.phase = target
-        self._done = False
-        self._solution = None
-        self._tau_override = np.full(len(self._visible()), self.options.tau_init_s)
+        reentered = self.sequence.backtrack(to_phase)
+        self.timing_plan.backtrack(reentered, len(self._visible()))
         self._pending_events.append(TimingEvent.BACKTRACKED)
 
     # -- the cycle --------------------------------------------------------------------
@@ -231,8 +253,8 @@ class TimingMPC:
                 when the caller tracks it (a simulator does); by default the distance
                 of the current x is used for the waypoint check.
         """
-        x = _checked("x", x, (self.dimension,))
-        v = _checked("v", v, (self.dimension,))
+        x = checked_array("x", x, (self.dimension,))
+        v = checked_array("v", v, (self.dimension,))
         if waypoints is not None:
             self.set_waypoints(waypoints)
         if waypoint_distance is None:
@@ -254,24 +276,25 @@ class TimingMPC:
             raise InvalidInputError(f"time must be finite, got {time!r}")
         if self._last_time is not None and time < self._last_time:
             raise InvalidInputError(f"time went backwards: {time} < {self._last_time}")
-        if self._done:
-            self._planned = (None, None)
-            return
         delta = 0.0 if self._last_time is None else time - self._last_time
         self._last_time = time
-        tau, vels = self._shifted_timing(delta)
-        if tau is not None and tau[0] < 0:  # expected transition
-            error = waypoint_error() if callable(waypoint_error) else waypoint_error
-            if float(error) <= self.options.waypoint_tolerance:
-                self._pending_events.append(TimingEvent.PROGRESSED)
-                tau, vels = self._progress(tau, vels)
-                if self._done:
-                    self._pending_events.append(TimingEvent.DONE)
-            else:
-                self._pending_events.append(TimingEvent.MISSED)
-                tau = tau.copy()
-                tau[0] = self.options.tau_init_s
-        self._planned = (tau, vels)
+        if self.sequence.done:
+            return
+        tau_current = self.timing_plan.shift(delta)
+        if tau_current is None or tau_current >= 0:
+            return
+        error = waypoint_error() if callable(waypoint_error) else waypoint_error
+        if float(error) <= self.options.waypoint_tolerance:
+            transition = self.sequence.progress()
+            if self.options.never_done:
+                self._waypoints = np.roll(self._waypoints, -1, axis=0)
+            self.timing_plan.progress(len(self._visible()))
+            self._pending_events.append(TimingEvent.PROGRESSED)
+            if transition is Transition.DONE:
+                self._pending_events.append(TimingEvent.DONE)
+        else:
+            self.timing_plan.restart_first()
+            self._pending_events.append(TimingEvent.MISSED)
 
     def plan(self, time: float, x: ArrayLike, v: ArrayLike) -> TimingMPCReport:
         """Step 5 (timing part) of Algorithm 1: re-optimize the timing of the visible
@@ -280,141 +303,26 @@ class TimingMPC:
         Call after :meth:`advance` (and any :meth:`backtrack`) of the same cycle.
         """
         d = self.dimension
-        x = _checked("x", x, (d,))
-        v = _checked("v", v, (d,))
+        x = checked_array("x", x, (d,))
+        v = checked_array("v", v, (d,))
         events, self._pending_events = self._pending_events, []
-        if self._done:
-            if TimingEvent.DONE not in events:
-                events.append(TimingEvent.DONE)
-            return self._report(time, x, v, None, tuple(events), None, 0, 0.0)
-        tau, vels = self._planned
-        self._planned = (None, None)
-        if self._tau_override is not None:  # backtracked after advance()
-            tau, vels, self._tau_override = self._tau_override, None, None
-
-        visible = self._visible()
-        L = len(visible)
-        if tau is not None and (len(tau) != L):
-            tau, vels = None, None
-        warm = self._warm_start(tau, vels, x, v, visible)
-        status, iterations, solve_ms = None, 0, 0.0
-        if warm is not None and warm.tau[0] <= self.options.cutoff_s:
+        report = self.timing_plan.plan(time, x, v, self._visible())
+        if report.cutoff:
             events.append(TimingEvent.CUTOFF)
-            solution = warm
-        else:
-            problem = self.problem(L)
-            solution = problem.solve(x, v, visible, warm_start=warm)
-            status, iterations, solve_ms = solution.status, solution.iterations, solution.solve_ms
-            usable = solution.status in (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT)
-            if not (usable and np.all(np.isfinite(solution.decision))):
-                events.append(TimingEvent.FALLBACK)
-                solution = warm if warm is not None else _hold(x, v, visible, self.options)
-        self._solution = solution
-        return self._report(time, x, v, solution, tuple(events), status, iterations, solve_ms)
-
-    def _shifted_timing(self, delta: float):
-        if self._tau_override is not None:
-            tau, self._tau_override = self._tau_override, None
-            return tau, None
-        if self._solution is None:
-            return None, None
-        tau = self._solution.tau.copy()
-        tau[0] -= delta
-        return tau, self._solution.vels.copy()
-
-    def _progress(self, tau: np.ndarray, vels: np.ndarray | None):
-        """Phase κ → κ + 1; the overshoot −τ_κ is already spent in the next piece."""
-        overshoot = tau[0]
-        self.passed += 1
-        if self.options.never_done:
-            self._waypoints = np.roll(self._waypoints, -1, axis=0)
-        elif self.phase == self.num_waypoints:
-            self.phase += 1
-            self._done = True
-            return None, None
-        else:
-            self.phase += 1
-        tau = tau[1:]
-        if len(tau) < len(self._visible()):  # a waypoint came into view: start it at τ_init
-            tau = np.append(tau, self.options.tau_init_s)
-        tau[0] += overshoot
-        if vels is not None:
-            vels = vels[1:]
-            missing = len(tau) - 1 - len(vels)
-            vels = np.vstack([vels, np.zeros((max(missing, 0), self.dimension))])
-        return tau, vels
-
-    def _warm_start(self, tau, vels, x, v, visible) -> TimingResult | None:
-        """The previous solution shifted to this cycle, as a TimingResult."""
-        if tau is None:
-            return None
-        L = len(visible)
-        # Under the cutoff this is the reference kept as it is: no τ_min clamp here (the
-        # solver clamps its initial guess itself), only a positive duration for the spline.
-        tau = np.maximum(tau, _MIN_PIECE_S)
-        previous = self._solution
-        if vels is None or vels.shape != (L - 1, self.dimension):
-            vels = central_velocities(x, visible, tau)
-        problem = self.problem(L)
-        # Same problem and real multipliers (a hold fallback has none): reuse them.
-        same_layout = (
-            previous is not None
-            and previous.num_waypoints == L
-            and previous.lam_x.size == previous.decision.size
-        )
-        if not same_layout:
-            return problem.guess(x, v, visible.copy(), tau, vels)
-        return problem.guess(x, v, visible.copy(), tau, vels, previous.lam_x, previous.lam_g)
-
-    def _report(self, time, x, v, solution, events, status, iterations, solve_ms):
-        if solution is None:
-            empty = np.zeros(0)
-            return TimingMPCReport(
-                time,
-                self.phase,
-                self.passed,
-                empty,
-                np.zeros((0, self.dimension)),
-                np.zeros((0, self.dimension)),
-                None,
-                events,
-                status,
-                iterations,
-                solve_ms,
-            )
-        spline = CubicSpline.from_timing(
-            x, v, solution.waypoints, solution.tau, solution.vels, start_time=time
-        )
+        if report.fallback:
+            events.append(TimingEvent.FALLBACK)
+        if self.sequence.done and TimingEvent.DONE not in events:
+            events.append(TimingEvent.DONE)
         return TimingMPCReport(
             time,
             self.phase,
             self.passed,
-            solution.tau.copy(),
-            solution.vels.copy(),
-            solution.waypoints.copy(),
-            spline,
-            events,
-            status,
-            iterations,
-            solve_ms,
+            report.tau,
+            report.vels,
+            report.waypoints,
+            report.spline,
+            tuple(events),
+            report.status,
+            report.iterations,
+            report.solve_ms,
         )
-
-
-def _hold(x, v, waypoints, options: TimingMPCOptions) -> TimingResult:
-    """Fallback with no valid solution yet: τ_init for every piece, central velocities."""
-    tau = np.full(len(waypoints), options.tau_init_s)
-    vels = central_velocities(x, waypoints, tau)
-    return TimingResult(
-        x,
-        v,
-        waypoints.copy(),
-        tau,
-        vels,
-        float("nan"),
-        SolverStatus.FAILED,
-        0,
-        0.0,
-        np.concatenate([tau, vels.ravel()]),
-        np.zeros(0),
-        np.zeros(0),
-    )

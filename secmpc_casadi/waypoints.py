@@ -40,6 +40,7 @@ from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
+from secmpc_casadi.symbols import Role
 
 
 def _default_solver() -> NlpSolverOptions:
@@ -199,12 +200,12 @@ class WaypointsNlp:
                 (
                     problem.waypoint_function(k),
                     [q[:, j], dofs_k, parameters],
-                    problem.row_labels(k, "waypoint"),
+                    problem.row_labels(k, Role.WAYPOINT),
                 ),
                 (
                     problem.running_function(k, Scope.WAYPOINTS),
                     [previous_q, previous_dofs, q[:, j], dofs_k, parameters],
-                    problem.row_labels(k, "running_waypoints"),
+                    problem.row_labels(k, Role.RUNNING_WAYPOINTS),
                 ),
             )
             for function, arguments, block_labels in blocks:
@@ -347,7 +348,7 @@ class WaypointsSolver:
 
     def nlp(self, phase: int) -> WaypointsNlp:
         """The NLP for phases κ..K, built (and compiled) on first use."""
-        self.problem._check_phase(phase)
+        phase = self.problem.check_phase(phase)
         if phase not in self._nlps:
             self._nlps[phase] = WaypointsNlp(self.problem, phase, self.options)
         return self._nlps[phase]
@@ -414,7 +415,7 @@ class WaypointsSolver:
             InvalidInputError: wrong shapes, NaN/inf or unknown names, before any solve.
         """
         problem = self.problem
-        problem._check_phase(phase)
+        phase = problem.check_phase(phase)
         q = problem.check_configuration(q, "measured q")
         parameter_vector = problem.parameter_vector(parameters)
         home = problem.home if home is None else problem.check_configuration(home, "home")

@@ -1,8 +1,10 @@
-"""Runs of the scenarios, one module each, registered in :data:`SCENARIOS`.
+"""Simulated worlds and runs of the scenarios, one run module each, registered in
+:data:`SCENARIOS`.
 
-A scenario module exposes ``add_arguments(parser)`` and ``run(args) -> dict``; the
+A run module exposes ``add_arguments(parser)`` and ``run(args) -> dict``; the
 ``secmpc run SCENARIO`` command and the benchmarks read this one registry. Task
-definitions (constraints, waypoint layouts) live in ``problems/``.
+definitions (constraints, waypoint layouts) live in ``secmpc_casadi.problems``. A world
+is anything that satisfies :class:`World` (see :mod:`.world`).
 """
 
 from __future__ import annotations
@@ -15,12 +17,16 @@ from types import ModuleType
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"
 
+from secmpc_casadi.sims.world import Command, Measurement, World  # noqa: E402
+
+__all__ = ["SCENARIOS", "Command", "Measurement", "World", "load"]
+
 #: scenario name -> module that runs it.
 SCENARIOS: dict[str, str] = {
-    "hunting": "sims.hunting_run",
-    "pushing": "sims.pushing_run",
-    "pick_place": "sims.pick_place_run",
-    "quadrotor_gates": "sims.quadrotor_run",
+    "hunting": "secmpc_casadi.sims.hunting_run",
+    "pushing": "secmpc_casadi.sims.pushing_run",
+    "pick_place": "secmpc_casadi.sims.pick_place_run",
+    "quadrotor_gates": "secmpc_casadi.sims.quadrotor_run",
 }
 
 

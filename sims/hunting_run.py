@@ -16,10 +16,10 @@ import json
 from pathlib import Path
 
 import numpy as np
+from secmpc_casadi.problems.hunting import Layout, sample_waypoints
+from secmpc_casadi.sims.point_mass import HuntingOutcome, run_hunting
 
-from problems.hunting import Layout, sample_waypoints
 from secmpc_casadi.timing_mpc import TimingMPC, TimingMPCOptions
-from sims.point_mass import HuntingOutcome, run_hunting
 
 INTERVENTIONS = ("none", "default", "poisson")
 _SCRIPTED_TIMES_S = (1.5, 4.0)

@@ -17,27 +17,20 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-
-from problems import pick_place
-from sims.mujoco_scene import (
-    TIMESTEP_S,
-    BoxPoses,
-    PandaHandles,
-    RendersFront,
-    panda_spec,
-)
-from sims.pick_place_run import KinematicPickPlaceWorld
+from secmpc_casadi.problems import pick_place
+from secmpc_casadi.sims.mujoco_scene import TIMESTEP_S, BoxPoses, add_boxes, add_stage
+from secmpc_casadi.sims.panda import PandaHandles, add_motors, panda_spec
+from secmpc_casadi.sims.pick_place_world import KinematicPickPlaceWorld
+from secmpc_casadi.sims.rendering import RendersFront
 
 OPEN = 0.04
 
 
 def pick_place_model(scene, parameters: dict) -> mujoco.MjModel:
     """Panda with motors, the table, a free red box and a mocap green box."""
-    from sims.mujoco_scene import _add_motors, _add_stage, add_boxes
-
     spec = panda_spec()
-    _add_motors(spec)
-    _add_stage(spec)
+    add_motors(spec)
+    add_stage(spec)
     add_boxes(spec, scene, parameters, red_mass=0.1, red_friction=0.6)
     return spec.compile()
 
@@ -56,20 +49,18 @@ class MujocoPickPlaceWorld(BoxPoses, RendersFront, KinematicPickPlaceWorld):
         self.data.qpos[self.panda.arm_q] = pick_place.INITIAL_CONFIGURATION
         self.data.qpos[self.panda.finger_q] = OPEN
         mujoco.mj_forward(model, self.data)
-        self._q = self.data.qpos[self.panda.arm_q].copy()
+        self.q, self.qdot = self.panda.state(self.data)
 
-    def advance(self, time: float, path, duration: float):
-        data = self.data
-        steps = max(1, round(duration / TIMESTEP_S))
-        for step in range(steps):
+    def step(self, time: float, duration: float) -> None:
+        data, path = self.data, self._path
+        for step in range(max(1, round(duration / TIMESTEP_S))):
             t = time + step * TIMESTEP_S
             opening = self.scene.red_half if self._held is not None else OPEN
             self.panda.control(data, path, t, opening)
             mujoco.mj_step(self.model, data)
             if self._held is not None:
                 self._carry()
-        self._q = data.qpos[self.panda.arm_q].copy()
-        return self._q.copy(), data.qvel[self.panda.arm_v].copy()
+        self.q, self.qdot = self.panda.state(data)
 
     def _carry(self) -> None:
         """The grasp model: the box at its grasped pose relative to the hand."""

@@ -5,14 +5,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from secmpc_casadi.problems import point_sequence
+from secmpc_casadi.sims.harness import Clock, run_loop
+from secmpc_casadi.sims.perfect_tracking import PerfectTrackingWorld
 
-from problems import point_sequence
 from secmpc_casadi.cycle import CycleEvent, SecMPC, SecMPCOptions
 from secmpc_casadi.cycle_log import CycleLog
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.nlp import NlpResult, SolverStatus
-from sims.harness import PerfectTrackingWorld, run_loop
 
+IDEAL = Clock(realtime=False)
 PERIOD = 0.03
 TARGETS = point_sequence.DEFAULT_TARGETS
 
@@ -35,8 +37,10 @@ def _parameters(targets=TARGETS):
 
 def _run(mpc, intervention=None, duration=12.0, targets=TARGETS):
     mpc.reset()
-    world = PerfectTrackingWorld(_parameters(targets), intervention=intervention)
-    return run_loop(mpc, world, point_sequence.INITIAL_CONFIGURATION, duration, PERIOD)
+    world = PerfectTrackingWorld(
+        point_sequence.INITIAL_CONFIGURATION, _parameters(targets), intervention=intervention
+    )
+    return run_loop(mpc, world, duration, period=PERIOD, clock=IDEAL)
 
 
 def test_static_run_passes_every_phase_in_order(mpc):
@@ -86,7 +90,7 @@ def test_cutoff_keeps_the_timing_and_counts_down(mpc):
     cutoff = log.column("event_cutoff")
     assert cutoff.any()
     tau = log.column("tau_current")
-    epsilon = mpc.options.timing.cutoff_s
+    epsilon = mpc.options.cutoff_s
     for i in np.flatnonzero(cutoff)[:20]:
         assert tau[i] <= epsilon + 1e-9
         assert log.column("timing_status")[i] == "skipped"
@@ -100,13 +104,12 @@ def test_missed_waypoint_restarts_tau_at_tau_init(mpc):
     completes."""
     moved = {"done": False}
 
-    def jump(time, controller, parameters):
-        if not moved["done"] and controller.phase == 1 and controller.timing._solution is not None:
-            tau = controller.timing._solution.tau[0]
-            if 0 < tau < PERIOD:
+    def jump(time, report, parameters):
+        if not moved["done"] and report is not None and report.phase == 1:
+            if 0 < report.tau[0] < PERIOD:
                 parameters["targets"][1] += 0.05
                 moved["done"] = True
-                return {"time": time, "kind": "move_target"}
+                return {"kind": "move_target"}
         return None
 
     outcome = _run(mpc, jump)
@@ -118,7 +121,7 @@ def test_missed_waypoint_restarts_tau_at_tau_init(mpc):
     assert log.column("phase")[first] == 1
     assert log.column("waypoint_error")[first] == pytest.approx(0.05, abs=5e-3)
     # τ₁ restarted from τ_init and was re-optimized from there, far from the cutoff.
-    assert log.column("tau_current")[first] > 3 * mpc.options.timing.cutoff_s
+    assert log.column("tau_current")[first] > 3 * mpc.options.cutoff_s
     assert not log.column("event_cutoff")[first]
     assert outcome.success
 
@@ -128,11 +131,11 @@ def test_moved_corridor_backtracks_and_reinitiates(mpc):
     corridor, the cycle backtracks to phase 1 and passes the moved targets."""
     moved = {"done": False}
 
-    def shift(time, controller, parameters):
-        if not moved["done"] and controller.phase == 2:
+    def shift(time, report, parameters):
+        if not moved["done"] and report is not None and report.phase == 2:
             parameters["targets"][[1, 4]] += 0.5
             moved["done"] = True
-            return {"time": time, "kind": "move_corridor"}
+            return {"kind": "move_corridor"}
         return None
 
     outcome = _run(mpc, shift)
@@ -149,16 +152,18 @@ def test_backtracking_table_jumps_several_phases(problem):
     controller = SecMPC(problem, SecMPCOptions(backtracking={3: 1}))
     moved = {"done": False}
 
-    def shift(time, mpc, parameters):
-        if not moved["done"] and mpc.phase == 3:
+    def shift(time, report, parameters):
+        if not moved["done"] and report is not None and report.phase == 3:
             parameters["targets"][[4, 7]] += 0.5  # the phase-3 corridor moves
             moved["done"] = True
-            return {"time": time, "kind": "move_corridor"}
+            return {"kind": "move_corridor"}
         return None
 
     controller.reset()
-    world = PerfectTrackingWorld(_parameters(), intervention=shift)
-    outcome = run_loop(controller, world, point_sequence.INITIAL_CONFIGURATION, 15.0, PERIOD)
+    world = PerfectTrackingWorld(
+        point_sequence.INITIAL_CONFIGURATION, _parameters(), intervention=shift
+    )
+    outcome = run_loop(controller, world, 15.0, period=PERIOD, clock=IDEAL)
     log = outcome.log
     index = np.flatnonzero(log.column("event_backtracked"))[0]
     assert log.column("phase")[index] == 1
@@ -230,10 +235,10 @@ def test_filter_keeps_the_reference_within_radius(problem):
     controller = SecMPC(problem, SecMPCOptions(filter_radius=0.01))
     report = controller.step(0.0, np.zeros(3), np.zeros(3), _parameters())
     lagging = report.path.position(0.03) - np.array([0.05, 0.0, 0.0])  # tracking error 5 cm
-    start, _ = controller._filtered_start(0.03, lagging, np.zeros(3))
+    start, _ = controller.filtered_start(0.03, lagging, np.zeros(3))
     assert np.linalg.norm(start - lagging) == pytest.approx(0.01)
     close = report.path.position(0.03) + 0.001
-    start, _ = controller._filtered_start(0.03, close, np.zeros(3))
+    start, _ = controller.filtered_start(0.03, close, np.zeros(3))
     np.testing.assert_allclose(start, report.path.position(0.03))
 
 

@@ -1,7 +1,7 @@
 """Tests of secmpc_casadi.features.frames, .geometry and .sequence.
 
 Every feature is built as a :class:`casadi.Function` of ``(q, dofs, parameters)`` from
-the :class:`~secmpc_casadi.problem.Symbols` of a small problem and checked against
+the :class:`~secmpc_casadi.symbols.Symbols` of a small problem and checked against
 Pinocchio's numerics (``forwardKinematics`` + ``updateFramePlacements``) at seeded random
 configurations within the joint limits, and its CasADi Jacobian against central finite
 differences with respect to every input. The full phase functions of the example
@@ -20,14 +20,15 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+from secmpc_casadi.problems import pick_place, pushing
 
-from problems import pick_place, pushing
 from secmpc_casadi.constraints import ConstraintKind, Scope, equality
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.features import constancy, frames, geometry, joint_limits
 from secmpc_casadi.kinematics import Kinematics
-from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem, Symbols
+from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
 from secmpc_casadi.robots import example_robot_urdf
+from secmpc_casadi.symbols import Symbols
 
 SAMPLE_COUNT = 10
 VALUE_TOLERANCE = 1e-10
@@ -118,7 +119,14 @@ def feature_function(problem: SequenceProblem, feature: Callable[[Symbols], obje
     q = ca.SX.sym("q", problem.nq)
     dofs = ca.SX.sym("dofs", problem.ndof)
     parameters = ca.SX.sym("parameters", problem.nparam)
-    output = column(feature(Symbols(problem, q, dofs, parameters, where="test")))
+    symbols = Symbols(
+        problem.kinematics,
+        q,
+        problem.split_dofs(dofs),
+        problem.split_parameters(parameters),
+        where="test",
+    )
+    output = column(feature(symbols))
     return ca.Function(
         "feature", [q, dofs, parameters], [output], ["q", "dofs", "parameters"], ["value"]
     )

@@ -6,11 +6,12 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from secmpc_casadi.problems import pushing
+from secmpc_casadi.sims.panda import ARM_JOINTS, FINGER_JOINTS, panda_spec
+from secmpc_casadi.sims.pushing_mujoco import pushing_model
 
-from problems import pushing
 from secmpc_casadi.kinematics import Kinematics
 from secmpc_casadi.robots import example_robot_urdf
-from sims.mujoco_scene import ARM_JOINTS, FINGER_JOINTS, panda_spec, pushing_model
 
 FRAMES = (
     *(f"panda_link{i}" for i in range(8)),
@@ -68,8 +69,9 @@ def test_boxes_rest_on_the_table():
 
 @pytest.fixture(scope="module")
 def mpc():
+    from secmpc_casadi.sims.pushing_run import pushing_options
+
     from secmpc_casadi.cycle import SecMPC
-    from sims.pushing_run import pushing_options
 
     controller = SecMPC(pushing.build(), pushing_options(kinematic=False))
     controller.prepare()
@@ -77,7 +79,7 @@ def mpc():
 
 
 def test_physical_push_succeeds(mpc):
-    from sims.pushing_run import run_pushing
+    from secmpc_casadi.sims.pushing_run import run_pushing
 
     outcome, _, world = run_pushing(0, (), 12.0, kinematic=False, mpc=mpc)
     assert outcome.success, outcome.summary()
@@ -88,7 +90,7 @@ def test_physical_push_succeeds(mpc):
 
 
 def test_physical_push_recovers_from_a_moved_box(mpc):
-    from sims.pushing_run import run_pushing
+    from secmpc_casadi.sims.pushing_run import run_pushing
 
     outcome, _, _ = run_pushing(0, ("move_red_box",), 25.0, kinematic=False, mpc=mpc)
     assert [item["kind"] for item in outcome.interventions] == ["move_red_box"]

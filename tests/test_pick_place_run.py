@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from secmpc_casadi.problems import pick_place
+from secmpc_casadi.sims.pick_place_run import pick_place_options, run_pick_place
 
-from problems import pick_place
 from secmpc_casadi.cycle import SecMPC
-from sims.pick_place_run import pick_place_options, run_pick_place
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,7 @@ def test_stolen_box_is_picked_again(mpc):
 
 
 def test_physical_pick_and_place_with_a_stolen_box():
-    from sims.pick_place_run import pick_place_options as options
+    from secmpc_casadi.sims.pick_place_run import pick_place_options as options
 
     controller = SecMPC(pick_place.build(), options(kinematic=False))
     outcome, _, world = run_pick_place(0, ("steal_box",), 25.0, mpc=controller, kinematic=False)

@@ -14,8 +14,8 @@ import re
 import casadi as ca
 import numpy as np
 import pytest
+from secmpc_casadi.problems import pick_place, pushing
 
-from problems import pick_place, pushing
 from secmpc_casadi.constraints import (
     Constraint,
     ConstraintKind,
@@ -36,6 +36,7 @@ from secmpc_casadi.problem import (
     row_violations,
 )
 from secmpc_casadi.robots import example_robot_urdf
+from secmpc_casadi.symbols import Role
 
 TCP = "panda_hand_tcp"
 LOCKED_FINGERS = {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
@@ -645,7 +646,7 @@ def test_row_labels_match_the_function_rows(
 
 
 def label(constraint: str, equality: bool) -> RowLabel:
-    return RowLabel(2, "pre_push", "waypoint", constraint, equality, 1.0)
+    return RowLabel(2, "pre_push", Role.WAYPOINT, constraint, equality, 1.0)
 
 
 HANDCRAFTED_LABELS = (

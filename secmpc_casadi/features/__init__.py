@@ -4,7 +4,7 @@ One module per family: :mod:`.frames` (frame positions, axes, relative poses),
 :mod:`.geometry` (scalar products, alignment, planar directions), :mod:`.distances`
 (signed distances between primitive shapes, point-on-box-face contact) and
 :mod:`.sequence` (constancy between waypoints, joint limits). Features take the
-:class:`~secmpc_casadi.problem.Symbols` of a configuration, or plain CasADi vectors, and
+:class:`~secmpc_casadi.symbols.Symbols` of a configuration, or plain CasADi vectors, and
 return CasADi expressions that constraint factories combine.
 """
 

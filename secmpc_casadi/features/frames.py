@@ -1,20 +1,16 @@
 r"""Frame features: positions, axes and relative poses of kinematics frames.
 
-Each function takes the :class:`~secmpc_casadi.problem.Symbols` of one configuration
+Each function takes the :class:`~secmpc_casadi.symbols.Symbols` of one configuration
 and returns CasADi expressions, with :math:`{}^0p_f, {}^0R_f` the world position and
 rotation of frame :math:`f`.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import casadi as ca
 
 from secmpc_casadi.exceptions import InvalidInputError
-
-if TYPE_CHECKING:
-    from secmpc_casadi.problem import Symbols
+from secmpc_casadi.symbols import Symbols
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 

@@ -3,7 +3,6 @@ r"""Features that couple waypoints or bound the configuration: constancy, joint 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -11,9 +10,7 @@ import numpy.typing as npt
 
 from secmpc_casadi.constraints import Constraint, ConstraintKind, Scope
 from secmpc_casadi.exceptions import InvalidInputError
-
-if TYPE_CHECKING:
-    from secmpc_casadi.problem import Symbols
+from secmpc_casadi.symbols import Symbols
 
 
 def constancy(name: str, quantity: Callable[[Symbols], ca.SX], scale: float = 1.0) -> Constraint:

@@ -1,0 +1,242 @@
+"""The pushing scene's experimenter, task check and kinematic world.
+
+:class:`PushingExperimenter` holds the scripted interventions and the task check shared
+by both pushing worlds; :class:`KinematicPushingWorld` is the world of ``--kinematic``:
+a perfectly tracked robot and a quasi-static box with sticking contact. When the stick
+tip (a sphere) moves into the red box, the box translates along the tip's motion until
+the tip is clear (a tip at rest pushes it straight out); the green box stops it, and
+the box does not rotate in this model. The MuJoCo world is
+:class:`~secmpc_casadi.sims.pushing_mujoco.MujocoPushingWorld`.
+
+Interventions (``--interventions none|default|all`` or a comma-separated list):
+``move_red_box``, 0.4 s into the first push: the red box jumps 6 cm sideways (to the
+side where it stays 2 cm clear of the green box) and turns by 0.4 rad, so the push fails
+and the sequence must re-initiate;
+``move_green_box``, 3 s in: the target moves by 10 cm; ``obstacle``, 1 s in: a sphere of
+4 cm radius appears where the middle of the stick will be 0.6 s later, for 3 s.
+``push_arm``, 1.5 s in: the experimenter shoves the hand sideways with 40 N for 0.6 s (in
+``--kinematic`` mode: the state jumps by 0.1 rad on two joints). ``default`` is
+``move_red_box``; ``all`` is all four.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from secmpc_casadi.problems import pushing
+from secmpc_casadi.sims.world import Command, Measurement
+
+from secmpc_casadi.cycle_report import CycleReport
+from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.features import geometry
+
+INTERVENTIONS = ("move_red_box", "move_green_box", "obstacle", "push_arm")
+DEFAULT_INTERVENTIONS = ("move_red_box",)
+PUSH_PHASE = 4
+
+
+def box_distance(point: np.ndarray, box: np.ndarray, half: float) -> float:
+    """Signed distance of a point to a yawed cube (x, y, z, yaw) with half width ``half``."""
+    rotation = np.asarray(geometry.yaw_rotation(box[3]))
+    local = np.abs(rotation.T @ (point - box[:3])) - half
+    return float(np.linalg.norm(np.maximum(local, 0.0)) + min(local.max(), 0.0))
+
+
+def _square_corners(pose: np.ndarray, half: float) -> np.ndarray:
+    rotation = np.asarray(geometry.yaw_rotation(pose[3]))[:2, :2]
+    unit = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) * half
+    return pose[:2] + unit @ rotation.T
+
+
+def square_gap(a: np.ndarray, half_a: float, b: np.ndarray, half_b: float) -> float:
+    """Distance between two yawed squares (x, y, ·, yaw) in the plane [m]; when they
+    overlap, minus the smallest separating-axis penetration."""
+    corners = (_square_corners(a, half_a), _square_corners(b, half_b))
+    axes = []
+    for pose in (a, b):
+        rotation = np.asarray(geometry.yaw_rotation(pose[3]))[:2, :2]
+        axes.extend(rotation.T)
+    overlaps = []
+    for axis in axes:
+        pa, pb = corners[0] @ axis, corners[1] @ axis
+        overlaps.append(min(pa.max(), pb.max()) - max(pa.min(), pb.min()))
+    if min(overlaps) > 0:  # overlapping on every axis: they intersect
+        return -float(min(overlaps))
+    gap = np.inf
+    for points, other in ((corners[0], corners[1]), (corners[1], corners[0])):
+        for point in points:
+            for i in range(4):
+                start, end = other[i], other[(i + 1) % 4]
+                edge = end - start
+                t = np.clip((point - start) @ edge / (edge @ edge), 0.0, 1.0)
+                gap = min(gap, float(np.linalg.norm(point - start - t * edge)))
+    return gap
+
+
+class PushingExperimenter:
+    """The scripted interventions and the task check, shared by the pushing worlds.
+
+    A world subclass provides ``red``, ``green`` and ``obstacle`` as (x, y, z, yaw) /
+    (x, y, z, radius) arrays, readable and assignable, and :meth:`push_arm`.
+    """
+
+    def __init__(
+        self,
+        scene: pushing.PushingScene,
+        kinematics,
+        interventions: tuple[str, ...],
+        rng: np.random.Generator,
+    ) -> None:
+        self.scene = scene
+        self.kinematics = kinematics
+        self.pending = list(interventions)
+        self.rng = rng
+        self._obstacle_until: float | None = None
+        self._push_started: float | None = None
+
+    def parameters(self) -> dict:
+        """The true object poses (the sensors may add noise)."""
+        return {
+            "red_box": self.red.copy(),
+            "green_box": self.green.copy(),
+            "obstacle": self.obstacle.copy(),
+        }
+
+    def intervene(self, time: float, report: CycleReport | None) -> list[dict]:
+        applied = []
+        if report is None:
+            return applied
+        if report.phase == PUSH_PHASE and self._push_started is None:
+            self._push_started = time
+        if "move_red_box" in self.pending and self._push_started is not None:
+            if time - self._push_started >= 0.4:
+                self.pending.remove("move_red_box")
+                first = self.rng.choice([-1.0, 1.0])
+                direction = report.waypoint_dofs[-1][2]  # the push direction θ
+                sideways = np.array([-math.sin(direction), math.cos(direction)])
+                for sign in (first, -first):  # the side where it does not hit the green box
+                    moved = self.red.copy()
+                    moved[:2] += sign * 0.06 * sideways
+                    moved[3] += sign * 0.4
+                    gap = square_gap(moved, self.scene.red_half, self.green, self.scene.green_half)
+                    if gap >= 0.02:
+                        self.red = moved
+                        applied.append({"time": time, "kind": "move_red_box"})
+                        break
+        if "obstacle" in self.pending and time >= 1.0:
+            self.pending.remove("obstacle")
+            q = report.path.position(time + 0.6)
+            position, rotation = self.kinematics.frame_pose("panda_hand_tcp", q)
+            middle = position + rotation @ [0.0, 0.0, 0.5 * self.scene.stick_length]
+            self.obstacle = np.array([*middle, 0.04])
+            self._obstacle_until = time + 3.0
+            applied.append({"time": time, "kind": "obstacle", "position": middle.tolist()})
+        if self._obstacle_until is not None and time >= self._obstacle_until:
+            self.obstacle = pushing.NO_OBSTACLE.copy()
+            self._obstacle_until = None
+        if "push_arm" in self.pending and time >= 1.5:
+            self.pending.remove("push_arm")
+            self.push_arm(time)
+            applied.append({"time": time, "kind": "push_arm"})
+        if "move_green_box" in self.pending and time >= 3.0:
+            self.pending.remove("move_green_box")
+            angle = self.rng.uniform(-math.pi, math.pi)
+            candidate = self.green.copy()
+            candidate[:2] += 0.10 * np.array([math.cos(angle), math.sin(angle)])
+            if np.linalg.norm(candidate[:2] - self.red[:2]) > 0.15:
+                self.green = candidate
+                applied.append({"time": time, "kind": "move_green_box"})
+        return applied
+
+    def push_arm(self, time: float) -> None:
+        """The experimenter shoves the arm (world-specific)."""
+        raise NotImplementedError
+
+    def task_error(self) -> float:
+        """Gap between the red and the green cube on the table [m] (negative: overlap)."""
+        return square_gap(self.red, self.scene.red_half, self.green, self.scene.green_half)
+
+    def task_holds(self) -> bool:
+        return self.task_error() <= 0.01
+
+
+class KinematicPushingWorld(PushingExperimenter):
+    """Perfect tracking and a quasi-static red box (see the module docstring)."""
+
+    def __init__(
+        self,
+        scene: pushing.PushingScene,
+        parameters: dict,
+        kinematics,
+        interventions: tuple[str, ...],
+        rng: np.random.Generator,
+        substeps: int = 10,
+    ) -> None:
+        super().__init__(scene, kinematics, interventions, rng)
+        self.red = np.array(parameters["red_box"], dtype=float)
+        self.green = np.array(parameters["green_box"], dtype=float)
+        self.obstacle = np.array(parameters["obstacle"], dtype=float)
+        self.substeps = substeps
+        self.q = np.asarray(pushing.INITIAL_CONFIGURATION, dtype=float).copy()
+        self.qdot = np.zeros_like(self.q)
+        self._path = None
+        self._shove: np.ndarray | None = None  # pending push_arm displacement
+
+    def measure(self, time: float) -> Measurement:
+        return Measurement(self.q.copy(), self.qdot.copy(), self.parameters())
+
+    def apply(self, command: Command) -> None:
+        self._path = command.path
+
+    def render(self) -> np.ndarray:
+        raise InvalidInputError("the kinematic pushing world has no renderer (drop --kinematic)")
+
+    def push_arm(self, time: float) -> None:
+        """Kinematic stand-in for a shove: the next state is displaced by 0.1 rad on the
+        first two joints (the robot then tracks from there)."""
+        self._shove = np.array([0.1, -0.1, 0, 0, 0, 0, 0])
+
+    def step(self, time: float, duration: float) -> None:
+        path, end = self._path, time + duration
+        shove = self._shove
+        if shove is not None:
+            self._shove = None
+            self.q, self.qdot = path.position(end) + shove, path.velocity(end)
+            return
+        tip = self.kinematics.frame_position("stick_tip", path.position(time))
+        for i in range(1, self.substeps + 1):
+            q = path.position(time + duration * i / self.substeps)
+            previous, tip = tip, self.kinematics.frame_position("stick_tip", q)
+            self._push(tip, tip[:2] - previous[:2])
+        self.q, self.qdot = path.position(end), path.velocity(end)
+
+    def _penetration(self, red: np.ndarray, tip: np.ndarray) -> float:
+        """How deep the tip sphere is inside the red box (≤ 0: not touching) [m]."""
+        scene = self.scene
+        if tip[2] - scene.tip_radius > 2 * scene.red_half:
+            return 0.0
+        centre = np.array([*tip[:2], min(tip[2], scene.red_half)])
+        return scene.tip_radius - box_distance(centre, red, scene.red_half)
+
+    def _push(self, tip: np.ndarray, motion: np.ndarray) -> None:
+        """Sticking contact: the box moves along the tip's motion until it is clear."""
+        depth = self._penetration(self.red, tip)
+        if depth <= 0:
+            return
+        outward = self.red[:2] - tip[:2]  # from the tip towards the box centre
+        outward = outward / max(float(np.linalg.norm(outward)), 1e-12)
+        length = float(np.linalg.norm(motion))
+        # Sticking contact moves the box along the tip's motion, but only when the tip
+        # moves into the box; otherwise (tip at rest or retreating) push it straight out.
+        direction = motion / length if length > 1e-6 and motion @ outward > 0 else outward
+        low, high = 0.0, depth + length
+        for _ in range(30):  # bisection on the shift along the motion
+            middle = 0.5 * (low + high)
+            shifted = self.red.copy()
+            shifted[:2] += middle * direction
+            low, high = (middle, high) if self._penetration(shifted, tip) > 0 else (low, middle)
+        moved = self.red.copy()
+        moved[:2] += high * direction
+        if square_gap(moved, self.scene.red_half, self.green, self.scene.green_half) >= -1e-3:
+            self.red = moved

@@ -1,0 +1,144 @@
+"""The gates world of the quadrotor: the vehicle (kinematic or MuJoCo), the gate counter
+and the interventions.
+
+A gate counts as passed when the vehicle crosses its plane inside the opening and as a
+miss when it crosses outside (``gates_passed``, ``gate_misses`` in the JSON).
+
+Interventions (``--interventions none|default|all`` or a list): ``displace_gate``, 0.5 s
+into the approach of the second gate: that gate moves 30 cm sideways and turns 0.3 rad.
+``default`` and ``all`` are that one.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from secmpc_casadi.problems import quadrotor_gates
+from secmpc_casadi.sims.mujoco_scene import yaw_quaternion
+from secmpc_casadi.sims.quadrotor_scene import GeometricController, quadrotor_model
+from secmpc_casadi.sims.rendering import OffscreenCamera
+from secmpc_casadi.sims.world import Command, Measurement
+
+from secmpc_casadi.cycle_report import CycleReport
+from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.features import geometry
+
+INTERVENTIONS = ("displace_gate",)
+DEFAULT_INTERVENTIONS = ("displace_gate",)
+
+
+class GateCounter:
+    """Counts passages and misses of the gate planes along the flown path."""
+
+    def __init__(self, scene: quadrotor_gates.GatesScene) -> None:
+        self.scene = scene
+        self.passed = 0
+        self.missed = 0
+        self.lap_times: list[float] = []
+        self._previous: np.ndarray | None = None
+        self._last_crossing: dict[int, float] = {}  # gate → time of its last crossing
+
+    def update(self, position: np.ndarray, gates: np.ndarray, time: float) -> None:
+        if self._previous is not None:
+            for index, gate in enumerate(gates):
+                normal = np.asarray(geometry.yaw_rotation(gate[3]))
+                before = normal.T @ (self._previous - gate[:3])
+                after = normal.T @ (position - gate[:3])
+                recent = time - self._last_crossing.get(index, -np.inf) < 1.0
+                if before[0] < 0 <= after[0] and not recent:  # one count per passage
+                    self._last_crossing[index] = time
+                    inside = max(abs(after[1]), abs(after[2])) <= self.scene.opening_half
+                    near = np.linalg.norm(after[1:]) < 3 * self.scene.opening_half
+                    if inside:
+                        self.passed += 1
+                        if self.passed % len(gates) == 0:
+                            self.lap_times.append(time)
+                    elif near:
+                        self.missed += 1
+        self._previous = position.copy()
+
+
+class QuadrotorWorld:
+    """Gates, the interventions, and the vehicle (kinematic or MuJoCo)."""
+
+    def __init__(self, scene, parameters, interventions, rng, kinematic: bool) -> None:
+        self.scene = scene
+        self.gates = np.asarray(parameters["gates"], dtype=float).reshape(-1, 4)
+        self.pending = list(interventions)
+        self.rng = rng
+        self.kinematic = kinematic
+        self.counter = GateCounter(scene)
+        self._position = quadrotor_gates.INITIAL_CONFIGURATION.copy()
+        self._velocity = np.zeros(3)
+        self._approach_started: float | None = None
+        self._path = None
+        self._camera = None
+        if not kinematic:
+            self.model = quadrotor_model(self.scene, self.gates)
+            self.data = mujoco.MjData(self.model)
+            self.data.qpos[:3] = self._position
+            self.data.qpos[3:7] = [1, 0, 0, 0]
+            mujoco.mj_forward(self.model, self.data)
+            self.controller = GeometricController(self.model)
+
+    noise = 0.0  # std of measured gate positions [m] (yaw 10×)
+
+    def measure(self, time: float) -> Measurement:
+        gates = self.gates.copy()
+        if self.noise > 0:
+            gates += self.rng.normal(0.0, [self.noise] * 3 + [10 * self.noise], gates.shape)
+        return Measurement(self._position.copy(), self._velocity.copy(), {"gates": gates.ravel()})
+
+    def intervene(self, time: float, report: CycleReport | None) -> list[dict]:
+        if "displace_gate" not in self.pending or report is None or report.passed < 1:
+            return []
+        if self._approach_started is None:
+            self._approach_started = time
+        if time - self._approach_started < 0.5:
+            return []
+        self.pending.remove("displace_gate")
+        index = report.passed % len(self.gates)  # the gate being approached
+        rotation = np.asarray(geometry.yaw_rotation(self.gates[index, 3]))
+        self.gates[index, :3] += 0.3 * self.rng.choice([-1.0, 1.0]) * rotation[:, 1]
+        self.gates[index, 3] += 0.3
+        if not self.kinematic:
+            mocap = self.model.body(f"gate{index}").mocapid[0]
+            self.data.mocap_pos[mocap] = self.gates[index, :3]
+            self.data.mocap_quat[mocap] = yaw_quaternion(self.gates[index, 3])
+        return [{"time": time, "kind": "displace_gate", "gate": int(index)}]
+
+    def apply(self, command: Command) -> None:
+        self._path = command.path
+
+    def step(self, time: float, duration: float) -> None:
+        path = self._path
+        if self.kinematic:
+            for i in range(1, 11):
+                t = time + duration * i / 10
+                self.counter.update(path.position(t), self.gates, t)
+            end = time + duration
+            self._position, self._velocity = path.position(end), path.velocity(end)
+            return
+        data = self.data
+        for step in range(max(1, round(duration / self.model.opt.timestep))):
+            t = time + step * self.model.opt.timestep
+            data.ctrl[:] = self.controller.rotor_forces(
+                data, path.position(t), path.velocity(t), path.acceleration(t)
+            )
+            mujoco.mj_step(self.model, data)
+            self.counter.update(data.qpos[:3].copy(), self.gates, t)
+        self._position, self._velocity = data.qpos[:3].copy(), data.qvel[:3].copy()
+
+    def render(self) -> np.ndarray:
+        if self.kinematic:
+            raise InvalidInputError("the kinematic quadrotor has no renderer (drop --kinematic)")
+        if self._camera is None:
+            self._camera = OffscreenCamera(self.model)
+        return self._camera.render(self.data)
+
+    def task_error(self) -> float:
+        """Gates missed so far."""
+        return float(self.counter.missed)
+
+    def task_holds(self) -> bool:
+        return False  # never done: the run lasts its duration

@@ -1,0 +1,69 @@
+"""What ``secmpc run`` prints and writes: the one-screen summary, plot, log, video, JSON."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from secmpc_casadi.sims.harness import RunOutcome
+from secmpc_casadi.sims.rendering import save_video
+
+
+def write_outputs(
+    args, summary: dict, outcome: RunOutcome, task_error: str | None, video_every: int
+) -> None:
+    """Print the summary and write the plot, log, video and JSON the options asked for.
+
+    Args:
+        args: the parsed options (``plot``, ``log``, ``json``, ``video``).
+        summary: the run's JSON summary.
+        outcome: the run (its log and frames).
+        task_error: the log's extra column to plot as the task error, or ``None``.
+        video_every: cycles per video frame.
+    """
+    print_summary(summary)
+    if getattr(args, "video", None):
+        frame_s = video_every * summary.get("cycle_period_s", 0.03)
+        print(f"wrote {save_video(outcome.frames, args.video, frame_s)}")
+    if args.plot:
+        title = f"{summary['scenario']}, seed {summary['seed']}"
+        outcome.log.plot(args.plot, title=title, task_error=task_error)
+        print(f"wrote {args.plot}")
+    if args.log:
+        print(f"wrote {outcome.log.save(args.log)}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
+def print_summary(summary: dict) -> None:
+    """The one-screen summary of a ``secmpc run`` of a manipulation scenario."""
+    verdict = "SUCCESS" if summary["success"] else "FAILED"
+    done = summary["completion_time"]
+    print(
+        f"{summary['scenario']} (seed {summary['seed']}, "
+        f"{'kinematic' if summary['kinematic'] else 'MuJoCo'}):"
+        f" {verdict}" + (f" at {done:.2f} s" if done is not None else "")
+    )
+    print(
+        f"  progressions {summary['phase_progressions']}, backtracks {summary['backtracks']}, "
+        f"missed waypoints {summary['missed_waypoints']}, fallbacks {summary['fallbacks']}"
+    )
+    if "gates_passed" in summary:
+        print(f"  gates passed {summary['gates_passed']}, missed {summary['gate_misses']}")
+    for item in summary["interventions"]:
+        print(f"  intervention {item['kind']} at {item['time']:.2f} s")
+    cycle = summary["cycle_ms"]
+    print(
+        f"  cycle {cycle['median']:.2f} ms median, {cycle['p99']:.2f} p99, {cycle['max']:.1f} max"
+        f" over {summary['cycles']} cycles; final task error {summary['final_task_error']:.3g}"
+    )
+    if summary.get("realtime"):
+        print(
+            f"  honest clock: {summary['late_cycles']} late cycles, "
+            f"{summary['deadline_misses']} deadline misses"
+        )
+    for name, stats in summary["subproblem_ms"].items():
+        if stats["median"] is not None:
+            print(f"    {name:>10}: {stats['median']:.2f} ms median, {stats['p99']:.2f} p99")

@@ -1,0 +1,198 @@
+"""A scenario: a task, its controller options, its worlds and its interventions.
+
+Each scenario module (``pushing_run``, ``pick_place_run``, ``quadrotor_run``) defines
+one :class:`Scenario`; :func:`run_scenario` runs it for a seed, and the ``secmpc run``
+command (:func:`add_run_arguments`, :func:`run_from_arguments`) and the benchmarks read
+the same object.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from secmpc_casadi.sims.harness import Clock, RunOutcome, run_loop
+from secmpc_casadi.sims.reporting import write_outputs
+from secmpc_casadi.sims.world import World
+
+from secmpc_casadi.cycle import SecMPC
+from secmpc_casadi.exceptions import InvalidInputError
+
+VIDEO_EVERY = 2  # cycles per video frame (60 ms at the 30 ms period)
+
+
+@dataclass(frozen=True)
+class WorldRequest:
+    """What a scenario's world factory is asked for.
+
+    Attributes:
+        parameters: the initial scene, sampled by the task from the seed.
+        interventions: the interventions to script.
+        rng: the run's seeded generator (interventions and sensor noise).
+        kinematic: perfect tracking instead of MuJoCo physics.
+        noise: standard deviation of measured object positions [m].
+        controller: the controller the world will be run against (its problem's
+            kinematics, for interventions placed along the robot).
+    """
+
+    parameters: dict
+    interventions: tuple[str, ...]
+    rng: np.random.Generator
+    kinematic: bool
+    noise: float
+    controller: SecMPC
+
+
+def default_summary(outcome: RunOutcome, world: World) -> dict:
+    """The run summary of a task that ends: :meth:`RunOutcome.summary`."""
+    return outcome.summary()
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A registered run of a task.
+
+    Attributes:
+        name: the name on the command line.
+        description: what happens, shown by ``secmpc run NAME --help``.
+        interventions: every intervention the worlds can script.
+        default_interventions: the ``default`` set.
+        duration_s: default time limit [s].
+        controller: ``kinematic -> SecMPC`` (not yet prepared).
+        world: ``WorldRequest -> World``.
+        sample_parameters: ``rng -> parameters`` of the initial scene.
+        summarize: ``(outcome, world) -> dict``, the JSON summary of a run.
+        kinematic_help: what ``--kinematic`` means for this scenario.
+        plots_task_error: the plot shows the world's task error (a gap, a distance).
+    """
+
+    name: str
+    description: str
+    interventions: tuple[str, ...]
+    default_interventions: tuple[str, ...]
+    duration_s: float
+    controller: Callable[[bool], SecMPC]
+    world: Callable[[WorldRequest], World]
+    sample_parameters: Callable[[np.random.Generator], dict]
+    summarize: Callable[[RunOutcome, World], dict] = field(default=default_summary)
+    kinematic_help: str = "perfect tracking instead of MuJoCo physics"
+    plots_task_error: bool = True
+
+    def parse_interventions(self, value: str) -> tuple[str, ...]:
+        """``none``, ``default``, ``all`` or a comma-separated list of intervention
+        names; raises :class:`InvalidInputError` naming unknown ones."""
+        return parse_interventions(value, self.interventions, self.default_interventions)
+
+
+def parse_interventions(
+    value: str, available: tuple[str, ...], default: tuple[str, ...]
+) -> tuple[str, ...]:
+    """``none``, ``default``, ``all`` or a comma-separated list of names from
+    ``available``; raises :class:`InvalidInputError` naming unknown ones."""
+    if value == "none":
+        return ()
+    if value == "default":
+        return default
+    if value == "all":
+        return available
+    names = tuple(name.strip() for name in value.split(",") if name.strip())
+    unknown = [name for name in names if name not in available]
+    if unknown:
+        raise InvalidInputError(
+            f"unknown interventions {unknown}; choose none, default, all or from "
+            f"{', '.join(available)}"
+        )
+    return names
+
+
+def run_scenario(
+    scenario: Scenario,
+    seed: int = 0,
+    interventions: tuple[str, ...] | None = None,
+    duration: float | None = None,
+    kinematic: bool = False,
+    mpc: SecMPC | None = None,
+    *,
+    clock: Clock | None = None,
+    noise: float = 0.0,
+    verbose: bool = False,
+    video_every: int = 0,
+) -> tuple[RunOutcome, SecMPC, World]:
+    """One run of ``scenario``; returns the outcome, the controller (reuse it: its
+    solvers are built) and the world. ``clock`` defaults to the ideal clock."""
+    if mpc is None:
+        mpc = scenario.controller(kinematic)
+        mpc.prepare()
+    mpc.reset()
+    rng = np.random.default_rng(seed)
+    parameters = scenario.sample_parameters(rng)
+    chosen = scenario.default_interventions if interventions is None else tuple(interventions)
+    world = scenario.world(WorldRequest(parameters, chosen, rng, kinematic, noise, mpc))
+    outcome = run_loop(
+        mpc,
+        world,
+        scenario.duration_s if duration is None else duration,
+        clock=clock or Clock(realtime=False),
+        verbose=verbose,
+        video_every=video_every,
+    )
+    return outcome, mpc, world
+
+
+# -- secmpc run SCENARIO ----------------------------------------------------------------
+def add_run_arguments(parser: argparse.ArgumentParser, scenario: Scenario) -> None:
+    """The options of ``secmpc run`` for a scenario."""
+    parser.add_argument("--seed", type=int, default=0, help="scene and intervention seed")
+    parser.add_argument(
+        "--interventions",
+        default="default",
+        help="none, default, all, or a comma-separated list of: "
+        + ", ".join(scenario.interventions),
+    )
+    parser.add_argument(
+        "--duration", type=float, default=scenario.duration_s, help="time limit [s]"
+    )
+    parser.add_argument("--kinematic", action="store_true", help=scenario.kinematic_help)
+    parser.add_argument("--plot", metavar="OUT.png", help="plot phase, τ, task error, compute")
+    parser.add_argument("--log", metavar="OUT.npz", help="write the per-cycle log")
+    parser.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")
+    parser.add_argument("--verbose", action="store_true", help="print every cycle")
+    parser.add_argument(
+        "--video", metavar="OUT.gif", help="render a video, .gif or .mp4 (MuJoCo mode)"
+    )
+    parser.add_argument(
+        "--latency",
+        action="store_true",
+        help="delay each cycle's path by its measured compute time",
+    )
+    parser.add_argument(
+        "--noise", type=float, default=0.0, help="std of measured object positions [m]"
+    )
+
+
+def run_from_arguments(scenario: Scenario, args: argparse.Namespace) -> dict:
+    """``secmpc run NAME``: run, print a one-screen summary, write what was asked for."""
+    if args.kinematic and args.video:
+        raise InvalidInputError("--video needs the MuJoCo simulation (drop --kinematic)")
+    outcome, _, world = run_scenario(
+        scenario,
+        args.seed,
+        scenario.parse_interventions(args.interventions),
+        args.duration,
+        args.kinematic,
+        clock=Clock(realtime=args.latency),
+        noise=args.noise,
+        verbose=args.verbose,
+        video_every=VIDEO_EVERY if args.video else 0,
+    )
+    summary = {
+        "scenario": scenario.name,
+        "seed": args.seed,
+        "kinematic": args.kinematic,
+        **scenario.summarize(outcome, world),
+    }
+    task_error = "task_error" if scenario.plots_task_error else None
+    write_outputs(args, summary, outcome, task_error, VIDEO_EVERY)
+    return summary
