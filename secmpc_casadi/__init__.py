@@ -1,3 +1,105 @@
-"""secmpc-casadi: Sequence-of-Constraints MPC with CasADi-generated solvers."""
+"""secmpc-casadi: Sequence-of-Constraints MPC with CasADi-generated solvers.
+
+The public names live here, so that a task file and a control loop need one import::
+
+    import secmpc_casadi as sm
+
+    problem = sm.SequenceProblem("reach", sm.Kinematics.from_urdf(sm.example_robot_urdf("ur5")),
+                                 phases=[sm.Phase("touch", [sm.equality("at", lambda s: ...)])])
+    mpc = sm.SecMPC(problem)
+
+The scenarios, tasks and benchmarks of the paper are the subpackages
+:mod:`secmpc_casadi.problems`, :mod:`secmpc_casadi.sims` and
+:mod:`secmpc_casadi.benchmarks`; the core never imports them.
+"""
+
+from secmpc_casadi.collision import CollisionModel, Sphere
+from secmpc_casadi.constraints import Constraint, ConstraintKind, Scope, equality, inequality
+from secmpc_casadi.cycle import SecMPC, SecMPCOptions
+from secmpc_casadi.cycle_log import CycleLog
+from secmpc_casadi.cycle_report import CycleEvent, CycleReport, CycleStatus, SubProblemReport
+from secmpc_casadi.exceptions import (
+    CodegenError,
+    InvalidFrameError,
+    InvalidInputError,
+    InvalidOptionError,
+    SecMPCError,
+    UnsupportedJointError,
+)
+from secmpc_casadi.features import constancy, distances, frames, geometry, joint_limits
+from secmpc_casadi.kinematics import Kinematics, RootJoint
+from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.phase_sequence import PhaseSequence, Transition
+from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+from secmpc_casadi.robots import available_robots, example_robot_urdf
+from secmpc_casadi.short_path import ShortPathOptions, ShortPathResult, ShortPathSolver
+from secmpc_casadi.splines import CubicSpline
+from secmpc_casadi.symbols import Role, Symbols
+from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult
+from secmpc_casadi.timing_mpc import TimingEvent, TimingMPC, TimingMPCOptions, TimingMPCReport
+from secmpc_casadi.timing_plan import BacktrackTiming, CutoffReference, TimingPlan
+from secmpc_casadi.waypoints import WaypointsOptions, WaypointsResult, WaypointsSolver
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "BacktrackTiming",
+    "CodegenError",
+    "CollisionModel",
+    "Constraint",
+    "ConstraintKind",
+    "CubicSpline",
+    "CutoffReference",
+    "CycleEvent",
+    "CycleLog",
+    "CycleReport",
+    "CycleStatus",
+    "InvalidFrameError",
+    "InvalidInputError",
+    "InvalidOptionError",
+    "Kinematics",
+    "ManipulationDof",
+    "NlpSolverOptions",
+    "Parameter",
+    "Phase",
+    "PhaseSequence",
+    "Role",
+    "RootJoint",
+    "Scope",
+    "SecMPC",
+    "SecMPCError",
+    "SecMPCOptions",
+    "SequenceProblem",
+    "ShortPathOptions",
+    "ShortPathResult",
+    "ShortPathSolver",
+    "SolverBackend",
+    "SolverStatus",
+    "Sphere",
+    "SubProblemReport",
+    "Symbols",
+    "TimingEvent",
+    "TimingMPC",
+    "TimingMPCOptions",
+    "TimingMPCReport",
+    "TimingOptions",
+    "TimingPlan",
+    "TimingProblem",
+    "TimingResult",
+    "Transition",
+    "UnsupportedJointError",
+    "WaypointsOptions",
+    "WaypointsResult",
+    "WaypointsSolver",
+    "__version__",
+    "available_robots",
+    "constancy",
+    "distances",
+    "equality",
+    "example_robot_urdf",
+    "frames",
+    "geometry",
+    "inequality",
+    "joint_limits",
+]

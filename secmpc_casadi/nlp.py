@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from secmpc_casadi import codegen
+import secmpc_casadi.codegen as codegen
 from secmpc_casadi.exceptions import CodegenError
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 
