@@ -16,9 +16,9 @@ import argparse
 import dataclasses
 
 import numpy as np
+
 from secmpc_casadi.problems.hunting import Layout, sample_waypoints
 from secmpc_casadi.sims.point_mass import run_hunting
-
 from secmpc_casadi.timing_mpc import TimingMPC, TimingMPCOptions
 
 DESCRIPTION = "full-sequence timing MPC vs 1-waypoint approaches through 5 perturbed waypoints"

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+
 from secmpc_casadi.sims import pick_place_run, pushing_run, quadrotor_run
 from secmpc_casadi.sims.harness import distribution
 from secmpc_casadi.sims.scenario import run_scenario

@@ -26,4 +26,5 @@ print(f"largest distance of ξ*(t_k) from x_k: {error:.1e}")
 assert error < 1e-9 and np.allclose(spline.velocity(arrival[-1]), 0.0)
 
 again = problem.solve(np.zeros(2), np.zeros(2), waypoints, warm_start=result)
-print(f"warm re-solve: {again.iterations} iterations, same tau: {np.allclose(again.tau, result.tau)}")
+same = np.allclose(again.tau, result.tau)
+print(f"warm re-solve: {again.iterations} iterations, same tau: {same}")

@@ -31,12 +31,12 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from secmpc_casadi.problems.panda import FINGERS_OPEN, PANDA_HOME, TCP, panda_kinematics
 
 from secmpc_casadi.constraints import Scope, equality, inequality
 from secmpc_casadi.features import constancy, frames, geometry
 from secmpc_casadi.kinematics import Kinematics
 from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+from secmpc_casadi.problems.panda import FINGERS_OPEN, PANDA_HOME, TCP, panda_kinematics
 
 INITIAL_CONFIGURATION = PANDA_HOME
 

@@ -37,13 +37,13 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from secmpc_casadi.problems.panda import FINGERS_ON_STICK, PANDA_HOME, panda_kinematics
 
 from secmpc_casadi.collision import CollisionModel
 from secmpc_casadi.constraints import Scope, equality, inequality
 from secmpc_casadi.features import distances, frames, geometry
 from secmpc_casadi.kinematics import Kinematics
 from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+from secmpc_casadi.problems.panda import FINGERS_ON_STICK, PANDA_HOME, panda_kinematics
 from secmpc_casadi.robots import example_robot_urdf
 
 INITIAL_CONFIGURATION = PANDA_HOME

@@ -16,12 +16,12 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from secmpc_casadi.sims.world import Command, World
 
 from secmpc_casadi.cycle import CycleReport, SecMPC
 from secmpc_casadi.cycle_log import CycleLog
 from secmpc_casadi.cycle_report import FALLBACK_EVENTS, CycleEvent
 from secmpc_casadi.exceptions import InvalidOptionError
+from secmpc_casadi.sims.world import Command, World
 
 HOLD_FOR_S = 1.0  # the task must hold this long to count as success [s]
 

@@ -16,9 +16,9 @@ import json
 from pathlib import Path
 
 import numpy as np
+
 from secmpc_casadi.problems.hunting import Layout, sample_waypoints
 from secmpc_casadi.sims.point_mass import HuntingOutcome, run_hunting
-
 from secmpc_casadi.timing_mpc import TimingMPC, TimingMPCOptions
 
 INTERVENTIONS = ("none", "default", "poisson")

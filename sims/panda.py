@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+
 from secmpc_casadi.sims.mujoco_scene import TIMESTEP_S, urdf_for_mujoco
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))

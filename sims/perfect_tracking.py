@@ -21,10 +21,10 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 import numpy.typing as npt
-from secmpc_casadi.sims.world import Command, Measurement
 
 from secmpc_casadi.cycle_report import CycleReport
 from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.sims.world import Command, Measurement
 
 Intervention = Callable[[float, CycleReport | None, dict], dict | None]
 TaskError = Callable[[Mapping[str, np.ndarray], np.ndarray], float]

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+
 from secmpc_casadi.problems import pick_place
 from secmpc_casadi.sims.mujoco_scene import TIMESTEP_S, BoxPoses, add_boxes, add_stage
 from secmpc_casadi.sims.panda import PandaHandles, add_motors, panda_spec

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 
+from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 from secmpc_casadi.problems import pick_place
 from secmpc_casadi.sims import pick_place_world
 from secmpc_casadi.sims.pick_place_mujoco import MujocoPickPlaceWorld
@@ -24,8 +25,6 @@ from secmpc_casadi.sims.scenario import (
     run_from_arguments,
     run_scenario,
 )
-
-from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 
 
 def pick_place_options(kinematic: bool = True) -> SecMPCOptions:

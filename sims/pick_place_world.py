@@ -22,13 +22,13 @@ import math
 
 import mujoco
 import numpy as np
+
+from secmpc_casadi.cycle_report import CycleReport
 from secmpc_casadi.problems import pick_place
 from secmpc_casadi.sims.mujoco_scene import add_stage, yaw_quaternion
 from secmpc_casadi.sims.panda import ARM_JOINTS, FINGER_JOINTS, panda_spec
 from secmpc_casadi.sims.rendering import OffscreenCamera
 from secmpc_casadi.sims.world import Command, Measurement
-
-from secmpc_casadi.cycle_report import CycleReport
 
 INTERVENTIONS = ("steal_box", "move_green_box")
 DEFAULT_INTERVENTIONS = ("steal_box",)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+
 from secmpc_casadi.problems import pushing
 from secmpc_casadi.sims.mujoco_scene import COLLIDE, TIMESTEP_S, BoxPoses, add_boxes, add_stage
 from secmpc_casadi.sims.panda import PandaHandles, add_motors, panda_spec

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 
+from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 from secmpc_casadi.problems import pushing
 from secmpc_casadi.sims import pushing_world
 from secmpc_casadi.sims.pushing_mujoco import MujocoPushingWorld
@@ -25,8 +26,6 @@ from secmpc_casadi.sims.scenario import (
     run_from_arguments,
     run_scenario,
 )
-
-from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 
 
 def pushing_options(kinematic: bool) -> SecMPCOptions:

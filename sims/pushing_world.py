@@ -24,12 +24,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from secmpc_casadi.problems import pushing
-from secmpc_casadi.sims.world import Command, Measurement
 
 from secmpc_casadi.cycle_report import CycleReport
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.features import geometry
+from secmpc_casadi.problems import pushing
+from secmpc_casadi.sims.world import Command, Measurement
 
 INTERVENTIONS = ("move_red_box", "move_green_box", "obstacle", "push_arm")
 DEFAULT_INTERVENTIONS = ("move_red_box",)

@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import argparse
 
+from secmpc_casadi.cycle import SecMPC, SecMPCOptions
+from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problems import quadrotor_gates
+from secmpc_casadi.short_path import ShortPathOptions
 from secmpc_casadi.sims import quadrotor_world
 from secmpc_casadi.sims.harness import RunOutcome
 from secmpc_casadi.sims.quadrotor_world import (
@@ -27,10 +30,6 @@ from secmpc_casadi.sims.scenario import (
     run_from_arguments,
     run_scenario,
 )
-
-from secmpc_casadi.cycle import SecMPC, SecMPCOptions
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
-from secmpc_casadi.short_path import ShortPathOptions
 from secmpc_casadi.timing import TimingOptions
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+
 from secmpc_casadi.problems.quadrotor_gates import gate_bars
 from secmpc_casadi.sims.mujoco_scene import TIMESTEP_S, urdf_for_mujoco, yaw_quaternion
 

@@ -13,15 +13,15 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+
+from secmpc_casadi.cycle_report import CycleReport
+from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.features import geometry
 from secmpc_casadi.problems import quadrotor_gates
 from secmpc_casadi.sims.mujoco_scene import yaw_quaternion
 from secmpc_casadi.sims.quadrotor_scene import GeometricController, quadrotor_model
 from secmpc_casadi.sims.rendering import OffscreenCamera
 from secmpc_casadi.sims.world import Command, Measurement
-
-from secmpc_casadi.cycle_report import CycleReport
-from secmpc_casadi.exceptions import InvalidInputError
-from secmpc_casadi.features import geometry
 
 INTERVENTIONS = ("displace_gate",)
 DEFAULT_INTERVENTIONS = ("displace_gate",)

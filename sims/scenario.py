@@ -13,12 +13,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from secmpc_casadi.sims.harness import Clock, RunOutcome, run_loop
-from secmpc_casadi.sims.reporting import write_outputs
-from secmpc_casadi.sims.world import World
 
 from secmpc_casadi.cycle import SecMPC
 from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.sims.harness import Clock, RunOutcome, run_loop
+from secmpc_casadi.sims.reporting import write_outputs
+from secmpc_casadi.sims.world import World
 
 VIDEO_EVERY = 2  # cycles per video frame (60 ms at the 30 ms period)
 

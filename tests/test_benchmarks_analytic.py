@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 import pytest
-from secmpc_casadi.benchmarks import regulator, timing_2d
 
+from secmpc_casadi.benchmarks import regulator, timing_2d
 from secmpc_casadi.timing import TimingOptions, TimingProblem
 
 

@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from secmpc_casadi.problems import point_sequence
-from secmpc_casadi.sims.harness import Clock, run_loop
-from secmpc_casadi.sims.perfect_tracking import PerfectTrackingWorld
 
 from secmpc_casadi.cycle import CycleEvent, SecMPC, SecMPCOptions
 from secmpc_casadi.cycle_log import CycleLog
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.nlp import NlpResult, SolverStatus
+from secmpc_casadi.problems import point_sequence
+from secmpc_casadi.sims.harness import Clock, run_loop
+from secmpc_casadi.sims.perfect_tracking import PerfectTrackingWorld
 
 IDEAL = Clock(realtime=False)
 PERIOD = 0.03

@@ -20,13 +20,13 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
-from secmpc_casadi.problems import pick_place, pushing
 
 from secmpc_casadi.constraints import ConstraintKind, Scope, equality
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.features import constancy, frames, geometry, joint_limits
 from secmpc_casadi.kinematics import Kinematics
 from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+from secmpc_casadi.problems import pick_place, pushing
 from secmpc_casadi.robots import example_robot_urdf
 from secmpc_casadi.symbols import Symbols
 

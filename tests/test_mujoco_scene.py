@@ -6,12 +6,12 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from secmpc_casadi.problems import pushing
-from secmpc_casadi.sims.panda import ARM_JOINTS, FINGER_JOINTS, panda_spec
-from secmpc_casadi.sims.pushing_mujoco import pushing_model
 
 from secmpc_casadi.kinematics import Kinematics
+from secmpc_casadi.problems import pushing
 from secmpc_casadi.robots import example_robot_urdf
+from secmpc_casadi.sims.panda import ARM_JOINTS, FINGER_JOINTS, panda_spec
+from secmpc_casadi.sims.pushing_mujoco import pushing_model
 
 FRAMES = (
     *(f"panda_link{i}" for i in range(8)),
@@ -69,9 +69,8 @@ def test_boxes_rest_on_the_table():
 
 @pytest.fixture(scope="module")
 def mpc():
-    from secmpc_casadi.sims.pushing_run import pushing_options
-
     from secmpc_casadi.cycle import SecMPC
+    from secmpc_casadi.sims.pushing_run import pushing_options
 
     controller = SecMPC(pushing.build(), pushing_options(kinematic=False))
     controller.prepare()

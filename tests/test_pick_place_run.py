@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from secmpc_casadi.problems import pick_place
-from secmpc_casadi.sims.pick_place_run import pick_place_options, run_pick_place
 
 from secmpc_casadi.cycle import SecMPC
+from secmpc_casadi.problems import pick_place
+from secmpc_casadi.sims.pick_place_run import pick_place_options, run_pick_place
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,6 @@ import re
 import casadi as ca
 import numpy as np
 import pytest
-from secmpc_casadi.problems import pick_place, pushing
 
 from secmpc_casadi.constraints import (
     Constraint,
@@ -35,6 +34,7 @@ from secmpc_casadi.problem import (
     SequenceProblem,
     row_violations,
 )
+from secmpc_casadi.problems import pick_place, pushing
 from secmpc_casadi.robots import example_robot_urdf
 from secmpc_casadi.symbols import Role
 

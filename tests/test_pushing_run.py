@@ -7,11 +7,11 @@ import json
 
 import numpy as np
 import pytest
-from secmpc_casadi.problems import pushing
-from secmpc_casadi.sims.pushing_run import run_pushing
 
 from secmpc_casadi import cli
 from secmpc_casadi.cycle import SecMPC
+from secmpc_casadi.problems import pushing
+from secmpc_casadi.sims.pushing_run import run_pushing
 
 
 @pytest.fixture(scope="module")

@@ -6,11 +6,11 @@ from __future__ import annotations
 import json
 
 import pytest
-from secmpc_casadi.problems import quadrotor_gates
-from secmpc_casadi.sims.quadrotor_run import flight_summary, gates_options, run_gates
 
 from secmpc_casadi import cli
 from secmpc_casadi.cycle import SecMPC
+from secmpc_casadi.problems import quadrotor_gates
+from secmpc_casadi.sims.quadrotor_run import flight_summary, gates_options, run_gates
 
 
 @pytest.fixture(scope="module")

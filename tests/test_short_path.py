@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from secmpc_casadi.problems import point_sequence
 
 from secmpc_casadi.exceptions import InvalidOptionError
+from secmpc_casadi.problems import point_sequence
 from secmpc_casadi.short_path import ShortPathOptions, ShortPathSolver
 from secmpc_casadi.splines import CubicSpline
 

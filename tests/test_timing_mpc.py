@@ -2,10 +2,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-from secmpc_casadi.sims.point_mass import run_hunting
 
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.sims.point_mass import run_hunting
 from secmpc_casadi.timing_mpc import TimingEvent, TimingMPC, TimingMPCOptions
 
 WAYPOINTS = np.array([[1.0, 0.0], [1.0, 1.0], [0.0, 1.5]])

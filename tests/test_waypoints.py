@@ -6,14 +6,14 @@ import json
 
 import numpy as np
 import pytest
-from secmpc_casadi.problems import pick_place, pushing
-from secmpc_casadi.sims.pushing_world import square_gap
 
 from secmpc_casadi import cli
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.features import geometry
 from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.problems import pick_place, pushing
+from secmpc_casadi.sims.pushing_world import square_gap
 from secmpc_casadi.waypoints import WaypointsOptions, WaypointsSolver
 
 SEEDS = (0, 1, 2, 3)
