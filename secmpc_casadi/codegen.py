@@ -26,8 +26,9 @@ import numpy as np
 
 from secmpc_casadi.exceptions import CodegenError
 
-#: Memory slots of a generated function; >1 lets casadi.external and our ctypes
-#: caller check out their own working memory from one loaded library.
+#: Memory slots of a generated function in one loaded library: each solver instance
+#: checks out its own (so instances can run in parallel threads); once they are all
+#: taken, a private copy of the library is loaded for the next instance.
 MAX_NUM_THREADS = 8
 COMPILE_FLAGS = ("-O2", "-shared", "-fPIC", f"-DCASADI_MAX_NUM_THREADS={MAX_NUM_THREADS}")
 
@@ -52,16 +53,11 @@ def compiler() -> str:
 
 
 def generate_source(function: ca.Function) -> str:
-    """C source of ``function`` (and everything it calls), as one string."""
-    with tempfile.TemporaryDirectory() as folder:
-        file_name = f"{function.name()}.c"
-        cwd = os.getcwd()
-        try:
-            os.chdir(folder)
-            function.generate(file_name, {"with_header": False})
-        finally:
-            os.chdir(cwd)
-        return (Path(folder) / file_name).read_text()
+    """C source of ``function`` (and everything it calls), as one string (nothing is
+    written to disk, and the working directory is left alone)."""
+    generator = ca.CodeGenerator(function.name(), {"with_header": False})
+    generator.add(function)
+    return generator.dump()
 
 
 def compile_source(source: str, name: str) -> Path:
@@ -97,10 +93,10 @@ class CompiledFunction:
 
     Calling a generated library through ``casadi.external`` costs about 0.1 ms of
     Python-side conversion per call, as much as a warm timing solve itself. This
-    class checks out its own working memory in the library and writes inputs into
-    persistent numpy buffers, so a call costs a few microseconds of overhead. The
-    same library is also loaded as ``casadi.external`` in :attr:`external`, for use
-    inside other CasADi expressions.
+    class checks out its own working memory slot in the library and writes inputs into
+    persistent numpy buffers, so a call costs a few microseconds of overhead. When every
+    slot of the library is taken (:data:`MAX_NUM_THREADS` instances), the instance loads
+    a private copy of the library, so the number of instances is unlimited.
 
     Args:
         library: path of the shared library.
@@ -110,8 +106,15 @@ class CompiledFunction:
     def __init__(self, library: Path, function: ca.Function):
         self.name = function.name()
         self.library_path = Path(library)
+        self._private_copy: Path | None = None
         self._lib = ctypes.CDLL(str(library))
-        self.external = ca.external(self.name, str(library))
+        self._memory = self._checkout()
+        if self._memory < 0:  # every slot taken: a private copy has slots of its own
+            self._private_copy = _private_copy(self.library_path)
+            self._lib = ctypes.CDLL(str(self._private_copy))
+            self._memory = self._checkout()
+            if self._memory < 0:
+                raise CodegenError(f"no free memory slot in {self._private_copy}")
         entry = getattr(self._lib, self.name)
         entry.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
         entry.restype = ctypes.c_int
@@ -122,13 +125,7 @@ class CompiledFunction:
         if work(*(ctypes.addressof(s) for s in sizes)) != 0:
             raise CodegenError(f"{self.name}_work failed in {library}")
         n_arg, n_res, n_iw, n_w = (s.value for s in sizes)
-        getattr(self._lib, f"{self.name}_incref")()
-        checkout = getattr(self._lib, f"{self.name}_checkout")
-        self._memory = checkout()
-        if self._memory < 0:
-            raise CodegenError(f"no free memory slot in {library} (max {MAX_NUM_THREADS})")
         self._release = getattr(self._lib, f"{self.name}_release")
-        self._decref = getattr(self._lib, f"{self.name}_decref")
         self._iw = np.zeros(max(n_iw, 1), dtype=np.int64)
         self._w = np.zeros(max(n_w, 1), dtype=np.float64)
         self.input_names = function.name_in()
@@ -141,6 +138,18 @@ class CompiledFunction:
         self._res = result_array(*(r.ctypes.data if r.size else None for r in self.outputs))
         self._arg_address = ctypes.addressof(self._arg)
         self._res_address = ctypes.addressof(self._res)
+
+    def _checkout(self) -> int:
+        # The reference taken here is never given back: when the generated code's count
+        # drops to zero it resets its slot counter but not its stack of released slots,
+        # and a later instance would then share a slot with another one.
+        getattr(self._lib, f"{self.name}_incref")()
+        return getattr(self._lib, f"{self.name}_checkout")()
+
+    @property
+    def memory(self) -> int:
+        """The memory slot this instance checked out."""
+        return self._memory
 
     def __call__(self) -> int:
         """Evaluate on the current :attr:`inputs`, writing :attr:`outputs`; returns the C status."""
@@ -158,7 +167,16 @@ class CompiledFunction:
 
     def __del__(self) -> None:
         try:
-            self._release(self._memory)
-            self._decref()
+            self._release(self._memory)  # the slot is free for the next instance
         except Exception:  # interpreter shutdown: the library may be gone already
             pass
+        if self._private_copy is not None:
+            self._private_copy.unlink(missing_ok=True)
+
+
+def _private_copy(library: Path) -> Path:
+    """A copy of ``library`` under a name of its own, which ``dlopen`` loads anew."""
+    handle, name = tempfile.mkstemp(prefix=library.stem + "_", suffix=".so", dir=library.parent)
+    os.close(handle)
+    shutil.copyfile(library, name)
+    return Path(name)

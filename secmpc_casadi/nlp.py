@@ -6,16 +6,16 @@
 behind one ``solve`` call returning an :class:`NlpResult` with status, iterations and
 the in-process solve time. Every sub-problem (timing, waypoints, short path) uses it.
 
-The generated SQP solver keeps its iteration counter and convergence measures in local
-C variables; :func:`_instrument_sqp_source` adds a small exported statistics buffer to
-the generated source so that status and iterations can be reported per call.
+The generated SQP solver is instrumented (:mod:`secmpc_casadi.generated_sqp`): each call
+reports its statistics, stops at a wall-clock time budget or a runtime iteration cap,
+and returns the best iterate it saw.
 """
 
 from __future__ import annotations
 
 import ctypes
 import enum
-import re
+import math
 import time
 from dataclasses import dataclass
 
@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 import secmpc_casadi.codegen as codegen
-from secmpc_casadi.exceptions import CodegenError
+import secmpc_casadi.generated_sqp as generated_sqp
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 
 
@@ -33,7 +33,8 @@ class SolverStatus(enum.Enum):
 
     Attributes:
         SOLVED: converged to the tolerance.
-        ITERATION_LIMIT: stopped at the iteration cap; the last iterate is returned.
+        ITERATION_LIMIT: stopped at the iteration cap; the best iterate is returned.
+        TIME_LIMIT: stopped when the time budget was spent; the best iterate is returned.
         STEP_TOO_SMALL: the SQP step vanished before the tolerance was met.
         INFEASIBLE: the solver detected local infeasibility.
         FAILED: any other failure (QP failure, NaN, evaluation error).
@@ -41,6 +42,7 @@ class SolverStatus(enum.Enum):
 
     SOLVED = "solved"
     ITERATION_LIMIT = "iteration_limit"
+    TIME_LIMIT = "time_limit"
     STEP_TOO_SMALL = "step_too_small"
     INFEASIBLE = "infeasible"
     FAILED = "failed"
@@ -59,6 +61,9 @@ class NlpResult:
         iterations: SQP or interior-point iterations of this call.
         solve_ms: wall time of the solver call [ms].
         primal_infeasibility: ∞-norm of the bound and constraint violation at x.
+        failed_qps: QPs of the SQP that failed (generated SQP only; 0 otherwise).
+        best_iteration: the iteration whose iterate was returned (generated SQP: the
+            best one; otherwise the last).
     """
 
     x: np.ndarray
@@ -70,50 +75,13 @@ class NlpResult:
     iterations: int
     solve_ms: float
     primal_infeasibility: float
+    failed_qps: int = 0
+    best_iteration: int = -1
 
     @property
     def ok(self) -> bool:
         """True when the solver converged."""
         return self.status is SolverStatus.SOLVED
-
-
-_STATS_SIZE = 5  # iterations, primal inf, dual inf, step norm, failed QPs
-
-
-def _instrument_sqp_source(source: str, name: str) -> str:
-    """Add ``<name>_secmpc_stats(double*)`` to generated ``sqpmethod`` C code.
-
-    The patch records, each time the SQP loop evaluates its convergence criteria,
-    the iteration count, primal and dual infeasibility and step norm, and counts QP
-    failures. Raises :class:`CodegenError` if the generated code has an unknown shape
-    (another CasADi version); pin CasADi or use ``SolverBackend.SQP`` then.
-    """
-    check = re.search(r"\n(\s*)dx_norminf = casadi_norm_inf\(\d+, d->dx\);\n", source)
-    qp_call = re.search(r"\n(\s*)ret = casadi_f\d+\(d->arg, d->res, d->iw, d->w, 0\);\n", source)
-    start = re.search(r"  casadi_int iter_count=0, ls_iter=0;\n", source)
-    if not (check and qp_call and start):
-        raise CodegenError(
-            f"unexpected generated sqpmethod code for {name} (CasADi {ca.__version__}); "
-            "use SolverBackend.SQP or a CasADi version listed in pyproject.toml"
-        )
-    record = (
-        f"{check.group(0)}{check.group(1)}secmpc_stats[0] = iter_count; "
-        f"secmpc_stats[1] = pr_inf; secmpc_stats[2] = du_inf; "
-        f"secmpc_stats[3] = dx_norminf;\n"
-    )
-    qp_failure = f"{qp_call.group(0)}{qp_call.group(1)}if (ret) secmpc_stats[4] += 1;\n"
-    reset = f"{start.group(0)}  casadi_clear(secmpc_stats, {_STATS_SIZE});\n"
-    patched = source
-    for match, replacement in ((start, reset), (qp_call, qp_failure), (check, record)):
-        patched = patched.replace(match.group(0), replacement, 1)
-    header = (
-        f"static casadi_real secmpc_stats[{_STATS_SIZE}];\n"
-        f"CASADI_SYMBOL_EXPORT void {name}_secmpc_stats(casadi_real* out) "
-        f"{{ casadi_copy(secmpc_stats, {_STATS_SIZE}, out); }}\n"
-    )
-    # After the helper definitions (casadi_copy) and before the solver body.
-    anchor = patched.index("/* " + name + ":(")
-    return patched[:anchor] + header + patched[anchor:]
 
 
 def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[str, dict]:
@@ -131,6 +99,8 @@ def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[s
             "ipopt.tol": options.tolerance,
             "ipopt.constr_viol_tol": options.tolerance,
         }
+        if options.time_budget_s is not None:
+            settings["ipopt.max_wall_time"] = options.time_budget_s
         return "ipopt", {**settings, **options.raw_options}
     settings = {
         **quiet,
@@ -158,6 +128,8 @@ _CASADI_STATUS = {
     "Solve_Succeeded": SolverStatus.SOLVED,
     "Solved_To_Acceptable_Level": SolverStatus.SOLVED,
     "Maximum_Iterations_Exceeded": SolverStatus.ITERATION_LIMIT,
+    "Maximum_WallTime_Exceeded": SolverStatus.TIME_LIMIT,
+    "Maximum_CpuTime_Exceeded": SolverStatus.TIME_LIMIT,
     "Search_Direction_Becomes_Too_Small": SolverStatus.STEP_TOO_SMALL,
     "Infeasible_Problem_Detected": SolverStatus.INFEASIBLE,
 }
@@ -194,12 +166,14 @@ class NlpSolver:
         self.function = ca.nlpsol(name, plugin, {"x": x, "p": p, "f": f, "g": g}, settings)
         self._compiled: codegen.CompiledFunction | None = None
         if self.options.backend is SolverBackend.SQP_GENERATED:
-            source = _instrument_sqp_source(codegen.generate_source(self.function), name)
+            source = generated_sqp.instrument(codegen.generate_source(self.function), name)
             library = codegen.compile_source(source, name)
             self._compiled = codegen.CompiledFunction(library, self.function)
             self._read_stats = self._compiled.symbol("secmpc_stats")
-            self._read_stats.argtypes = [ctypes.c_void_p]
-            self._stats = np.zeros(_STATS_SIZE)
+            self._read_stats.argtypes = [ctypes.c_int, ctypes.c_void_p]
+            self._set_limits = self._compiled.symbol("secmpc_limits")
+            self._set_limits.argtypes = [ctypes.c_int] + [ctypes.c_double] * 3
+            self._stats = np.zeros(len(generated_sqp.STATS_FIELDS))
 
     def solve(
         self,
@@ -211,8 +185,22 @@ class NlpSolver:
         ubg: ArrayLike | None = None,
         lam_x0: ArrayLike | None = None,
         lam_g0: ArrayLike | None = None,
+        *,
+        max_iterations: int | None = None,
+        time_budget_s: float | None = None,
+        best_tolerance: float | None = None,
     ) -> NlpResult:
-        """Solve from initial guess ``x0`` (and multipliers, if given) at parameters ``p``."""
+        """Solve from initial guess ``x0`` (and multipliers, if given) at parameters ``p``.
+
+        Args:
+            max_iterations: a lower iteration cap for this call (generated SQP only;
+                the options' cap is compiled in and is the most any call may take).
+            time_budget_s: the wall-clock budget of this call [s] (default: the
+                options'; generated SQP only, IPOPT takes the options' at build time).
+            best_tolerance: primal infeasibility below which the generated SQP compares
+                iterates by objective when it returns the best one (default: the
+                options' tolerance).
+        """
         empty = np.zeros(0)
         values = [
             x0,
@@ -225,33 +213,54 @@ class NlpSolver:
             np.zeros(self.ng) if lam_g0 is None else lam_g0,
         ]
         if self._compiled is not None:
-            return self._solve_compiled(values)
+            cap = self.options.max_iterations
+            if max_iterations is not None:
+                cap = min(cap, int(max_iterations))
+            budget = self.options.time_budget_s if time_budget_s is None else time_budget_s
+            tolerance = self.options.tolerance if best_tolerance is None else best_tolerance
+            return self._solve_compiled(values, cap, budget, tolerance)
         return self._solve_in_process(values)
 
-    def _solve_compiled(self, values: list) -> NlpResult:
+    def _solve_compiled(
+        self, values: list, cap: int, budget_s: float | None, best_tolerance: float
+    ) -> NlpResult:
         compiled = self._compiled
         for buffer, value in zip(compiled.inputs, values, strict=True):
             if buffer.size:
                 buffer[:] = value
+        budget = budget_s if budget_s is not None and math.isfinite(budget_s) else 0.0
+        self._set_limits(compiled.memory, budget, float(cap), best_tolerance)
         start = time.perf_counter()
         code = compiled()
         solve_ms = (time.perf_counter() - start) * 1e3
-        self._read_stats(self._stats.ctypes.data)
-        iterations, primal, dual, step, _failed_qps = self._stats
+        self._read_stats(compiled.memory, self._stats.ctypes.data)
+        iterations, primal, dual, step, failed_qps, timed_out, best, _elapsed = self._stats
         x, f, g, lam_x, lam_g, _lam_p = (np.array(out) for out in compiled.outputs)
         tolerance = self.options.tolerance
         if code != 0 or not np.all(np.isfinite(x)) or not np.isfinite(f[0]):
             status = SolverStatus.FAILED
         elif primal < tolerance and dual < tolerance:
             status = SolverStatus.SOLVED
-        elif iterations >= self.options.max_iterations:
+        elif timed_out:
+            status = SolverStatus.TIME_LIMIT
+        elif iterations >= cap:
             status = SolverStatus.ITERATION_LIMIT
         elif step <= 1e-10:
             status = SolverStatus.STEP_TOO_SMALL
         else:
             status = SolverStatus.FAILED
         return NlpResult(
-            x, float(f[0]), g, lam_x, lam_g, status, int(iterations), solve_ms, float(primal)
+            x,
+            float(f[0]),
+            g,
+            lam_x,
+            lam_g,
+            status,
+            int(iterations),
+            solve_ms,
+            float(primal),
+            int(failed_qps),
+            int(best),
         )
 
     def _solve_in_process(self, values: list) -> NlpResult:
@@ -282,7 +291,7 @@ class NlpSolver:
         status = _CASADI_STATUS.get(stats.get("return_status", ""), SolverStatus.FAILED)
         if not np.all(np.isfinite(x)):
             status = SolverStatus.FAILED
-        primal = _max_violation(x, g, *values[2:6])
+        primal = max_violation(x, g, *values[2:6])
         return NlpResult(
             x,
             float(solution["f"]),
@@ -327,7 +336,7 @@ def _objective_hessian(name: str, x, p, f, g) -> ca.Function:
     )
 
 
-def _max_violation(x, g, lbx, ubx, lbg, ubg) -> float:
+def max_violation(x, g, lbx, ubx, lbg, ubg) -> float:
     violation = [np.maximum(np.asarray(lbx) - x, 0), np.maximum(x - np.asarray(ubx), 0)]
     if len(g):
         violation += [np.maximum(np.asarray(lbg) - g, 0), np.maximum(g - np.asarray(ubg), 0)]

@@ -50,6 +50,10 @@ class NlpSolverOptions:
             curvature dropped, a Gauss–Newton-like SQP). Always positive semi-definite
             for least-squares objectives, so ``qrqp`` never sees an indefinite QP; the
             price is linear convergence when constraints are curved and active.
+        time_budget_s: wall-clock budget of one call [s], ``None`` for none. The
+            generated SQP checks it after every iteration and returns its best iterate
+            with status ``TIME_LIMIT``; IPOPT stops at ``max_wall_time``; the in-process
+            SQP has no budget.
         raw_options: passed unchanged to ``casadi.nlpsol`` (e.g. ``{"ipopt.mu_init":
             1e-3}``); overrides what this class sets.
     """
@@ -60,6 +64,7 @@ class NlpSolverOptions:
     convexify: bool = False
     qp_max_iterations: int = 1000
     objective_hessian: bool = False
+    time_budget_s: float | None = None
     raw_options: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
@@ -81,6 +86,14 @@ class NlpSolverOptions:
             )
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
             raise InvalidOptionError(f"tolerance must be positive, got {self.tolerance!r}")
+        if self.time_budget_s is not None and not (
+            isinstance(self.time_budget_s, int | float)
+            and math.isfinite(self.time_budget_s)
+            and self.time_budget_s > 0
+        ):
+            raise InvalidOptionError(
+                f"time_budget_s must be None or positive [s], got {self.time_budget_s!r}"
+            )
         object.__setattr__(self, "raw_options", _frozen_mapping(self.raw_options))
 
     def cache_key(self) -> tuple:
@@ -92,5 +105,6 @@ class NlpSolverOptions:
             self.convexify,
             self.qp_max_iterations,
             self.objective_hessian,
+            self.time_budget_s,
             tuple(sorted((k, repr(v)) for k, v in self.raw_options.items())),
         )
