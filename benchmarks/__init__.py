@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, str] = {
     "hunting": "secmpc_casadi.benchmarks.hunting",
     "timing": "secmpc_casadi.benchmarks.timing_speed",
     "scenarios": "secmpc_casadi.benchmarks.scenarios",
+    "cycle": "secmpc_casadi.benchmarks.cycle",
 }
 
 

@@ -67,6 +67,19 @@ def _replay(problem: TimingProblem, rng: np.random.Generator, steps: int):
     return times, iterations, statuses
 
 
+def calibration_ms(replays: int = 3, steps: int = 40, seed: int = 0) -> float:
+    """The machine's speed as one figure: the median warm solve of the timing problem at
+    K = 5, d = 7 (generated SQP) over ``replays`` replays after a warm-up [ms]. Machines
+    of this project's kind measured 0.07 to 0.34 ms."""
+    problem = TimingProblem(5, 7, TimingOptions())
+    rng = np.random.default_rng((seed, 5, 7))
+    _replay(problem, rng, steps)  # warm-up, excluded
+    times: list[float] = []
+    for _ in range(replays):
+        times += _replay(problem, rng, steps)[0]
+    return float(np.median(times))
+
+
 def _shifted(result, shift: float):
     tau = result.tau.copy()
     tau[0] -= shift

@@ -22,9 +22,19 @@ short path. One :meth:`SecMPC.step` call per control cycle, with the measured ro
 
 The manipulation dofs of the waypoints are read by the checks of steps 2–3 and by the
 short path as parameters. A sub-problem failure never raises: the last valid result is
-reused and reported (:class:`CycleEvent`, :class:`CycleStatus`), and with nothing valid
-yet the cycle returns a hold-position path. Bad measurements (shapes, NaN, unknown
-names) raise :class:`~secmpc_casadi.exceptions.InvalidInputError` before any solver runs.
+reused and reported (:class:`CycleEvent`, :class:`CycleStatus`, ``stale_s``), and with
+nothing valid yet (no feasible waypoints since the start) the cycle returns a
+hold-position path. Bad measurements (shapes, NaN, unknown names) raise
+:class:`~secmpc_casadi.exceptions.InvalidInputError` before any solver runs.
+
+**Bounded compute.** Every solve on the control path has an iteration cap compiled into
+its generated solver and a time budget (``time_budget_s`` of each sub-problem's solver
+options; the defaults keep a cycle within 10 ms). The solves without a hard time bound,
+the waypoints' cold start, retry and re-seed and the timing's IPOPT retry, run in a
+:class:`~secmpc_casadi.background.BackgroundWorker`; the cycle goes on with its last
+valid solutions and adopts the worker's results on a later cycle
+(``background=BackgroundMode.INLINE`` runs them in the cycle instead). A simulation that
+does not run in real time hands the controller its idle time with :meth:`SecMPC.grant`.
 """
 
 from __future__ import annotations
@@ -37,6 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from secmpc_casadi.background import BackgroundMode, BackgroundWorker
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.cycle_report import (
     NOT_CHECKED,
@@ -47,6 +58,8 @@ from secmpc_casadi.cycle_report import (
     cycle_status,
 )
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
+from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.options import NlpSolverOptions
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import SequenceProblem
 from secmpc_casadi.short_path import ShortPathOptions, ShortPathResult, ShortPathSolver
@@ -71,8 +84,39 @@ __all__ = [
 ]
 
 
+#: Time budgets of the cycle's default sub-problem solvers [s]: with the cycle's own
+#: bookkeeping (about 0.5 ms) they keep a cycle within 10 ms.
+WAYPOINTS_BUDGET_S, TIMING_BUDGET_S, SHORT_PATH_BUDGET_S = 0.003, 0.0015, 0.004
+
+
+def _default_waypoints() -> WaypointsOptions:
+    return WaypointsOptions(
+        solver=NlpSolverOptions(
+            max_iterations=25,
+            tolerance=1e-8,
+            qp_max_iterations=50,
+            time_budget_s=WAYPOINTS_BUDGET_S,
+        )
+    )
+
+
 def _default_timing() -> TimingOptions:
-    return TimingOptions(time_cost=1.0, ctrl_cost=1.0)
+    return TimingOptions(
+        time_cost=1.0, ctrl_cost=1.0, solver=NlpSolverOptions(time_budget_s=TIMING_BUDGET_S)
+    )
+
+
+def _default_short_path() -> ShortPathOptions:
+    return ShortPathOptions(
+        solver=NlpSolverOptions(
+            max_iterations=6,
+            tolerance=1e-8,
+            qp_max_iterations=30,
+            objective_hessian=True,
+            time_budget_s=SHORT_PATH_BUDGET_S,
+        ),
+        retry_solver=None,
+    )
 
 
 @dataclass(frozen=True)
@@ -80,9 +124,10 @@ class SecMPCOptions:
     """Options of the cycle; defaults from the paper where it gives them.
 
     Attributes:
-        waypoints: the waypoints problem.
-        timing: the timing problem (costs α, limits, solver).
-        short_path: horizon H = 1 s in steps of 0.1 s, weights, solver.
+        waypoints: the waypoints problem (default: a 3 ms budget per warm solve).
+        timing: the timing problem (costs α, limits, solver; default: 1.5 ms budget).
+        short_path: horizon H = 1 s in steps of 0.1 s, weights, solver (default: a 4 ms
+            budget and no retry, which would have no hard time bound).
         cutoff_s: ε, no timing re-optimization when τ_κ ≤ ε [s].
         tau_init_s: τ_init, the delta time a missed or re-entered waypoint restarts
             with [s].
@@ -106,11 +151,19 @@ class SecMPCOptions:
             :class:`~secmpc_casadi.timing_plan.CutoffReference`.
         backtrack_timing: what a backtrack resets, see
             :class:`~secmpc_casadi.timing_plan.BacktrackTiming`.
+        background: where the solves without a hard time bound run, see
+            :class:`~secmpc_casadi.background.BackgroundMode`.
+        progress_when_reached: also progress before the expected transition
+            (τ_κ ≥ 0) when φ̂_κ already holds within θ̂ at the measured state. Algorithm 1
+            checks only once τ_κ < 0, which stalls when the robot satisfies the waypoint
+            constraint elsewhere than at the planned waypoint (a redundant arm's null
+            space, a vehicle deflected around a gate's bar): τ_κ is re-planned each cycle
+            and never reaches zero.
     """
 
-    waypoints: WaypointsOptions = field(default_factory=WaypointsOptions)
+    waypoints: WaypointsOptions = field(default_factory=_default_waypoints)
     timing: TimingOptions = field(default_factory=_default_timing)
-    short_path: ShortPathOptions = field(default_factory=ShortPathOptions)
+    short_path: ShortPathOptions = field(default_factory=_default_short_path)
     cutoff_s: float = 0.1
     tau_init_s: float = 1.0
     waypoint_tolerance: float = 0.01
@@ -123,6 +176,8 @@ class SecMPCOptions:
     cyclic_parameters: Mapping[str, int] | None = None
     cutoff_reference: CutoffReference = CutoffReference.REBUILD
     backtrack_timing: BacktrackTiming = BacktrackTiming.ALL
+    background: BackgroundMode = BackgroundMode.THREAD
+    progress_when_reached: bool = False
 
     def __post_init__(self) -> None:
         for name in ("waypoint_tolerance", "running_tolerance", "cycle_period_s"):
@@ -152,6 +207,7 @@ class SecMPCOptions:
         for name, kind in (
             ("cutoff_reference", CutoffReference),
             ("backtrack_timing", BacktrackTiming),
+            ("background", BackgroundMode),
         ):
             try:
                 object.__setattr__(self, name, kind(getattr(self, name)))
@@ -160,6 +216,9 @@ class SecMPCOptions:
                 raise InvalidOptionError(
                     f"{name} must be one of {valid}, got {getattr(self, name)!r}"
                 ) from None
+
+
+_CAPPED = (SolverStatus.ITERATION_LIMIT, SolverStatus.TIME_LIMIT)
 
 
 @dataclass(frozen=True)
@@ -188,7 +247,9 @@ class SecMPC:
         self.options = options or SecMPCOptions()
         options = self.options
         self.sequence = PhaseSequence(problem.num_phases, options.never_done)
-        self.waypoints = WaypointsSolver(problem, options.waypoints)
+        threaded = options.background is BackgroundMode.THREAD
+        self.worker = BackgroundWorker() if threaded else None
+        self.waypoints = WaypointsSolver(problem, options.waypoints, self.worker)
         self.timing_plan = TimingPlan(
             problem.nq,
             options.timing,
@@ -196,6 +257,7 @@ class SecMPC:
             options.tau_init_s,
             options.cutoff_reference,
             options.backtrack_timing,
+            self.worker,
         )
         self.short_path = ShortPathSolver(problem, options.short_path)
         self.reset()
@@ -212,12 +274,25 @@ class SecMPC:
         self._q = np.tile(self.problem.home, (K, 1))
         self._dofs = np.tile(self.problem.dof_initial, (K, 1))
         self._last_time: float | None = None
+        self._valid_since: dict[str, float] = {}  # sub-problem → time of its last own solution
 
     def prepare(self) -> None:
         """Build and compile every sub-problem this controller can need."""
         self.waypoints.prepare()
         self.timing_plan.prepare(self.problem.num_phases)
         self.short_path.prepare()
+
+    def grant(self, idle_s: float) -> None:
+        """A simulation's clock: the controller left ``idle_s`` of this period idle, the
+        time the background worker computes in (``math.inf``: the ideal clock). A robot,
+        which runs in real time, never calls this."""
+        if self.worker is not None:
+            self.worker.grant(idle_s)
+
+    def close(self) -> None:
+        """Stop the background worker."""
+        if self.worker is not None:
+            self.worker.close()
 
     @property
     def phase(self) -> int:
@@ -279,15 +354,21 @@ class SecMPC:
         backtracks, running = self._backtrack(measured, events)  # lines 9–11
         q_start, v_start = self.filtered_start(time, measured.q, measured.qdot)  # line 12
         result, waypoints_report = self._solve_waypoints(q_start, measured, events)  # 13
-        timing = self._solve_timing(time, q_start, v_start, events)  # lines 14–17
-        path = self._solve_short_path(time, q_start, v_start, timing, measured, events)  # 18
+        if self.sequence.done or self.waypoints.has_solution:
+            timing = self._solve_timing(time, q_start, v_start, events)  # lines 14–17
+            path = self._solve_short_path(time, q_start, v_start, timing, measured, events)
+        else:  # no feasible waypoints yet: hold still rather than drive anywhere
+            timing = self.timing_plan.idle()
+            path = self.short_path.hold(time, q_start)
+            events.append(CycleEvent.HOLD)
+        stale = self._stale(time, events)
         remaining = slice(min(self.phase, self.problem.num_phases + 1) - 1, None)
         events = tuple(events)
         return CycleReport(
             time=time,
             phase=self.phase,
             passed=self.sequence.passed,
-            status=cycle_status(events),
+            status=cycle_status(events, bool(stale)),
             tau=timing.tau.copy(),
             waypoints=self._q[remaining].copy(),
             waypoint_dofs=self._dofs[remaining].copy(),
@@ -303,7 +384,31 @@ class SecMPC:
             path=path,
             spline=timing.spline,
             compute_ms=(_time.perf_counter() - start) * 1e3,
+            stale_s=stale,
+            background=self._pending(),
         )
+
+    def _stale(self, time: float, events: list[CycleEvent]) -> dict[str, float]:
+        """The sub-problems that ran on an earlier solution this cycle, with how long ago
+        their last own valid solution was."""
+        fallbacks = {
+            "waypoints": CycleEvent.WAYPOINTS_FALLBACK,
+            "timing": CycleEvent.TIMING_FALLBACK,
+            "short_path": CycleEvent.SHORT_PATH_FALLBACK,
+        }
+        stale = {}
+        for name, event in fallbacks.items():
+            if event in events or (name != "waypoints" and CycleEvent.HOLD in events):
+                stale[name] = time - self._valid_since.get(name, 0.0)
+            else:
+                self._valid_since[name] = time
+        return stale
+
+    def _pending(self) -> tuple[str, ...]:
+        if self.worker is None:
+            return ()
+        keys = (WaypointsSolver.KEY, TimingPlan.KEY)
+        return tuple(key for key in keys if self.worker.pending(key))
 
     def _measurement(self, time, q, qdot, parameters, home) -> _Measurement:
         """Validate one cycle's input (raises naming the bad one)."""
@@ -329,10 +434,16 @@ class SecMPC:
         if self.sequence.done:
             return measured, NOT_CHECKED
         tau_current = self.timing_plan.shift(delta)
-        if tau_current is None or tau_current >= 0:
+        if tau_current is None:
+            return measured, NOT_CHECKED
+        expected = tau_current < 0  # the waypoint's expected transition has come
+        if not (expected or self.options.progress_when_reached):
             return measured, NOT_CHECKED
         error = self.waypoint_error(self.phase, measured.q, measured.vector)
-        if error > self.options.waypoint_tolerance:
+        reached = error <= self.options.waypoint_tolerance
+        if not reached and not expected:
+            return measured, error
+        if not reached:
             self.timing_plan.restart_first()
             events.append(CycleEvent.MISSED)
             return measured, error
@@ -432,10 +543,14 @@ class SecMPC:
         else:
             remaining = self._q[self.phase - 1 :]
         timing = self.timing_plan.plan(time, q_start, v_start, remaining)
+        if timing.adopted and CycleEvent.ADOPTED not in events:
+            events.append(CycleEvent.ADOPTED)
         if timing.cutoff:
             events.append(CycleEvent.CUTOFF)
         if timing.fallback:
             events.append(CycleEvent.TIMING_FALLBACK)
+        elif timing.status in _CAPPED and CycleEvent.CAPPED not in events:
+            events.append(CycleEvent.CAPPED)
         return timing
 
     def _solve_short_path(
@@ -461,6 +576,8 @@ class SecMPC:
         )
         if path.fallback:
             events.append(CycleEvent.SHORT_PATH_FALLBACK)
+        elif path.status in _CAPPED and CycleEvent.CAPPED not in events:
+            events.append(CycleEvent.CAPPED)
         if path.hold:
             events.append(CycleEvent.HOLD)
         return path

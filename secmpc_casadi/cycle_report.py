@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -15,7 +16,12 @@ from secmpc_casadi.waypoints import WaypointsResult
 
 
 class CycleEvent(enum.Enum):
-    """What happened in one cycle (several may happen at once)."""
+    """What happened in one cycle (several may happen at once).
+
+    ``ADOPTED``: a background solve's result became a sub-problem's warm start.
+    ``CAPPED``: a sub-problem stopped at its iteration cap or time budget and the cycle
+    used its best iterate.
+    """
 
     PROGRESSED = "progressed"
     MISSED = "missed"
@@ -26,6 +32,8 @@ class CycleEvent(enum.Enum):
     TIMING_FALLBACK = "timing_fallback"
     SHORT_PATH_FALLBACK = "short_path_fallback"
     HOLD = "hold"
+    ADOPTED = "adopted"
+    CAPPED = "capped"
 
 
 #: Events that mean a sub-problem's own solution was not used this cycle.
@@ -40,7 +48,7 @@ class CycleStatus(enum.Enum):
     Attributes:
         OK: every sub-problem that ran gave a usable solution of its own.
         DEGRADED: the command is valid, but some sub-problem fell back to an earlier
-            solution (see the events).
+            solution (see the events and ``stale_s``).
         FAILED: no valid path existed: the command holds the start position.
     """
 
@@ -81,6 +89,10 @@ class CycleReport:
         path: the short path to track.
         spline: ξ*, the timing spline from the reference start state.
         compute_ms: wall time of the whole cycle [ms].
+        stale_s: the sub-problems (``"waypoints"``, ``"timing"``, ``"short_path"``) that
+            ran on an earlier solution this cycle, with how long ago their last own valid
+            solution was [s].
+        background: the sub-problems with a background solve pending after this cycle.
     """
 
     time: float
@@ -102,6 +114,8 @@ class CycleReport:
     path: ShortPathResult
     spline: CubicSpline | None
     compute_ms: float
+    stale_s: Mapping[str, float] = field(default_factory=dict)
+    background: tuple[str, ...] = ()
 
     @property
     def done(self) -> bool:
@@ -116,6 +130,8 @@ class CycleReport:
         )
         if self.status is not CycleStatus.OK:
             text += f" [{self.status.value}]"
+        if self.stale_s:
+            text += " stale " + ", ".join(f"{k} {v:.2f} s" for k, v in self.stale_s.items())
         if self.backtracks:
             text += f"; running {self.running_worst}"
         result = self.waypoints_result
@@ -124,11 +140,12 @@ class CycleReport:
         return text
 
 
-def cycle_status(events: tuple[CycleEvent, ...]) -> CycleStatus:
-    """The verdict of a cycle with these events."""
+def cycle_status(events: tuple[CycleEvent, ...], stale: bool = False) -> CycleStatus:
+    """The verdict of a cycle with these events (``stale``: some sub-problem ran on an
+    earlier solution)."""
     if CycleEvent.HOLD in events:
         return CycleStatus.FAILED
-    if FALLBACK_EVENTS.intersection(events):
+    if stale or FALLBACK_EVENTS.intersection(events):
         return CycleStatus.DEGRADED
     return CycleStatus.OK
 

@@ -307,18 +307,24 @@ class NlpSolver:
 
 class NlpFamily:
     """One transcription ``(x, p, f, g)`` whose solvers are built per options on first
-    use (e.g. a generated SQP for warm solves and IPOPT for cold starts and retries)."""
+    use (e.g. a generated SQP for warm solves and IPOPT for cold starts and retries).
+
+    ``owner`` keeps the instances of two threads apart: the control path's solvers
+    (``"control"``) and the background worker's (``"background"``) are different
+    objects even for equal options.
+    """
 
     def __init__(self, name: str, x, p, f, g) -> None:
         self.name = name
         self._transcription = (x, p, f, g)
-        self._solvers: dict[NlpSolverOptions, NlpSolver] = {}
+        self._solvers: dict[tuple[NlpSolverOptions, str], NlpSolver] = {}
 
-    def solver(self, options: NlpSolverOptions) -> NlpSolver:
-        """The solver for ``options``, built (and compiled) on first use."""
-        if options not in self._solvers:
-            self._solvers[options] = NlpSolver(self.name, *self._transcription, options)
-        return self._solvers[options]
+    def solver(self, options: NlpSolverOptions, owner: str = "control") -> NlpSolver:
+        """The solver for ``options`` and ``owner``, built (and compiled) on first use."""
+        key = (options, owner)
+        if key not in self._solvers:
+            self._solvers[key] = NlpSolver(self.name, *self._transcription, options)
+        return self._solvers[key]
 
 
 def _objective_hessian(name: str, x, p, f, g) -> ca.Function:

@@ -320,6 +320,8 @@ class ShortPathSolver:
                 ubg,
                 self._lam_x if warm else None,
                 self._lam_g if warm else None,
+                # Iterates feasible within the acceptable violation compare by cost.
+                best_tolerance=self.options.acceptable_violation,
             )
             iterations += result.iterations
             solve_ms += result.solve_ms
@@ -340,6 +342,24 @@ class ShortPathSolver:
         self._lam_x[:], self._lam_g[:] = 0, 0
         return self._fallback(
             time, q, v, phases, result.status, iterations, solve_ms, violation, worst
+        )
+
+    def hold(self, time: float, q: np.ndarray) -> ShortPathResult:
+        """A path that holds ``q`` from ``time`` on (no solve; nothing valid to track)."""
+        N = self.options.num_steps
+        positions = np.tile(q, (N + 1, 1))
+        return ShortPathResult(
+            time + self.options.step_s * np.arange(N + 1),
+            positions,
+            np.zeros_like(positions),
+            np.ones(N, dtype=int),
+            None,
+            0,
+            0.0,
+            0.0,
+            None,
+            fallback=True,
+            hold=True,
         )
 
     def _warm_guess(self, times: np.ndarray, reference_q: np.ndarray) -> np.ndarray:

@@ -317,8 +317,13 @@ class TimingProblem:
         time_cost: float | None = None,
         ctrl_cost: float | None = None,
         tau_min: float | None = None,
+        robust_retry: bool = True,
+        robust_only: bool = False,
     ) -> TimingResult:
         """Solve for τ and v_{1:K−1}, warm-started from a previous result if given.
+
+        A warm solve that fails is retried from a cold start (same solver), then, with
+        ``robust_retry``, with IPOPT, which has no hard time bound.
 
         Args:
             x0, v0: start state x, ẋ, shape (d,).
@@ -326,6 +331,8 @@ class TimingProblem:
             warm_start: a previous result of this problem (same K and d): its primal
                 and dual solution initialize the solver.
             time_cost, ctrl_cost, tau_min: override the options for this call.
+            robust_retry: allow the IPOPT retry (off on a real-time control path).
+            robust_only: solve with IPOPT alone (the background worker's solve).
         """
         K, d = self.num_waypoints, self.dimension
         x0 = checked_array("x0", x0, (d,))
@@ -368,15 +375,17 @@ class TimingProblem:
             lbx[K:], ubx[K:] = -bound, bound
         ng = self._nlp.ng
         bounds = (lbx, ubx, np.full(ng, -np.inf), np.zeros(ng))
-        result = self._nlp.solve(initial, parameters, *bounds, lam_x, lam_g)
+        first = self._robust_nlp() if robust_only else self._nlp
+        result = first.solve(initial, parameters, *bounds, lam_x, lam_g)
         retries, solve_ms, iterations = 0, result.solve_ms, result.iterations
-        if not _usable(result, K, tau_min) and warm_start is not None:
+        if not robust_only and not _usable(result, K, tau_min) and warm_start is not None:
             # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
             retries += 1
             cold = self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
             result = self._nlp.solve(cold, parameters, *bounds)
             solve_ms, iterations = solve_ms + result.solve_ms, iterations + result.iterations
-        if not _usable(result, K, tau_min) and self._nlp.options.backend is not SolverBackend.IPOPT:
+        robust = self._nlp.options.backend is not SolverBackend.IPOPT and robust_retry
+        if not robust_only and robust and not _usable(result, K, tau_min):
             retries += 1
             result = self._robust_nlp().solve(initial, parameters, *bounds, lam_x, lam_g)
             solve_ms, iterations = solve_ms + result.solve_ms, iterations + result.iterations
@@ -398,6 +407,11 @@ class TimingProblem:
             result.lam_g,
             retries,
         )
+
+    def prepare_robust(self) -> None:
+        """Build the IPOPT solver now (before a background thread may need it)."""
+        if self._nlp is not None:
+            self._robust_nlp()
 
     def _robust_nlp(self) -> NlpSolver:
         """IPOPT on the same NLP, built on first need: the last resort of :meth:`solve`."""

@@ -18,6 +18,11 @@ spline :math:`\xi^*`. Each cycle:
 
 The plan knows nothing of phases: :class:`~secmpc_casadi.phase_sequence.PhaseSequence`
 holds :math:`\kappa`, and the timing MPC and the SecMPC cycle drive both.
+
+With a background ``worker``, a failed solve is not retried with IPOPT in the cycle
+(it has no hard time bound): the cycle falls back to the shifted plan, the worker runs
+the IPOPT solve, and its result, shifted to the time of the cycle that takes it, is the
+warm start of that cycle.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from secmpc_casadi.background import BackgroundWorker
 from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult, central_velocities
@@ -72,6 +78,7 @@ class TimingPlanReport:
         spline: the reference ξ* (absolute time), ``None`` once done.
         cutoff: the cutoff skipped the timing solve.
         fallback: the solve failed and the shifted plan (or a hold) was used instead.
+        adopted: the warm start was a background solve's result.
         status: timing solver status (``None`` when skipped).
         iterations: timing solver iterations (0 when skipped).
         solve_ms: timing solver time [ms].
@@ -86,6 +93,7 @@ class TimingPlanReport:
     status: SolverStatus | None
     iterations: int
     solve_ms: float
+    adopted: bool = False
 
 
 class TimingPlan:
@@ -98,7 +106,10 @@ class TimingPlan:
         tau_init_s: τ_init, the delta time of a missed or re-entered waypoint [s].
         cutoff_reference: the reference under the cutoff.
         backtrack_timing: what a backtrack resets.
+        worker: runs the IPOPT retries off the control path (``None``: inline).
     """
+
+    KEY = "timing"
 
     def __init__(
         self,
@@ -108,7 +119,9 @@ class TimingPlan:
         tau_init_s: float,
         cutoff_reference: CutoffReference = CutoffReference.KEEP,
         backtrack_timing: BacktrackTiming = BacktrackTiming.PAPER,
+        worker: BackgroundWorker | None = None,
     ) -> None:
+        self.worker = worker
         self.dimension = dimension
         self.timing = timing
         self.cutoff_s = cutoff_s
@@ -124,6 +137,8 @@ class TimingPlan:
         self._vels: np.ndarray | None = None
         self._solution: TimingResult | None = None  # for the multipliers of a warm start
         self._spline: CubicSpline | None = None
+        if self.worker is not None:
+            self.worker.discard(self.KEY)
 
     def problem(self, num_waypoints: int) -> TimingProblem:
         """The timing problem for that many waypoints, built once and cached."""
@@ -136,7 +151,9 @@ class TimingPlan:
     def prepare(self, largest: int) -> None:
         """Build (compile or load) the problems of 1..``largest`` waypoints now."""
         for count in range(1, largest + 1):
-            self.problem(count)
+            problem = self.problem(count)
+            if self.worker is not None:
+                problem.prepare_robust()
 
     @property
     def tau(self) -> np.ndarray | None:
@@ -213,17 +230,8 @@ class TimingPlan:
         L = len(waypoints)
         if L == 0:
             self._tau, self._vels, self._spline = np.zeros(0), None, None
-            return TimingPlanReport(
-                np.zeros(0),
-                np.zeros((0, self.dimension)),
-                np.zeros((0, self.dimension)),
-                None,
-                False,
-                False,
-                None,
-                0,
-                0.0,
-            )
+            return self.idle()
+        adopted = self._adopt_background(time, L)
         warm = self._warm_start(x, v, waypoints)
         status, iterations, solve_ms = None, 0, 0.0
         cutoff = fallback = False
@@ -231,11 +239,14 @@ class TimingPlan:
             cutoff = True
             solution = warm
         else:
-            solution = self.problem(L).solve(x, v, waypoints, warm_start=warm)
+            problem = self.problem(L)
+            inline = self.worker is None
+            solution = problem.solve(x, v, waypoints, warm_start=warm, robust_retry=inline)
             status, iterations, solve_ms = solution.status, solution.iterations, solution.solve_ms
-            usable = solution.status in (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT)
-            if not (usable and np.all(np.isfinite(solution.decision))):
+            if not usable(solution):
                 fallback = True
+                if not inline:
+                    self._submit(problem, x, v, waypoints, warm, time)
                 solution = warm if warm is not None else _hold(x, v, waypoints, self.tau_init_s)
         if cutoff and self.cutoff_reference is CutoffReference.KEEP and self._spline is not None:
             spline = self._spline
@@ -255,7 +266,38 @@ class TimingPlan:
             status,
             iterations,
             solve_ms,
+            adopted,
         )
+
+    def idle(self) -> TimingPlanReport:
+        """The report of a cycle that planned no timing (no waypoints to time)."""
+        empty = np.zeros((0, self.dimension))
+        return TimingPlanReport(np.zeros(0), empty, empty, None, False, False, None, 0, 0.0)
+
+    def _submit(self, problem: TimingProblem, x, v, waypoints, warm, time: float) -> None:
+        x, v, waypoints = np.array(x), np.array(v), np.array(waypoints)
+
+        def job() -> TimingResult:
+            return problem.solve(x, v, waypoints, warm_start=warm, robust_only=True)
+
+        self.worker.submit(self.KEY, job, (len(waypoints), time), time)
+
+    def _adopt_background(self, time: float, visible: int) -> bool:
+        """A finished background solve for as many waypoints becomes the plan, shifted
+        by the time since it was submitted; returns whether one did."""
+        if self.worker is None:
+            return False
+        finished = self.worker.take(self.KEY)
+        if finished is None or finished.result is None or not usable(finished.result):
+            return False
+        count, submitted_at = finished.tag
+        if count != visible:
+            return False
+        self._tau = finished.result.tau.copy()
+        self._tau[0] -= time - submitted_at
+        self._vels = finished.result.vels.copy()
+        self._solution = finished.result
+        return True
 
     def _warm_start(self, x, v, waypoints) -> TimingResult | None:
         """The shifted plan as a TimingResult (``None`` with no plan of this length)."""
@@ -281,6 +323,16 @@ class TimingPlan:
         if not same_layout:
             return problem.guess(x, v, waypoints.copy(), tau, vels)
         return problem.guess(x, v, waypoints.copy(), tau, vels, previous.lam_x, previous.lam_g)
+
+
+def usable(solution: TimingResult) -> bool:
+    """A timing solution the cycle may act on: converged (or capped), and finite."""
+    converged = solution.status in (
+        SolverStatus.SOLVED,
+        SolverStatus.ITERATION_LIMIT,
+        SolverStatus.TIME_LIMIT,
+    )
+    return converged and bool(np.all(np.isfinite(solution.decision)))
 
 
 def _hold(x, v, waypoints, tau_init_s: float) -> TimingResult:

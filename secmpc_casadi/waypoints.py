@@ -35,6 +35,7 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
+from secmpc_casadi.background import BackgroundWorker
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus
@@ -116,9 +117,13 @@ class WaypointsResult:
         solve_ms: solver time [ms].
         fallback: the returned waypoints are the last feasible ones, not this call's.
         reseeded: this call started from the home pose after repeated failures.
-        cold: this call used ``cold_solver`` (cold start, re-seed or retry).
-        solved_q, solved_dofs: this call's iterate (equal to ``q``/``dofs`` unless
-            ``fallback``).
+        cold: this call used ``cold_solver`` (cold start, re-seed or retry) itself.
+        solved_q, solved_dofs: this call's own iterate. ``q``/``dofs`` are what the
+            caller should act on: the same arrays, unless ``fallback`` (then the last
+            feasible waypoints, while ``solved_*`` hold the failed iterate).
+        adopted: this call started from a background solve's result (see
+            :mod:`secmpc_casadi.background`).
+        background: a background solve for this problem is pending after this call.
     """
 
     phase: int
@@ -137,6 +142,8 @@ class WaypointsResult:
     cold: bool = False
     solved_q: np.ndarray | None = None
     solved_dofs: np.ndarray | None = None
+    adopted: bool = False
+    background: bool = False
 
     def dof(self, problem: SequenceProblem, name: str) -> np.ndarray:
         """Values of dof block ``name``, shape (K − κ + 1, size)."""
@@ -253,9 +260,9 @@ class WaypointsNlp:
         self.lam_x = np.zeros(z.numel())
         self.lam_g = np.zeros(g.numel())
 
-    def solver(self, options: NlpSolverOptions) -> NlpSolver:
-        """The NLP solver for ``options``, built (and compiled) on first use."""
-        return self._family.solver(options)
+    def solver(self, options: NlpSolverOptions, owner: str = "control") -> NlpSolver:
+        """The NLP solver for ``options`` and ``owner``, built (and compiled) on first use."""
+        return self._family.solver(options, owner)
 
     def pack(self, q: np.ndarray, dofs: np.ndarray) -> np.ndarray:
         """Decision vector from waypoints q (count, nq) and dofs (count, ndof)."""
@@ -281,24 +288,32 @@ class WaypointsNlp:
         warm_multipliers: bool,
         options: NlpSolverOptions,
         cold: bool = False,
+        owner: str = "control",
     ) -> NlpResult:
-        """One solve from the guess; ``cold`` turns the proximal term on q off."""
+        """One solve from the guess; ``cold`` turns the proximal term on q off.
+
+        The control path (``owner="control"``) warm-starts from and keeps the last
+        multipliers; any other owner (the background worker) uses its own solver
+        instance and leaves this object's state alone.
+        """
         q_weight = 0.0 if cold else self._q_proximal_weight
         p = np.concatenate(
             [q_start, dofs_start, home, dofs_guess.ravel(), q_guess.ravel(), [q_weight], parameters]
         )
         z0 = np.clip(self.pack(q_guess, dofs_guess), self.lbx, self.ubx)
-        result = self.solver(options).solve(
+        control = owner == "control"
+        result = self.solver(options, owner).solve(
             z0,
             p,
             self.lbx,
             self.ubx,
             self.lbg,
             self.ubg,
-            self.lam_x if warm_multipliers else None,
-            self.lam_g if warm_multipliers else None,
+            self.lam_x if warm_multipliers and control else None,
+            self.lam_g if warm_multipliers and control else None,
         )
-        if np.all(np.isfinite(result.lam_x)) and np.all(np.isfinite(result.lam_g)):
+        finite = np.all(np.isfinite(result.lam_x)) and np.all(np.isfinite(result.lam_g))
+        if control and finite:
             self.lam_x, self.lam_g = result.lam_x, result.lam_g
         return result
 
@@ -325,14 +340,30 @@ class WaypointsSolver:
     warm start of x_{κ:K} is the previous solution's tail (and backtracking reuses the
     previous solution of the re-entered phase).
 
+    Each call runs the warm-started ``solver`` (bounded by its iteration cap and time
+    budget). The solves without a hard time bound, with ``cold_solver``: the cold start,
+    the retry after a failed warm solve and the re-seed from home, run in the background
+    ``worker`` when there is one, and their result is the warm start of a later call
+    (which checks it: it is adopted when that warm solve is feasible). Without a worker
+    they run in the call itself.
+
     Args:
         problem: the task.
         options: costs, tolerances and solver settings.
+        worker: runs the unbounded solves off the control path (``None``: inline).
     """
 
-    def __init__(self, problem: SequenceProblem, options: WaypointsOptions | None = None):
+    KEY = "waypoints"
+
+    def __init__(
+        self,
+        problem: SequenceProblem,
+        options: WaypointsOptions | None = None,
+        worker: BackgroundWorker | None = None,
+    ):
         self.problem = problem
         self.options = options or WaypointsOptions()
+        self.worker = worker
         self._nlps: dict[int, WaypointsNlp] = {}
         self.reset()
 
@@ -345,6 +376,8 @@ class WaypointsSolver:
         self._failures = 0
         self._warm_multipliers = False
         self._cold = True
+        if self.worker is not None:
+            self.worker.discard(self.KEY)
 
     def nlp(self, phase: int) -> WaypointsNlp:
         """The NLP for phases κ..K, built (and compiled) on first use."""
@@ -358,7 +391,8 @@ class WaypointsSolver:
         for phase in range(1, self.problem.num_phases + 1):
             nlp = self.nlp(phase)
             if self.options.cold_solver is not None:
-                nlp.solver(self.options.cold_solver)
+                owner = "control" if self.worker is None else "background"
+                nlp.solver(self.options.cold_solver, owner)
 
     @property
     def waypoints(self) -> np.ndarray:
@@ -370,12 +404,19 @@ class WaypointsSolver:
         """Current warm start of all K waypoints' manipulation dofs, (K, ndof)."""
         return self._dofs.copy()
 
+    @property
+    def has_solution(self) -> bool:
+        """Some phase has been solved feasibly (since the last reset)."""
+        return bool(self._feasible)
+
     def roll(self) -> None:
         """Never-done passage of x_1: the warm starts of x_2..x_K move up one place and
         x_1's becomes x_K's."""
         self._q = np.roll(self._q, -1, axis=0)
         self._dofs = np.roll(self._dofs, -1, axis=0)
         self._warm_multipliers = False
+        if self.worker is not None:
+            self.worker.discard(self.KEY)  # solved for the waypoints before the roll
 
     def seed(self, q: npt.ArrayLike | None = None, dofs: npt.ArrayLike | None = None) -> None:
         """Set the warm start of all waypoints (e.g. from an offline solution)."""
@@ -400,16 +441,18 @@ class WaypointsSolver:
         *,
         home: npt.ArrayLike | None = None,
         dofs_start: npt.ArrayLike | None = None,
+        time: float = 0.0,
     ) -> WaypointsResult:
         """Solve for x_{κ:K} from the measured configuration.
 
         Args:
-            phase: κ (1-based).
+            phase: κ (1-based), the first waypoint still to reach.
             q: measured robot configuration, the fixed x_{κ−1} robot part.
             parameters: measured parameters by name.
             home: home pose (default: the problem's).
             dofs_start: manipulation dofs of x_{κ−1} (default: the stored waypoint
                 κ−1, or the dofs' initial values for κ = 1).
+            time: the caller's clock [s], recorded with a background submission.
 
         Raises:
             InvalidInputError: wrong shapes, NaN/inf or unknown names, before any solve.
@@ -420,6 +463,7 @@ class WaypointsSolver:
         parameter_vector = problem.parameter_vector(parameters)
         home = problem.home if home is None else problem.check_configuration(home, "home")
         rows = slice(phase - 1, None)
+        adopted = self._adopt_background(phase)
         reseeded = self._failures >= self.options.reseed_after
         if self._cold or reseeded:
             self._dofs[:] = problem.guess_dofs(parameter_vector)
@@ -434,18 +478,23 @@ class WaypointsSolver:
         nlp = self.nlp(phase)
         arguments = (q, dofs_start, home, parameter_vector)
         cold_solver = self.options.cold_solver
-        use_cold = cold_solver is not None and (reseeded or not self._feasible)
-        options = cold_solver if use_cold else self.options.solver
+        inline = self.worker is None
+        starting = reseeded or not self._feasible  # no feasible solution to start from
         guess = (self._q[rows].copy(), self._dofs[rows].copy())
-        warm = self._warm_multipliers and not use_cold
-        result = nlp.solve(*guess, *arguments, warm, options, cold=use_cold)
+        use_cold = inline and cold_solver is not None and starting
+        options = cold_solver if use_cold else self.options.solver
+        warm = self._warm_multipliers and not use_cold and adopted is None
+        result = nlp.solve(*guess, *arguments, warm, options, cold=starting)
         iterations, solve_ms = result.iterations, result.solve_ms
         verdict = self._verdict(nlp, result)
         if not verdict[0] and cold_solver is not None and not use_cold:
-            use_cold = True
-            result = nlp.solve(*guess, *arguments, False, cold_solver, cold=True)
-            iterations, solve_ms = iterations + result.iterations, solve_ms + result.solve_ms
-            verdict = self._verdict(nlp, result)
+            if inline:
+                use_cold = True
+                result = nlp.solve(*guess, *arguments, False, cold_solver, cold=True)
+                iterations, solve_ms = iterations + result.iterations, solve_ms + result.solve_ms
+                verdict = self._verdict(nlp, result)
+            else:
+                self._submit(nlp, guess, arguments, starting, time)
         feasible, max_eq, max_ineq, worst, worst_value = verdict
         solved_q, solved_dofs = nlp.unpack(np.asarray(result.x, dtype=float))
         if np.all(np.isfinite(result.x)):
@@ -467,6 +516,8 @@ class WaypointsSolver:
             cold=use_cold,
             solved_q=solved_q,
             solved_dofs=solved_dofs,
+            adopted=adopted is not None,
+            background=not inline and self.worker.pending(self.KEY),
         )
         if feasible:
             self._failures = 0
@@ -477,6 +528,35 @@ class WaypointsSolver:
         if last is None:
             return outcome
         return dataclasses.replace(outcome, q=last.q, dofs=last.dofs, fallback=True)
+
+    def _submit(self, nlp: WaypointsNlp, guess, arguments, cold: bool, time: float) -> None:
+        """Queue the cold solver's solve from this guess on the worker (one at a time)."""
+        cold_solver = self.options.cold_solver
+        guess = tuple(np.array(item) for item in guess)
+        arguments = tuple(np.array(item) for item in arguments)
+
+        def job() -> NlpResult:
+            return nlp.solve(*guess, *arguments, False, cold_solver, cold=True, owner="background")
+
+        self.worker.submit(self.KEY, job, nlp.phase, time)
+
+    def _adopt_background(self, phase: int):
+        """A finished background solve becomes the warm start of the waypoints it solved
+        (the tail of them after a progression, the later ones after a backtrack)."""
+        if self.worker is None:
+            return None
+        finished = self.worker.take(self.KEY)
+        if finished is None or finished.error is not None or finished.result is None:
+            return None
+        x = np.asarray(finished.result.x, dtype=float)
+        if not np.all(np.isfinite(x)):
+            return None
+        solved_phase = finished.tag
+        q, dofs = self.nlp(solved_phase).unpack(x)
+        first = max(phase, solved_phase)
+        self._q[first - 1 :] = q[first - solved_phase :]
+        self._dofs[first - 1 :] = dofs[first - solved_phase :]
+        return finished
 
     def _verdict(self, nlp: WaypointsNlp, result: NlpResult):
         """(feasible, max_eq, max_ineq, worst label or None, worst value)."""

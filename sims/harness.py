@@ -8,6 +8,10 @@ the previous path (at the start, it holds still). A cycle with :math:`c` over th
 is *late*, and the next cycle starts at the first period boundary after :math:`t + c`;
 every boundary skipped is a *deadline miss*. On the **ideal clock** compute is free:
 every command switches at the cycle's own time, as in a debugger.
+
+The controller's background worker computes in the idle rest of each period
+(:meth:`~secmpc_casadi.cycle.SecMPC.grant`), as it would on one real-time core; on the
+ideal clock its results are ready at the next cycle.
 """
 
 from __future__ import annotations
@@ -75,6 +79,9 @@ class RunOutcome:
     interventions: list[dict] = field(default_factory=list)
     cycle_ms: list[float] = field(default_factory=list)
     subproblem_ms: dict[str, list[float]] = field(
+        default_factory=lambda: {"waypoints": [], "timing": [], "short_path": []}
+    )
+    subproblem_iterations: dict[str, list[int]] = field(
         default_factory=lambda: {"waypoints": [], "timing": [], "short_path": []}
     )
     fallbacks: int = 0
@@ -187,6 +194,8 @@ def run_loop(
         outcome.deadline_misses += boundaries - 1
         step = boundaries * period
         world.step(time, step)
+        # The controller is idle for the rest of the period: its background worker's time.
+        mpc.grant(step - delay if clock.realtime else math.inf)
         cycles += 1
         if video_every and cycles % video_every == 0:
             outcome.frames.append(world.render())
@@ -210,6 +219,7 @@ def _count(outcome: RunOutcome, report: CycleReport) -> None:
         sub = getattr(report, f"{name}_report")
         if sub.status is not None:
             outcome.subproblem_ms[name].append(sub.solve_ms)
+            outcome.subproblem_iterations[name].append(sub.iterations)
     outcome.backtracks += len(report.backtracks)
     outcome.phase_progressions += CycleEvent.PROGRESSED in report.events
     outcome.missed_waypoints += CycleEvent.MISSED in report.events

@@ -121,7 +121,7 @@ def run_scenario(
     video_every: int = 0,
 ) -> tuple[RunOutcome, SecMPC, World]:
     """One run of ``scenario``; returns the outcome, the controller (reuse it: its
-    solvers are built) and the world. ``clock`` defaults to the ideal clock."""
+    solvers are built) and the world. ``clock`` defaults to the honest clock."""
     if mpc is None:
         mpc = scenario.controller(kinematic)
         mpc.prepare()
@@ -134,7 +134,7 @@ def run_scenario(
         mpc,
         world,
         scenario.duration_s if duration is None else duration,
-        clock=clock or Clock(realtime=False),
+        clock=clock,
         verbose=verbose,
         video_every=video_every,
     )
@@ -162,10 +162,24 @@ def add_run_arguments(parser: argparse.ArgumentParser, scenario: Scenario) -> No
     parser.add_argument(
         "--video", metavar="OUT.gif", help="render a video, .gif or .mp4 (MuJoCo mode)"
     )
-    parser.add_argument(
+    clock = parser.add_mutually_exclusive_group()
+    clock.add_argument(
+        "--ideal-clock",
+        action="store_true",
+        help="free compute: every command takes effect at its cycle's own time (debugging)",
+    )
+    clock.add_argument(
         "--latency",
         action="store_true",
-        help="delay each cycle's path by its measured compute time",
+        help="the honest clock (the default): each command takes effect after its cycle's "
+        "measured compute time",
+    )
+    parser.add_argument(
+        "--compute-scale",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="multiply measured compute times by F, to emulate a slower computer (default 1)",
     )
     parser.add_argument(
         "--noise", type=float, default=0.0, help="std of measured object positions [m]"
@@ -182,7 +196,7 @@ def run_from_arguments(scenario: Scenario, args: argparse.Namespace) -> dict:
         scenario.parse_interventions(args.interventions),
         args.duration,
         args.kinematic,
-        clock=Clock(realtime=args.latency),
+        clock=Clock(realtime=not args.ideal_clock, compute_scale=args.compute_scale),
         noise=args.noise,
         verbose=args.verbose,
         video_every=VIDEO_EVERY if args.video else 0,
