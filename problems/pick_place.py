@@ -35,7 +35,13 @@ import numpy as np
 from secmpc_casadi.constraints import Scope, equality, inequality
 from secmpc_casadi.features import constancy, frames, geometry
 from secmpc_casadi.kinematics import Kinematics
-from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+from secmpc_casadi.problem import (
+    GripperAction,
+    ManipulationDof,
+    Parameter,
+    Phase,
+    SequenceProblem,
+)
 from secmpc_casadi.problems.panda import FINGERS_OPEN, PANDA_HOME, TCP, panda_kinematics
 
 INITIAL_CONFIGURATION = PANDA_HOME
@@ -120,6 +126,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
                 *down,
                 _fingers_across("red_box"),
             ),
+            gripper=GripperAction.OPEN,
         ),
         Phase(
             "grasp",
@@ -130,6 +137,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
                 *down,
                 _fingers_across("red_box"),
             ),
+            gripper=GripperAction.OPEN,
         ),
         Phase(
             "pre_place",
@@ -141,6 +149,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
                 *down,
             ),
             (keep_grasp, box_in_hand),
+            gripper=GripperAction.CLOSE,
         ),
         Phase(
             "place",
@@ -149,6 +158,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
                 *down,
             ),
             (keep_grasp, box_in_hand),
+            gripper=GripperAction.CLOSE,
         ),
     )
     r = scene.grasp_range
@@ -165,6 +175,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
         ),
         home=PANDA_HOME,
         joint_limit_margin=0.05,
+        gripper_when_done=GripperAction.OPEN,
     )
 
 

@@ -12,9 +12,10 @@ contact offset :math:`h` (box half width + tip radius) and the push height
 
 4. ``push``: the placement touches the green box (:math:`\text{sd}(p, \text{green})`
    equals the red cube's extent along the direction of closest approach, see
-   :func:`red_extent`), the tip ends
-   behind it, :math:`s = (p - h d, z_p)`, and (checked, not solved for) the measured red
-   box has arrived at the placement;
+   :func:`red_extent`) and the tip ends behind it, :math:`s = (p - h d, z_p)`. The
+   tip's end is a planning target (solved for, not checked: a box stopped by the green
+   one stops the tip short of it); what is checked, not solved for, is the task itself:
+   the measured red box touches the measured green box (:func:`box_gap`);
 3. ``push_contact``: the tip touches the red box opposite the placement,
    :math:`s = (b - h d, z_p)`, with :math:`p - b \parallel d`;
 2. ``pre_push``: the same, 3 cm further back;
@@ -69,7 +70,7 @@ class PushingScene:
             (at the end of a push the box reaches the placement).
         obstacle_margin: clearance kept between the arm's collision spheres and an
             obstacle sphere (short path only).
-        arrival_tolerance: how close the measured red box must be to the placement for
+        arrival_tolerance: how close the measured red box must be to the green box for
             the push waypoint to count as reached (monitored, not solved for).
     """
 
@@ -122,6 +123,24 @@ def red_extent(scene: PushingScene, red_yaw, normal):
     rotation = geometry.yaw_rotation(red_yaw)
     smooth = [ca.sqrt(ca.dot(normal, rotation[:2, i]) ** 2 + 0.05**2) for i in (0, 1)]
     return scene.red_half * (smooth[0] + smooth[1])
+
+
+def box_gap(red, red_half: float, green, green_half: float) -> ca.SX:
+    """Gap between two cubes resting on the table, (x, y, z, yaw) poses [m]: the
+    smallest signed distance of a vertical edge of either from the other (exact for
+    cubes side by side, whose closest points include a corner of one of them; negative
+    when they overlap)."""
+    gaps = []
+    for a, half_a, b, half_b in (
+        (red, red_half, green, green_half),
+        (green, green_half, red, red_half),
+    ):
+        rotation_a, rotation_b = geometry.yaw_rotation(a[3]), geometry.yaw_rotation(b[3])
+        for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1)):
+            corner = a[:3] + rotation_a @ ca.vertcat(sx * half_a, sy * half_a, 0)
+            corner = ca.vertcat(corner[:2], b[2])  # compare in the plane of b's centre
+            gaps.append(distances.point_box(corner, b[:3], rotation_b, [half_b] * 3))
+    return ca.mmin(ca.vertcat(*gaps))
 
 
 def _tip_target(scene: PushingScene, back: float, up: float):
@@ -244,6 +263,9 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
         normal = gradient / ca.sqrt(ca.sumsqr(gradient) + 1e-12)
         return distance - red_extent(scene, s.param("red_box")[3], normal)
 
+    def boxes_touch(s) -> ca.SX:
+        return box_gap(s.param("red_box"), scene.red_half, s.param("green_box"), scene.green_half)
+
     def tip_at_push_end(s) -> ca.SX:
         placement = s.dof("placement")
         offset = contact_offset(scene, placement[2], s.param("red_box")[3])
@@ -273,13 +295,10 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
             "push",
             (
                 equality("red_box_touches_green_box", touches_green),
-                equality("tip_at_push_end", tip_at_push_end),
+                equality("tip_at_push_end", tip_at_push_end, scope=Scope.WAYPOINTS),
                 inequality(
-                    "red_box_at_placement",
-                    lambda s: (
-                        ca.norm_2(s.param("red_box")[:2] - s.dof("placement")[:2])
-                        - scene.arrival_tolerance
-                    ),
+                    "measured_red_box_touches_green_box",
+                    lambda s: boxes_touch(s) - scene.arrival_tolerance,
                     scope=Scope.MONITOR,
                 ),
                 *_placement_constraints(scene),

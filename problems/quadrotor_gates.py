@@ -7,14 +7,22 @@ of square frames, opening normal along the yaw direction, given in the order in 
 they come next (the scenario rolls them after each passage; the timing MPC runs in
 never-done mode).
 
-Phase k: pass gate k, i.e. be in its plane, :math:`n^\\top (p - c) = 0`, within the
-opening shrunk by the vehicle's radius. In every phase the short path keeps the vehicle's
-sphere clear of every gate's four bars (capsules).
+Every gate is passed in two phases: an approach waypoint ``approach_distance`` in front
+of the gate on its axis, then the gate itself. Each phase is the same constraint on its
+own *frame*, a gate with an offset along its normal :math:`n`: be in the frame's plane,
+:math:`n^\\top (p - c) = o`, within the opening shrunk by the vehicle's radius. The
+uniform phases let the never-done sequence roll by one waypoint after each passage;
+:func:`frames` turns the measured gates into the per-phase frames. Without the approach
+waypoint the spline may cross a displaced or turned gate's plane at a shallow angle,
+through its bars, and the short path cannot bend around them in time. In every phase
+the short path keeps the vehicle's sphere clear of every gate's four bars (capsules)
+and above the floor.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import casadi as ca
@@ -28,11 +36,17 @@ from secmpc_casadi.robots import example_robot_urdf
 
 BODY = "base_link"
 NUM_GATES = 3
+FRAME_SIZE = 5  # x, y, z, yaw, offset
 
 
 @dataclass(frozen=True)
 class GatesScene:
-    """Geometry [m]: gate opening half width, bar radius, vehicle radius, layout."""
+    """Geometry [m]: gate opening half width, bar radius, vehicle radius, layout.
+
+    Attributes:
+        approach_distance: how far in front of a gate its approach waypoint lies.
+        floor_clearance: lowest height of the vehicle's centre in the short path.
+    """
 
     opening_half: float = 0.5
     bar_radius: float = 0.03
@@ -40,11 +54,18 @@ class GatesScene:
     layout_radius: float = 1.5
     height: float = 1.2
     clearance: float = 0.02
+    approach_distance: float = 0.4
+    floor_clearance: float = 0.3
 
     @property
     def pass_half(self) -> float:
         """Half size of the region the centre must pass through."""
         return self.opening_half - self.bar_radius - self.vehicle_radius - self.clearance
+
+    @property
+    def phases_per_gate(self) -> int:
+        """2 with an approach waypoint before each gate, else 1."""
+        return 2 if self.approach_distance > 0 else 1
 
 
 def quadrotor_kinematics() -> Kinematics:
@@ -63,13 +84,29 @@ def gate_bars(gate, scene: GatesScene) -> list[tuple]:
     return [(corners[i], corners[(i + 1) % 4]) for i in range(4)]
 
 
-def _in_gate(k: int, scene: GatesScene):
+def gate_frames(gates: np.ndarray, scene: GatesScene = GatesScene()) -> np.ndarray:
+    """The per-phase frames of gates (G, 4): for each gate its approach frame (offset
+    −``approach_distance``, when positive) then the gate (offset 0), shape
+    (``phases_per_gate`` G, 5)."""
+    gates = np.asarray(gates, dtype=float).reshape(-1, 4)
+    offsets = [-scene.approach_distance, 0.0] if scene.phases_per_gate == 2 else [0.0]
+    return np.array([[*gate, offset] for gate in gates for offset in offsets])
+
+
+def controller_parameters(
+    measured: Mapping[str, np.ndarray], scene: GatesScene = GatesScene()
+) -> dict:
+    """The task's parameters from what the world measures (the gate poses)."""
+    gates = np.asarray(measured["gates"], dtype=float)
+    return {"gates": gates.ravel(), "frames": gate_frames(gates, scene).ravel()}
+
+
+def _in_frame(k: int, scene: GatesScene):
     def rows(s) -> ca.SX:
-        gate = s.param("gates")[4 * (k - 1) : 4 * k]
-        rotation = geometry.yaw_rotation(gate[3])
-        offset = frames.position(s, BODY) - gate[:3]
-        local = rotation.T @ offset
-        return local[0], ca.vertcat(
+        frame = s.param("frames")[FRAME_SIZE * (k - 1) : FRAME_SIZE * k]
+        rotation = geometry.yaw_rotation(frame[3])
+        local = rotation.T @ (frames.position(s, BODY) - frame[:3])
+        return local[0] - frame[4], ca.vertcat(
             local[1] - scene.pass_half,
             -local[1] - scene.pass_half,
             local[2] - scene.pass_half,
@@ -77,15 +114,15 @@ def _in_gate(k: int, scene: GatesScene):
         )
 
     return (
-        equality(f"in_plane_of_gate_{k}", lambda s: rows(s)[0]),
-        inequality(f"inside_opening_{k}", lambda s: rows(s)[1]),
+        equality("in_plane_of_frame", lambda s: rows(s)[0]),
+        inequality("inside_opening", lambda s: rows(s)[1]),
     )
 
 
 def _clear_of_gates(scene: GatesScene, num_gates: int):
     def rows(s) -> ca.SX:
         position = frames.position(s, BODY)
-        values = []
+        values = [ca.DM(scene.floor_clearance) - position[2]]
         for k in range(num_gates):
             gate = s.param("gates")[4 * k : 4 * (k + 1)]
             for a, b in gate_bars(gate, scene):
@@ -95,18 +132,31 @@ def _clear_of_gates(scene: GatesScene, num_gates: int):
                 values.append(scene.clearance - distance)
         return ca.vertcat(*values)
 
-    return inequality("clear_of_gates", rows, scope=Scope.SHORT_PATH)
+    return inequality("clear_of_gates_and_floor", rows, scope=Scope.SHORT_PATH)
 
 
 def build(scene: GatesScene = GatesScene(), num_gates: int = NUM_GATES) -> SequenceProblem:
-    """``num_gates`` phases, one per gate, in the order they come next."""
+    """``phases_per_gate × num_gates`` phases, one per frame, in the order they come."""
     kinematics = quadrotor_kinematics()
-    phases = tuple(Phase(f"gate_{k}", _in_gate(k, scene)) for k in range(1, num_gates + 1))
+    per_gate = scene.phases_per_gate
+    count = per_gate * num_gates
+    names = ("approach", "gate") if per_gate == 2 else ("gate",)
+    phases = tuple(
+        Phase(f"{names[(k - 1) % per_gate]}_{(k - 1) // per_gate + 1}", _in_frame(k, scene))
+        for k in range(1, count + 1)
+    )
     return SequenceProblem(
         "quadrotor_gates",
         kinematics,
         phases,
-        parameters=(Parameter("gates", 4 * num_gates, "gate centres x, y, z [m], yaw [rad]"),),
+        parameters=(
+            Parameter("gates", 4 * num_gates, "gate centres x, y, z [m], yaw [rad]"),
+            Parameter(
+                "frames",
+                FRAME_SIZE * count,
+                "per phase: frame centre x, y, z [m], yaw [rad], offset along the normal [m]",
+            ),
+        ),
         home=np.array([0.0, 0.0, scene.height]),
         running=(_clear_of_gates(scene, num_gates),),
     )
@@ -126,8 +176,9 @@ INITIAL_CONFIGURATION = np.array([0.0, -1.5, 1.2])
 
 
 def sample_parameters(rng: np.random.Generator, scene: GatesScene = GatesScene()) -> dict:
-    """The circle layout with each gate displaced by up to 10 cm and 0.1 rad."""
+    """The circle layout with each gate displaced by up to 10 cm and 0.1 rad, and the
+    frames of the phases (:func:`controller_parameters`)."""
     gates = gate_layout(scene)
     gates[:, :2] += rng.uniform(-0.1, 0.1, (len(gates), 2))
     gates[:, 3] += rng.uniform(-0.1, 0.1, len(gates))
-    return {"gates": gates.ravel()}
+    return controller_parameters({"gates": gates}, scene)

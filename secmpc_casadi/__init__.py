@@ -31,7 +31,13 @@ from secmpc_casadi.kinematics import Kinematics, RootJoint
 from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
-from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+from secmpc_casadi.problem import (
+    GripperAction,
+    ManipulationDof,
+    Parameter,
+    Phase,
+    SequenceProblem,
+)
 from secmpc_casadi.robots import available_robots, example_robot_urdf
 from secmpc_casadi.short_path import ShortPathOptions, ShortPathResult, ShortPathSolver
 from secmpc_casadi.splines import CubicSpline
@@ -55,6 +61,7 @@ __all__ = [
     "CycleLog",
     "CycleReport",
     "CycleStatus",
+    "GripperAction",
     "InvalidFrameError",
     "InvalidInputError",
     "InvalidOptionError",

@@ -39,7 +39,9 @@ class ConstraintKind(enum.Enum):
 
 
 class Scope(enum.Enum):
-    """Which sub-problems transcribe a running constraint.
+    """Where a constraint is imposed and where it is checked.
+
+    For a **running** constraint:
 
     Attributes:
         BOTH: waypoints problem (at :math:`x_k`) and short path (at every step).
@@ -51,6 +53,12 @@ class Scope(enum.Enum):
             the push (a static-box model would forbid the push itself).
 
     Every running constraint except WAYPOINTS ones is monitored at the measured state.
+
+    For a **waypoint** constraint, BOTH (the default) and SHORT_PATH mean imposed in the
+    waypoints problem and checked at the measured state when the waypoint is due;
+    WAYPOINTS means imposed but not checked (a planning target, such as where the pushing
+    tip should end, that the world may stop short of); MONITOR means checked only (such
+    as "the pushed box touches its target").
     """
 
     BOTH = "both"

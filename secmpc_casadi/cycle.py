@@ -57,7 +57,8 @@ from secmpc_casadi.cycle_report import (
     SubProblemReport,
     cycle_status,
 )
-from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
+from secmpc_casadi.exceptions import InvalidOptionError
+from secmpc_casadi.measurement import CheckedMeasurement, MeasurementGate, MeasurementPolicy
 from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.options import NlpSolverOptions
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
@@ -159,6 +160,11 @@ class SecMPCOptions:
             constraint elsewhere than at the planned waypoint (a redundant arm's null
             space, a vehicle deflected around a gate's bar): τ_κ is re-planned each cycle
             and never reaches zero.
+        measurements: what a bad measurement does, see
+            :class:`~secmpc_casadi.measurement.MeasurementPolicy`: raise (the default) or
+            reject it and go on with the last valid values.
+        stale_after_s: under ``REJECT``, measurements older than this make the cycle
+            hold the robot still [s].
     """
 
     waypoints: WaypointsOptions = field(default_factory=_default_waypoints)
@@ -174,13 +180,15 @@ class SecMPCOptions:
     recheck_done: bool = True
     never_done: bool = False
     cyclic_parameters: Mapping[str, int] | None = None
-    cutoff_reference: CutoffReference = CutoffReference.REBUILD
-    backtrack_timing: BacktrackTiming = BacktrackTiming.ALL
+    cutoff_reference: CutoffReference = CutoffReference.KEEP
+    backtrack_timing: BacktrackTiming = BacktrackTiming.PAPER
     background: BackgroundMode = BackgroundMode.THREAD
     progress_when_reached: bool = False
+    measurements: MeasurementPolicy = MeasurementPolicy.RAISE
+    stale_after_s: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("waypoint_tolerance", "running_tolerance", "cycle_period_s"):
+        for name in ("waypoint_tolerance", "running_tolerance", "cycle_period_s", "stale_after_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InvalidOptionError(f"{name} must be positive, got {value!r}")
@@ -208,6 +216,7 @@ class SecMPCOptions:
             ("cutoff_reference", CutoffReference),
             ("backtrack_timing", BacktrackTiming),
             ("background", BackgroundMode),
+            ("measurements", MeasurementPolicy),
         ):
             try:
                 object.__setattr__(self, name, kind(getattr(self, name)))
@@ -260,6 +269,7 @@ class SecMPC:
             self.worker,
         )
         self.short_path = ShortPathSolver(problem, options.short_path)
+        self.gate = MeasurementGate(problem, options.measurements, options.stale_after_s)
         self.reset()
 
     def reset(self) -> None:
@@ -268,6 +278,7 @@ class SecMPC:
         self.waypoints.reset()
         self.timing_plan.reset()
         self.short_path.reset()
+        self.gate.reset()
         K = self.problem.num_phases
         # The waypoints the cycle acts on: the last valid (feasible or fallback) solution
         # of every phase, not the solver's warm start (which may be a failed iterate).
@@ -281,6 +292,18 @@ class SecMPC:
         self.waypoints.prepare()
         self.timing_plan.prepare(self.problem.num_phases)
         self.short_path.prepare()
+
+    @property
+    def time_budgets(self) -> bool:
+        """Whether the sub-problems' time budgets apply (they do unless switched off)."""
+        return self.short_path.time_budgets
+
+    @time_budgets.setter
+    def time_budgets(self, enabled: bool) -> None:
+        """Switch the time budgets off for a run where compute is free (the ideal clock):
+        the result then does not depend on how fast the machine is."""
+        for solver in (self.waypoints, self.timing_plan, self.short_path):
+            solver.time_budgets = bool(enabled)
 
     def grant(self, idle_s: float) -> None:
         """A simulation's clock: the controller left ``idle_s`` of this period idle, the
@@ -327,27 +350,36 @@ class SecMPC:
     def step(
         self,
         time: float,
-        q: npt.ArrayLike,
-        qdot: npt.ArrayLike,
-        parameters: Mapping[str, npt.ArrayLike],
+        q: npt.ArrayLike | None,
+        qdot: npt.ArrayLike | None,
+        parameters: Mapping[str, npt.ArrayLike] | None,
         *,
         home: npt.ArrayLike | None = None,
+        measured_at: float | None = None,
     ) -> CycleReport:
         """Run one cycle of Algorithm 1 and return the short path to track.
 
         Args:
             time: real time [s], non-decreasing.
-            q, qdot: measured robot configuration and velocity (nq,).
+            q, qdot: measured robot configuration and velocity (nq,); ``None``: no new
+                measurement (``REJECT`` policy only).
             parameters: measured parameters by name (object poses, obstacles, ...).
             home: home pose (default: the problem's).
+            measured_at: when the measurement was taken [s] (default: ``time``); data
+                older than ``stale_after_s`` makes a ``REJECT`` cycle hold still.
 
         Raises:
-            InvalidInputError: wrong shapes, NaN/inf, unknown or missing parameters, or
-                time going backwards; nothing is solved then.
+            InvalidInputError: under the ``RAISE`` policy (the default), wrong shapes,
+                NaN/inf, unknown or missing parameters, or time going backwards; nothing
+                is solved then. Under ``REJECT`` the cycle never raises for its input.
         """
         start = _time.perf_counter()
-        measured = self._measurement(time, q, qdot, parameters, home)
-        events: list[CycleEvent] = []
+        checked = self.gate.check(time, q, qdot, parameters, measured_at)
+        time = checked.time
+        events: list[CycleEvent] = [CycleEvent.REJECTED] if checked.rejected else []
+        if not checked.complete or checked.age_s > self.options.stale_after_s:
+            return self._hold_cycle(start, checked, events)
+        measured = self._measurement(checked, home)
         delta = 0.0 if self._last_time is None else time - self._last_time  # line 1
         self._last_time = time
         measured, waypoint_error = self._shift_and_transit(delta, measured, events)  # 2–8
@@ -386,6 +418,46 @@ class SecMPC:
             compute_ms=(_time.perf_counter() - start) * 1e3,
             stale_s=stale,
             background=self._pending(),
+            gripper=self.problem.gripper(self.phase),
+            rejected=checked.rejected,
+        )
+
+    def _hold_cycle(
+        self, start: float, checked: CheckedMeasurement, events: list[CycleEvent]
+    ) -> CycleReport:
+        """A cycle without usable measurements: hold still at the last valid q. The plan
+        is left as it is (the next valid cycle shifts it by the time that passed), but the
+        path is forgotten, so the filter does not pull the robot back to it."""
+        events += [CycleEvent.STALE_MEASUREMENT, CycleEvent.HOLD]
+        self.short_path.reset()
+        path = self.short_path.hold(checked.time, checked.q)
+        remaining = slice(min(self.phase, self.problem.num_phases + 1) - 1, None)
+        idle = SubProblemReport(None, 0, 0.0)
+        tau = self.timing_plan.tau
+        events = tuple(events)
+        return CycleReport(
+            time=checked.time,
+            phase=self.phase,
+            passed=self.sequence.passed,
+            status=cycle_status(events),
+            tau=np.zeros(0) if tau is None else tau,
+            waypoints=self._q[remaining].copy(),
+            waypoint_dofs=self._dofs[remaining].copy(),
+            events=events,
+            backtracks=(),
+            waypoint_error=NOT_CHECKED,
+            running_error=0.0,
+            running_worst=None,
+            waypoints_report=idle,
+            timing_report=idle,
+            short_path_report=idle,
+            waypoints_result=None,
+            path=path,
+            spline=None,
+            compute_ms=(_time.perf_counter() - start) * 1e3,
+            background=self._pending(),
+            gripper=self.problem.gripper(self.phase),
+            rejected=checked.rejected,
         )
 
     def _stale(self, time: float, events: list[CycleEvent]) -> dict[str, float]:
@@ -410,18 +482,13 @@ class SecMPC:
         keys = (WaypointsSolver.KEY, TimingPlan.KEY)
         return tuple(key for key in keys if self.worker.pending(key))
 
-    def _measurement(self, time, q, qdot, parameters, home) -> _Measurement:
-        """Validate one cycle's input (raises naming the bad one)."""
+    def _measurement(self, checked: CheckedMeasurement, home) -> _Measurement:
+        """The cycle's input with the cyclic parameters rolled to the current phase."""
         problem = self.problem
-        q = problem.check_configuration(q, "measured q")
-        qdot = problem.check_configuration(qdot, "measured qdot")
+        parameters = checked.parameters
         rolled, vector = self._rolled(parameters, self.sequence.passed)
         home = problem.home if home is None else problem.check_configuration(home, "home")
-        if not math.isfinite(time):
-            raise InvalidInputError(f"time must be finite, got {time!r}")
-        if self._last_time is not None and time < self._last_time:
-            raise InvalidInputError(f"time went backwards: {time} < {self._last_time}")
-        return _Measurement(time, q, qdot, parameters, rolled, vector, home)
+        return _Measurement(checked.time, checked.q, checked.qdot, parameters, rolled, vector, home)
 
     def _shift_and_transit(
         self, delta: float, measured: _Measurement, events: list[CycleEvent]

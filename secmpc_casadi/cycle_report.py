@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.problem import GripperAction
 from secmpc_casadi.short_path import ShortPathResult
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.waypoints import WaypointsResult
@@ -20,7 +21,9 @@ class CycleEvent(enum.Enum):
 
     ``ADOPTED``: a background solve's result became a sub-problem's warm start.
     ``CAPPED``: a sub-problem stopped at its iteration cap or time budget and the cycle
-    used its best iterate.
+    used its best iterate. ``REJECTED``: some measured field was invalid and its last
+    valid value was used (``rejected`` says which and why). ``STALE_MEASUREMENT``: the
+    data was missing or too old to plan on: the cycle held the robot still.
     """
 
     PROGRESSED = "progressed"
@@ -34,6 +37,8 @@ class CycleEvent(enum.Enum):
     HOLD = "hold"
     ADOPTED = "adopted"
     CAPPED = "capped"
+    REJECTED = "rejected"
+    STALE_MEASUREMENT = "stale_measurement"
 
 
 #: Events that mean a sub-problem's own solution was not used this cycle.
@@ -93,6 +98,8 @@ class CycleReport:
             ran on an earlier solution this cycle, with how long ago their last own valid
             solution was [s].
         background: the sub-problems with a background solve pending after this cycle.
+        gripper: the gripper command of the current phase (``None``: no gripper).
+        rejected: the measured fields replaced by their last valid value, with why.
     """
 
     time: float
@@ -116,6 +123,8 @@ class CycleReport:
     compute_ms: float
     stale_s: Mapping[str, float] = field(default_factory=dict)
     background: tuple[str, ...] = ()
+    gripper: GripperAction | None = None
+    rejected: tuple[str, ...] = ()
 
     @property
     def done(self) -> bool:
@@ -145,7 +154,7 @@ def cycle_status(events: tuple[CycleEvent, ...], stale: bool = False) -> CycleSt
     earlier solution)."""
     if CycleEvent.HOLD in events:
         return CycleStatus.FAILED
-    if stale or FALLBACK_EVENTS.intersection(events):
+    if stale or CycleEvent.REJECTED in events or FALLBACK_EVENTS.intersection(events):
         return CycleStatus.DEGRADED
     return CycleStatus.OK
 

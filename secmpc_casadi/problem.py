@@ -21,6 +21,7 @@ and read ``d`` as a parameter (the waypoint solution of the phase).
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -141,6 +142,14 @@ class Parameter:
             raise InvalidInputError(f"Parameter {self.name!r}: size must be ≥ 1")
 
 
+class GripperAction(enum.Enum):
+    """What the gripper does while a phase is active (the cycle reports it as a
+    command; the robot's gripper controller executes it)."""
+
+    OPEN = "open"
+    CLOSE = "close"
+
+
 @dataclass(frozen=True)
 class Phase:
     """Phase k of a sequence: waypoint constraints φ̂_k and running constraints φ̄_k.
@@ -149,16 +158,31 @@ class Phase:
         name: identifier used in reports (e.g. ``"pre_push"``).
         waypoint: constraints on x_k (at least one row is required). Those with
             ``Scope.MONITOR`` are not solved for, only part of the check whether the
-            waypoint was reached (e.g. "the pushed box arrived").
+            waypoint was reached (e.g. "the pushed box touches its target"); those with
+            ``Scope.WAYPOINTS`` are solved for but not checked (see
+            :class:`~secmpc_casadi.constraints.Scope`).
         running: constraints while moving from x_{k-1} to x_k.
+        gripper: the gripper action while moving from x_{k-1} to x_k (``None``: the
+            task has no gripper, or leaves it as it is). A grasp closes in the phase
+            after the grasp waypoint: reaching x_k with the hand around the object is
+            what makes closing sensible.
     """
 
     name: str
     waypoint: Sequence[Constraint]
     running: Sequence[Constraint] = field(default_factory=tuple)
+    gripper: GripperAction | None = None
 
     def __post_init__(self) -> None:
         check_name(self.name, "Phase")
+        if self.gripper is not None and not isinstance(self.gripper, GripperAction):
+            try:
+                object.__setattr__(self, "gripper", GripperAction(self.gripper))
+            except ValueError:
+                raise InvalidInputError(
+                    f"phase {self.name!r}: gripper must be None, 'open' or 'close', "
+                    f"got {self.gripper!r}"
+                ) from None
         waypoint = check_unique(self.waypoint, f"phase {self.name!r} waypoint")
         running = check_unique(self.running, f"phase {self.name!r} running")
         if not any(c.scope is not Scope.MONITOR for c in waypoint):
@@ -207,6 +231,8 @@ class SequenceProblem:
         dof_guess: optional ``parameters -> {dof name: value}`` heuristic giving the
             first guess of manipulation dofs from the measured scene (e.g. a push
             direction from the box to the target); used on cold starts and re-seeds.
+        gripper_when_done: the gripper action once the last waypoint is reached (e.g.
+            release a placed object); ``None`` keeps the last phase's.
 
     Raises:
         InvalidInputError: duplicate names, an empty phase, wrong shapes, an unknown
@@ -226,8 +252,17 @@ class SequenceProblem:
         joint_limit_margin: float = 0.0,
         running: Sequence[Constraint] = (),
         dof_guess: Callable[[Mapping[str, np.ndarray]], Mapping[str, Any]] | None = None,
+        gripper_when_done: GripperAction | str | None = None,
     ) -> None:
         self.name = check_name(name, "Problem")
+        try:
+            self.gripper_when_done = (
+                None if gripper_when_done is None else GripperAction(gripper_when_done)
+            )
+        except ValueError:
+            raise InvalidInputError(
+                f"gripper_when_done must be None, 'open' or 'close', got {gripper_when_done!r}"
+            ) from None
         if dof_guess is not None and not callable(dof_guess):
             raise InvalidInputError(f"dof_guess must be callable, got {dof_guess!r}")
         self._dof_guess = dof_guess
@@ -306,6 +341,13 @@ class SequenceProblem:
         """K, the number of phases (and waypoints)."""
         return len(self.phases)
 
+    def gripper(self, phase: int) -> GripperAction | None:
+        """The gripper action while ``phase`` is active (K + 1: once done)."""
+        if phase > self.num_phases:
+            last = self.phases[-1].gripper
+            return last if self.gripper_when_done is None else self.gripper_when_done
+        return self.phases[self.check_phase(phase) - 1].gripper
+
     @property
     def dof_lower(self) -> np.ndarray:
         return np.concatenate([d.lower for d in self.dofs]) if self.dofs else np.zeros(0)
@@ -368,22 +410,31 @@ class SequenceProblem:
             )
         vector = np.empty(self.nparam)
         for parameter in self.parameters:
-            try:
-                value = np.asarray(values[parameter.name], dtype=float).ravel()
-            except (TypeError, ValueError):
-                raise InvalidInputError(
-                    f"parameter {parameter.name!r} must be numbers, got {values[parameter.name]!r}"
-                ) from None
-            if value.shape != (parameter.size,):
-                detail = f" ({parameter.description})" if parameter.description else ""
-                raise InvalidInputError(
-                    f"parameter {parameter.name!r}{detail} must have {parameter.size} entries, "
-                    f"got shape {np.shape(values[parameter.name])}"
-                )
-            if not np.all(np.isfinite(value)):
-                raise InvalidInputError(f"parameter {parameter.name!r} is not finite: {value}")
+            value = self.check_parameter(parameter.name, values[parameter.name])
             vector[self._parameter_slices[parameter.name]] = value
         return vector
+
+    def check_parameter(self, name: str, value: npt.ArrayLike) -> np.ndarray:
+        """Return the measured parameter ``name`` as a finite flat array of its size, or
+        raise naming it (and listing the valid names when it is unknown)."""
+        parameter = next((p for p in self.parameters if p.name == name), None)
+        if parameter is None:
+            raise InvalidInputError(
+                f"unknown parameter {name!r}; valid: {sorted(p.name for p in self.parameters)}"
+            )
+        try:
+            array = np.asarray(value, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"parameter {name!r} must be numbers, got {value!r}") from None
+        if array.shape != (parameter.size,):
+            detail = f" ({parameter.description})" if parameter.description else ""
+            raise InvalidInputError(
+                f"parameter {name!r}{detail} must have {parameter.size} entries, "
+                f"got shape {np.shape(value)}"
+            )
+        if not np.all(np.isfinite(array)):
+            raise InvalidInputError(f"parameter {name!r} is not finite: {array}")
+        return array
 
     def guess_dofs(self, parameter_vector: np.ndarray) -> np.ndarray:
         """First guess of the manipulation dofs for a scene, clipped to their bounds."""
@@ -532,13 +583,10 @@ class SequenceProblem:
             phase = self.phases[k - 1]
             stem = f"{self.name}_phase{k}_{role.value}"
             inputs, symbols = self._symbols(stem)
-            constraints = [
-                c
-                for c in phase.waypoint
-                if role is Role.WAYPOINT_CHECK or c.scope is not Scope.MONITOR
-            ]
+            skipped = Scope.WAYPOINTS if role is Role.WAYPOINT_CHECK else Scope.MONITOR
+            constraints = [c for c in phase.waypoint if c.scope is not skipped]
             rows, labels = self._rows(constraints, symbols, k, role)
-            if rows.numel() == 0:
+            if rows.numel() == 0 and role is Role.WAYPOINT:
                 raise InvalidInputError(
                     f"phase {k} ({phase.name}) waypoint constraints have no rows"
                 )

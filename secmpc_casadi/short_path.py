@@ -245,6 +245,8 @@ class ShortPathSolver:
         self._lam_x = np.zeros(z.numel())
         self._lam_g = np.zeros(g.numel())
         self._previous: ShortPathResult | None = None
+        #: apply the solver's time budget (off: deterministic runs where compute is free)
+        self.time_budgets = True
 
     def solver(self, options: NlpSolverOptions) -> NlpSolver:
         """The NLP solver for ``options``, built (and compiled) on first use."""
@@ -322,6 +324,7 @@ class ShortPathSolver:
                 self._lam_g if warm else None,
                 # Iterates feasible within the acceptable violation compare by cost.
                 best_tolerance=self.options.acceptable_violation,
+                time_budget_s=None if self.time_budgets else math.inf,
             )
             iterations += result.iterations
             solve_ms += result.solve_ms
@@ -393,8 +396,11 @@ class ShortPathSolver:
         times = time + dt * np.arange(N + 1)
         positions = np.vstack([q, np.asarray(result.x).reshape(N, -1)])
         offsets = positions - reference.position(times)
-        offsets[0] = 0.0  # ξ* starts at the (filtered) start state
-        rates = np.zeros_like(offsets)  # the virtual q_{-1} makes the start rate zero
+        rates = np.zeros_like(offsets)
+        # At t_0 the path is at the start state with its velocity. A ξ* planned from this
+        # state starts there (zero offset and rate); a ξ* kept from an earlier cycle (the
+        # cutoff) does not, and the offset carries the difference.
+        rates[0] = v - reference.velocity(times[0])
         rates[1:-1] = (offsets[2:] - offsets[:-2]) / (2 * dt)
         rates[-1] = (offsets[-1] - offsets[-2]) / dt
         deviation = CubicSpline(times, offsets, rates)

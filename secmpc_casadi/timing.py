@@ -319,6 +319,7 @@ class TimingProblem:
         tau_min: float | None = None,
         robust_retry: bool = True,
         robust_only: bool = False,
+        time_budget_s: float | None = None,
     ) -> TimingResult:
         """Solve for τ and v_{1:K−1}, warm-started from a previous result if given.
 
@@ -333,6 +334,8 @@ class TimingProblem:
             time_cost, ctrl_cost, tau_min: override the options for this call.
             robust_retry: allow the IPOPT retry (off on a real-time control path).
             robust_only: solve with IPOPT alone (the background worker's solve).
+            time_budget_s: override the generated SQP's budget for this call
+                (``math.inf``: none).
         """
         K, d = self.num_waypoints, self.dimension
         x0 = checked_array("x0", x0, (d,))
@@ -375,14 +378,15 @@ class TimingProblem:
             lbx[K:], ubx[K:] = -bound, bound
         ng = self._nlp.ng
         bounds = (lbx, ubx, np.full(ng, -np.inf), np.zeros(ng))
+        budget = {"time_budget_s": time_budget_s}
         first = self._robust_nlp() if robust_only else self._nlp
-        result = first.solve(initial, parameters, *bounds, lam_x, lam_g)
+        result = first.solve(initial, parameters, *bounds, lam_x, lam_g, **budget)
         retries, solve_ms, iterations = 0, result.solve_ms, result.iterations
         if not robust_only and not _usable(result, K, tau_min) and warm_start is not None:
             # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
             retries += 1
             cold = self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
-            result = self._nlp.solve(cold, parameters, *bounds)
+            result = self._nlp.solve(cold, parameters, *bounds, **budget)
             solve_ms, iterations = solve_ms + result.solve_ms, iterations + result.iterations
         robust = self._nlp.options.backend is not SolverBackend.IPOPT and robust_retry
         if not robust_only and robust and not _usable(result, K, tau_min):

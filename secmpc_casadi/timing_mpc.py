@@ -76,8 +76,8 @@ class TimingMPCOptions:
     waypoint_tolerance: float = 1e-2
     lookahead: int | None = None
     never_done: bool = False
-    cutoff_reference: CutoffReference = CutoffReference.REBUILD
-    backtrack_timing: BacktrackTiming = BacktrackTiming.ALL
+    cutoff_reference: CutoffReference = CutoffReference.KEEP
+    backtrack_timing: BacktrackTiming = BacktrackTiming.PAPER
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cutoff_s) and self.cutoff_s >= 0):

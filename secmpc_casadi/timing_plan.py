@@ -28,6 +28,7 @@ warm start of that cycle.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,6 +123,8 @@ class TimingPlan:
         worker: BackgroundWorker | None = None,
     ) -> None:
         self.worker = worker
+        #: apply the solver's time budget (off: deterministic runs where compute is free)
+        self.time_budgets = True
         self.dimension = dimension
         self.timing = timing
         self.cutoff_s = cutoff_s
@@ -241,7 +244,14 @@ class TimingPlan:
         else:
             problem = self.problem(L)
             inline = self.worker is None
-            solution = problem.solve(x, v, waypoints, warm_start=warm, robust_retry=inline)
+            solution = problem.solve(
+                x,
+                v,
+                waypoints,
+                warm_start=warm,
+                robust_retry=inline,
+                time_budget_s=None if self.time_budgets else math.inf,
+            )
             status, iterations, solve_ms = solution.status, solution.iterations, solution.solve_ms
             if not usable(solution):
                 fallback = True

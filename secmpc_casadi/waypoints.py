@@ -289,6 +289,7 @@ class WaypointsNlp:
         options: NlpSolverOptions,
         cold: bool = False,
         owner: str = "control",
+        time_budget_s: float | None = None,
     ) -> NlpResult:
         """One solve from the guess; ``cold`` turns the proximal term on q off.
 
@@ -311,6 +312,7 @@ class WaypointsNlp:
             self.ubg,
             self.lam_x if warm_multipliers and control else None,
             self.lam_g if warm_multipliers and control else None,
+            time_budget_s=time_budget_s,
         )
         finite = np.all(np.isfinite(result.lam_x)) and np.all(np.isfinite(result.lam_g))
         if control and finite:
@@ -364,6 +366,8 @@ class WaypointsSolver:
         self.problem = problem
         self.options = options or WaypointsOptions()
         self.worker = worker
+        #: apply the solver's time budget (off: deterministic runs where compute is free)
+        self.time_budgets = True
         self._nlps: dict[int, WaypointsNlp] = {}
         self.reset()
 
@@ -484,7 +488,8 @@ class WaypointsSolver:
         use_cold = inline and cold_solver is not None and starting
         options = cold_solver if use_cold else self.options.solver
         warm = self._warm_multipliers and not use_cold and adopted is None
-        result = nlp.solve(*guess, *arguments, warm, options, cold=starting)
+        budget = None if self.time_budgets else math.inf
+        result = nlp.solve(*guess, *arguments, warm, options, cold=starting, time_budget_s=budget)
         iterations, solve_ms = result.iterations, result.solve_ms
         verdict = self._verdict(nlp, result)
         if not verdict[0] and cold_solver is not None and not use_cold:

@@ -7,7 +7,9 @@ at :math:`t` and computes for :math:`c` seconds (its measured compute time, time
 the previous path (at the start, it holds still). A cycle with :math:`c` over the period
 is *late*, and the next cycle starts at the first period boundary after :math:`t + c`;
 every boundary skipped is a *deadline miss*. On the **ideal clock** compute is free:
-every command switches at the cycle's own time, as in a debugger.
+every command switches at the cycle's own time, as in a debugger, and the sub-problems'
+time budgets are off, so a run does not depend on how fast (or how loaded) the machine
+is.
 
 The controller's background worker computes in the idle rest of each period
 (:meth:`~secmpc_casadi.cycle.SecMPC.grant`), as it would on one real-time core; on the
@@ -17,6 +19,7 @@ ideal clock its results are ready at the next cycle.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -158,16 +161,27 @@ def run_loop(
     clock: Clock | None = None,
     verbose: bool = False,
     video_every: int = 0,
+    observe: Callable[[Mapping[str, np.ndarray]], Mapping[str, np.ndarray]] | None = None,
 ) -> RunOutcome:
     """Cycle ``mpc`` against ``world`` for up to ``duration`` seconds of world time.
 
     The run ends early once the task has held for :data:`HOLD_FOR_S` after the MPC
     finished its sequence; ``completion_time`` is when the final holding streak began.
     With ``video_every`` = k, every k-th cycle the world's ``render()`` frame is kept in
-    ``outcome.frames``. See the module docstring for the clock.
+    ``outcome.frames``. ``observe`` maps what the world measures to the task's
+    parameters (default: they are the same). See the module docstring for the clock.
     """
     period = mpc.options.cycle_period_s if period is None else period
     clock = clock or Clock()
+    budgets = mpc.time_budgets
+    mpc.time_budgets = clock.realtime  # with free compute, budgets would only add noise
+    try:
+        return _run(mpc, world, duration, period, clock, verbose, video_every, observe)
+    finally:
+        mpc.time_budgets = budgets
+
+
+def _run(mpc, world, duration, period, clock, verbose, video_every, observe) -> RunOutcome:
     outcome = RunOutcome(realtime=clock.realtime)
     time, held_since = 0.0, None
     report: CycleReport | None = None
@@ -176,7 +190,8 @@ def run_loop(
     while time < duration - 1e-9:
         outcome.interventions.extend(world.intervene(time, report))
         measurement = world.measure(time)
-        report = mpc.step(time, measurement.q, measurement.qdot, measurement.parameters)
+        parameters = measurement.parameters if observe is None else observe(measurement.parameters)
+        report = mpc.step(time, measurement.q, measurement.qdot, parameters)
         _count(outcome, report)
         outcome.log.append(
             report, measurement.q, measurement.qdot, {"task_error": world.task_error()}
@@ -187,7 +202,7 @@ def run_loop(
         if tracked is None:
             tracked = HoldPath(measurement.q)
         path = report.path if delay <= 0 else DelayedPath(tracked, report.path, time + delay)
-        world.apply(Command(path))
+        world.apply(Command(path, report.gripper, time + delay))
         tracked = report.path
         boundaries = max(1, math.ceil(delay / period - 1e-9)) if delay > 0 else 1
         outcome.late_cycles += delay > period

@@ -5,12 +5,10 @@ bias-force joint control at 2 ms, reference filter r = 0.02 rad. The red box is 
 body on the table that falls, slides and rests under gravity and contact. The green box
 is a mocap body.
 
-Grasp model: the gripper's decision is the kinematic world's. It closes when the grasp
-waypoint is passed with the box within 2.5 cm, and opens when the place waypoint is
-passed. While closed, the fingers move to the box width and the box is attached to the
-tool centre point at the relative pose it had when the gripper closed. Every physics
-step sets its pose and zeroes its velocity. This is not finger friction: a frictional
-finger grasp needs contact tuning that this scene does not attempt.
+Grasp model: the gripper follows the cycle's command, with the kinematic world's grasp
+model: closing with the box within 2.5 cm attaches it to the tool centre point at the
+relative pose it had; while held, the fingers move to the box width and every physics
+step sets the box's pose and zeroes its velocity. This is not finger friction.
 """
 
 from __future__ import annotations
@@ -56,6 +54,8 @@ class MujocoPickPlaceWorld(BoxPoses, RendersFront, KinematicPickPlaceWorld):
         data, path = self.data, self._path
         for step in range(max(1, round(duration / TIMESTEP_S))):
             t = time + step * TIMESTEP_S
+            self.q, self.qdot = self.panda.state(data)  # the grasp model reads the hand
+            self._execute_gripper(t)
             opening = self.scene.red_half if self._held is not None else OPEN
             self.panda.control(data, path, t, opening)
             mujoco.mj_step(self.model, data)

@@ -1,14 +1,13 @@
 """The pick-and-place scene's experimenter, grasp model and kinematic world.
 
-Both worlds (kinematic here, MuJoCo in :mod:`secmpc_casadi.sims.pick_place_mujoco`) use
-the same grasp model, a documented simplification without finger physics:
+The gripper follows the cycle's gripper command (the task states one per phase: open
+while approaching and grasping, closed while carrying, open once done); the world never
+reads the controller. The kinematic world uses a grasp model:
 
-- the gripper closes when the controller passes the grasp waypoint (phase 2 → 3) with the
-  box within 2.5 cm of the tool centre point;
-- the box then moves rigidly with the hand, at the relative pose it had when the gripper
-  closed;
-- the gripper opens when the place waypoint is passed, and the box stays where it is,
-  resting on the green box when it was placed there (in MuJoCo it falls and settles).
+- when the gripper closes with the box within 2.5 cm of the tool centre point, the box
+  moves rigidly with the hand, at the relative pose it had when the gripper closed;
+- when it opens, the box stays where it is, resting on the green box when it was placed
+  there.
 
 Interventions (``--interventions none|default|all`` or a comma-separated list):
 ``steal_box``, 0.5 s into carrying: the box is taken from the hand and put back on the
@@ -24,6 +23,7 @@ import mujoco
 import numpy as np
 
 from secmpc_casadi.cycle_report import CycleReport
+from secmpc_casadi.problem import GripperAction
 from secmpc_casadi.problems import pick_place
 from secmpc_casadi.sims.mujoco_scene import add_stage, yaw_quaternion
 from secmpc_casadi.sims.panda import ARM_JOINTS, FINGER_JOINTS, panda_spec
@@ -33,7 +33,6 @@ from secmpc_casadi.sims.world import Command, Measurement
 INTERVENTIONS = ("steal_box", "move_green_box")
 DEFAULT_INTERVENTIONS = ("steal_box",)
 GRASP_RADIUS = 0.025  # [m] the box centre must be this close to the TCP for a grasp
-CARRY_PHASES = (3, 4)
 
 
 def pick_place_view_model(scene, parameters: dict) -> mujoco.MjModel:
@@ -61,7 +60,9 @@ class KinematicPickPlaceWorld:
         self.pending = list(interventions)
         self.rng = rng
         self._held: tuple[np.ndarray, float] | None = None  # box offset in TCP, yaw offset
-        self._carry_started: float | None = None
+        self._held_since: float | None = None
+        self._gripper: GripperAction | None = None  # the command being executed
+        self._next_gripper: tuple[GripperAction | None, float] | None = None
         self.q = np.asarray(pick_place.INITIAL_CONFIGURATION, dtype=float).copy()
         self.qdot = np.zeros_like(self.q)
         self._path = None
@@ -86,13 +87,10 @@ class KinematicPickPlaceWorld:
         if report is None:
             return applied
         phase = report.phase
-        self._gripper(phase)
-        if phase in CARRY_PHASES and self._held is not None and self._carry_started is None:
-            self._carry_started = time
-        if "steal_box" in self.pending and self._held is not None and self._carry_started:
-            if time - self._carry_started >= 0.5:
+        if "steal_box" in self.pending and self._held is not None:
+            if time - self._held_since >= 0.5:
                 self.pending.remove("steal_box")
-                self._held = None
+                self.release()
                 for _ in range(100):
                     angle = self.rng.uniform(-math.pi, math.pi)
                     distance = self.rng.uniform(0.15, 0.2)
@@ -116,24 +114,40 @@ class KinematicPickPlaceWorld:
             applied.append({"time": time, "kind": "move_green_box"})
         return applied
 
-    def _gripper(self, phase: int) -> None:
-        """Close at phase 3 (grasp passed) if the box is within reach; open when done."""
+    def grasp(self, time: float) -> None:
+        """The gripper closes: the grasp model holds the box if it is within reach."""
         position, rotation = self._tcp(self.q)
-        closing = phase in CARRY_PHASES
-        if closing and self._held is None and self._carry_started is None:
-            if np.linalg.norm(self.red[:3] - position) <= GRASP_RADIUS:
-                offset = rotation.T @ (self.red[:3] - position)
-                hand_yaw = math.atan2(rotation[1, 0], rotation[0, 0])
-                self._held = (offset, self.red[3] - hand_yaw)
-        if not closing and self._held is not None:
-            self._held = None  # released (placed, or backtracked to a phase before carrying)
-        if not closing:
-            self._carry_started = None
+        if np.linalg.norm(self.red[:3] - position) <= GRASP_RADIUS:
+            offset = rotation.T @ (self.red[:3] - position)
+            hand_yaw = math.atan2(rotation[1, 0], rotation[0, 0])
+            self._held = (offset, self.red[3] - hand_yaw)
+            self._held_since = time
+
+    def release(self) -> None:
+        """The gripper opens (or the box is taken from it)."""
+        self._held, self._held_since = None, None
+
+    @property
+    def holding(self) -> bool:
+        return self._held is not None
+
+    def _execute_gripper(self, time: float) -> None:
+        """Carry out the gripper command once it is in effect (a close grasps once)."""
+        if self._next_gripper is not None and time >= self._next_gripper[1]:
+            command, self._next_gripper = self._next_gripper[0], None
+            if command is not self._gripper:
+                self._gripper = command
+                if command is GripperAction.CLOSE:
+                    self.grasp(time)
+                elif command is GripperAction.OPEN:
+                    self.release()
 
     def apply(self, command: Command) -> None:
         self._path = command.path
+        self._next_gripper = (command.gripper, command.effective_time)
 
     def step(self, time: float, duration: float) -> None:
+        self._execute_gripper(time + duration)
         end = time + duration
         self.q, self.qdot = self._path.position(end), self._path.velocity(end)
         if self._held is not None:
@@ -165,4 +179,4 @@ class KinematicPickPlaceWorld:
         return float(np.linalg.norm(self.red[:3] - target))
 
     def task_holds(self) -> bool:
-        return self._held is None and self.task_error() <= 0.01
+        return not self.holding and self.task_error() <= 0.01

@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import argparse
 
-from secmpc_casadi.cycle import SecMPC, SecMPCOptions
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.cycle import TIMING_BUDGET_S, SecMPC, SecMPCOptions
+from secmpc_casadi.options import NlpSolverOptions
 from secmpc_casadi.problems import quadrotor_gates
-from secmpc_casadi.short_path import ShortPathOptions
 from secmpc_casadi.sims import quadrotor_world
 from secmpc_casadi.sims.harness import RunOutcome
 from secmpc_casadi.sims.quadrotor_world import (
@@ -34,26 +33,20 @@ from secmpc_casadi.timing import TimingOptions
 
 
 def gates_options() -> SecMPCOptions:
-    """Never-done sequence through the rolling gates, flown faster than the arm tasks
-    (α = 0.05: about 2 m/s between gates); a gate counts within 5 cm."""
-    # Bending around a displaced gate's bars needs more SQP iterations than the defaults
-    # allow (with them, 6 of 10 seeds passed the displaced gate): 10 SQP iterations of
-    # up to 50 QP iterations, an IPOPT retry of up to 200, paths feasible to 0.1 mm.
-    short_path = ShortPathOptions(
-        solver=NlpSolverOptions(
-            max_iterations=10, tolerance=1e-8, qp_max_iterations=50, objective_hessian=True
-        ),
-        retry_solver=NlpSolverOptions(
-            backend=SolverBackend.IPOPT, max_iterations=200, tolerance=1e-8
-        ),
-        acceptable_violation=1e-4,
-    )
+    """Never-done sequence through the rolling frames (an approach waypoint and the gate,
+    per gate), flown faster than the arm tasks (α = 0.05: about 2 m/s between gates); a
+    frame counts as passed within 5 cm, as soon as the vehicle is there (a vehicle bent
+    around a bar crosses the plane elsewhere than at the planned waypoint, and waiting for
+    the planned time would stall it in front of the gate). The short path keeps the
+    cycle's default budget."""
     return SecMPCOptions(
-        short_path=short_path,
-        timing=TimingOptions(ctrl_cost=0.05),
+        timing=TimingOptions(
+            ctrl_cost=0.05, solver=NlpSolverOptions(time_budget_s=TIMING_BUDGET_S)
+        ),
         never_done=True,
         waypoint_tolerance=0.05,
-        cyclic_parameters={"gates": 4},
+        cyclic_parameters={"frames": quadrotor_gates.FRAME_SIZE},
+        progress_when_reached=True,
     )
 
 
@@ -69,6 +62,7 @@ def flight_summary(outcome: RunOutcome, world: QuadrotorWorld) -> dict:
         completion_time=first_lap,
         gates_passed=world.counter.passed,
         gate_misses=world.counter.missed,
+        gate_events=world.counter.events,
         final_task_error=float(world.counter.missed),
     )
     return summary
@@ -98,6 +92,7 @@ SCENARIO = Scenario(
     summarize=flight_summary,
     kinematic_help="perfect tracking",
     plots_task_error=False,
+    observe=quadrotor_gates.controller_parameters,
 )
 
 

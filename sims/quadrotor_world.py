@@ -1,8 +1,10 @@
 """The gates world of the quadrotor: the vehicle (kinematic or MuJoCo), the gate counter
 and the interventions.
 
-A gate counts as passed when the vehicle crosses its plane inside the opening and as a
-miss when it crosses outside (``gates_passed``, ``gate_misses`` in the JSON).
+The gates must be passed in order. A passage counts only through the next gate, through
+its opening; crossing the next gate's plane outside its opening (within three opening
+widths of it) is a miss, and so is a gate skipped: passing through another gate than the
+next one (``gates_passed``, ``gate_misses`` in the JSON).
 
 Interventions (``--interventions none|default|all`` or a list): ``displace_gate``, 0.5 s
 into the approach of the second gate: that gate moves 30 cm sideways and turns 0.3 rad.
@@ -28,34 +30,47 @@ DEFAULT_INTERVENTIONS = ("displace_gate",)
 
 
 class GateCounter:
-    """Counts passages and misses of the gate planes along the flown path."""
+    """Counts passages through the gates in order, and misses (see the module)."""
+
+    #: crossings of a gate's plane farther than this many opening half widths from its
+    #: centre are the plane's far extension, not an attempt at the gate.
+    NEAR = 3.0
 
     def __init__(self, scene: quadrotor_gates.GatesScene) -> None:
         self.scene = scene
         self.passed = 0
         self.missed = 0
+        self.next_gate = 0
         self.lap_times: list[float] = []
+        self.events: list[dict] = []
         self._previous: np.ndarray | None = None
-        self._last_crossing: dict[int, float] = {}  # gate → time of its last crossing
 
     def update(self, position: np.ndarray, gates: np.ndarray, time: float) -> None:
-        if self._previous is not None:
-            for index, gate in enumerate(gates):
-                normal = np.asarray(geometry.yaw_rotation(gate[3]))
-                before = normal.T @ (self._previous - gate[:3])
-                after = normal.T @ (position - gate[:3])
-                recent = time - self._last_crossing.get(index, -np.inf) < 1.0
-                if before[0] < 0 <= after[0] and not recent:  # one count per passage
-                    self._last_crossing[index] = time
-                    inside = max(abs(after[1]), abs(after[2])) <= self.scene.opening_half
-                    near = np.linalg.norm(after[1:]) < 3 * self.scene.opening_half
-                    if inside:
-                        self.passed += 1
-                        if self.passed % len(gates) == 0:
-                            self.lap_times.append(time)
-                    elif near:
-                        self.missed += 1
-        self._previous = position.copy()
+        previous, self._previous = self._previous, position.copy()
+        if previous is None:
+            return
+        for index, gate in enumerate(gates):
+            rotation = np.asarray(geometry.yaw_rotation(gate[3]))
+            before = rotation.T @ (previous - gate[:3])
+            after = rotation.T @ (position - gate[:3])
+            if not before[0] < 0 <= after[0]:
+                continue  # no crossing of this plane along its normal
+            crossing = before + before[0] / (before[0] - after[0]) * (after - before)
+            offset = float(np.max(np.abs(crossing[1:])))
+            if float(np.linalg.norm(crossing[1:])) > self.NEAR * self.scene.opening_half:
+                continue
+            inside = offset <= self.scene.opening_half
+            if index == self.next_gate and not inside:
+                self.missed += 1
+                self.events.append({"time": time, "gate": index, "kind": "outside_opening"})
+            elif inside:
+                if index != self.next_gate:
+                    self.missed += 1
+                    self.events.append({"time": time, "gate": self.next_gate, "kind": "skipped"})
+                self.passed += 1
+                self.next_gate = (index + 1) % len(gates)
+                if self.next_gate == 0:
+                    self.lap_times.append(time)
 
 
 class QuadrotorWorld:
@@ -63,7 +78,7 @@ class QuadrotorWorld:
 
     def __init__(self, scene, parameters, interventions, rng, kinematic: bool) -> None:
         self.scene = scene
-        self.gates = np.asarray(parameters["gates"], dtype=float).reshape(-1, 4)
+        self.gates = np.asarray(parameters["gates"], dtype=float).reshape(-1, 4).copy()
         self.pending = list(interventions)
         self.rng = rng
         self.kinematic = kinematic
@@ -90,14 +105,15 @@ class QuadrotorWorld:
         return Measurement(self._position.copy(), self._velocity.copy(), {"gates": gates.ravel()})
 
     def intervene(self, time: float, report: CycleReport | None) -> list[dict]:
-        if "displace_gate" not in self.pending or report is None or report.passed < 1:
+        gates_passed = 0 if report is None else report.passed // self.scene.phases_per_gate
+        if "displace_gate" not in self.pending or gates_passed < 1:
             return []
         if self._approach_started is None:
             self._approach_started = time
         if time - self._approach_started < 0.5:
             return []
         self.pending.remove("displace_gate")
-        index = report.passed % len(self.gates)  # the gate being approached
+        index = gates_passed % len(self.gates)  # the gate being approached
         rotation = np.asarray(geometry.yaw_rotation(self.gates[index, 3]))
         self.gates[index, :3] += 0.3 * self.rng.choice([-1.0, 1.0]) * rotation[:, 1]
         self.gates[index, 3] += 0.3

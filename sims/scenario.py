@@ -9,7 +9,7 @@ the same object.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -66,6 +66,8 @@ class Scenario:
         summarize: ``(outcome, world) -> dict``, the JSON summary of a run.
         kinematic_help: what ``--kinematic`` means for this scenario.
         plots_task_error: the plot shows the world's task error (a gap, a distance).
+        observe: maps what the world measures to the task's parameters (``None``: the
+            same), e.g. gate poses to the frames of the phases.
     """
 
     name: str
@@ -79,6 +81,7 @@ class Scenario:
     summarize: Callable[[RunOutcome, World], dict] = field(default=default_summary)
     kinematic_help: str = "perfect tracking instead of MuJoCo physics"
     plots_task_error: bool = True
+    observe: Callable[[Mapping], Mapping] | None = None
 
     def parse_interventions(self, value: str) -> tuple[str, ...]:
         """``none``, ``default``, ``all`` or a comma-separated list of intervention
@@ -137,6 +140,7 @@ def run_scenario(
         clock=clock,
         verbose=verbose,
         video_every=video_every,
+        observe=scenario.observe,
     )
     return outcome, mpc, world
 

@@ -25,6 +25,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from secmpc_casadi.cycle_report import CycleReport
+from secmpc_casadi.problem import GripperAction
 
 
 class Trajectory(Protocol):
@@ -57,13 +58,17 @@ class Command:
     """What a cycle sends to the robot.
 
     Attributes:
-        path: the joint reference to track from now on.
-        gripper: the gripper action of the task's current phase (``"open"``,
-            ``"close"``), or ``None`` when the task has no gripper.
+        path: the joint reference to track from now on (it switches from the previous
+            command's path itself, on the honest clock).
+        gripper: the gripper action of the task's current phase, or ``None`` when the
+            task has no gripper.
+        effective_time: when the command takes effect [s] (the cycle's time plus its
+            compute time on the honest clock): the gripper acts from then on.
     """
 
     path: Trajectory
-    gripper: str | None = None
+    gripper: GripperAction | None = None
+    effective_time: float = 0.0
 
 
 @runtime_checkable

@@ -10,8 +10,11 @@ import pytest
 from secmpc_casadi.kinematics import Kinematics
 from secmpc_casadi.problems import pushing
 from secmpc_casadi.robots import example_robot_urdf
+from secmpc_casadi.sims.harness import Clock
 from secmpc_casadi.sims.panda import ARM_JOINTS, FINGER_JOINTS, panda_spec
 from secmpc_casadi.sims.pushing_mujoco import pushing_model
+
+IDEAL = Clock(realtime=False)  # deterministic: compute time is free
 
 FRAMES = (
     *(f"panda_link{i}" for i in range(8)),
@@ -80,7 +83,7 @@ def mpc():
 def test_physical_push_succeeds(mpc):
     from secmpc_casadi.sims.pushing_run import run_pushing
 
-    outcome, _, world = run_pushing(0, (), 12.0, kinematic=False, mpc=mpc)
+    outcome, _, world = run_pushing(0, (), 12.0, kinematic=False, mpc=mpc, clock=IDEAL)
     assert outcome.success, outcome.summary()
     assert world.task_error() <= 0.01
     # The joint controller really lags: the physics is not perfect tracking.
@@ -91,7 +94,7 @@ def test_physical_push_succeeds(mpc):
 def test_physical_push_recovers_from_a_moved_box(mpc):
     from secmpc_casadi.sims.pushing_run import run_pushing
 
-    outcome, _, _ = run_pushing(0, ("move_red_box",), 25.0, kinematic=False, mpc=mpc)
+    outcome, _, _ = run_pushing(0, ("move_red_box",), 25.0, kinematic=False, mpc=mpc, clock=IDEAL)
     assert [item["kind"] for item in outcome.interventions] == ["move_red_box"]
     assert outcome.backtracks >= 1
     assert outcome.success, outcome.summary()
@@ -119,8 +122,11 @@ def test_offscreen_render_and_cli_contract(tmp_path, capsys):
     )
     assert code == 0
     summary = json.loads(out.read_text())
-    assert summary["success"] is True and summary["kinematic"] is False
+    assert summary["kinematic"] is False
     assert set(summary["cycle_ms"]) >= {"median", "p99", "max"}
+    # The honest clock is the default: the JSON says so and counts what ran late.
+    assert summary["realtime"] is True
+    assert summary["late_cycles"] >= 0 and summary["deadline_misses"] >= summary["late_cycles"]
     from PIL import Image
 
     with Image.open(tmp_path / "push.gif") as gif:

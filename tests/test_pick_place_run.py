@@ -8,7 +8,10 @@ import pytest
 
 from secmpc_casadi.cycle import SecMPC
 from secmpc_casadi.problems import pick_place
+from secmpc_casadi.sims.harness import Clock
 from secmpc_casadi.sims.pick_place_run import pick_place_options, run_pick_place
+
+IDEAL = Clock(realtime=False)  # deterministic: compute time is free
 
 
 @pytest.fixture(scope="module")
@@ -19,14 +22,14 @@ def mpc():
 
 
 def test_static_pick_and_place_stacks_the_box(mpc):
-    outcome, _, world = run_pick_place(0, (), 20.0, mpc=mpc)
+    outcome, _, world = run_pick_place(0, (), 20.0, mpc=mpc, clock=IDEAL)
     assert outcome.success
     assert outcome.backtracks == 0 and outcome.phase_progressions == 4
     assert world.task_error() <= 0.01
 
 
 def test_stolen_box_is_picked_again(mpc):
-    outcome, _, world = run_pick_place(1, ("steal_box",), 30.0, mpc=mpc)
+    outcome, _, world = run_pick_place(1, ("steal_box",), 30.0, mpc=mpc, clock=IDEAL)
     assert [item["kind"] for item in outcome.interventions] == ["steal_box"]
     log = outcome.log
     stolen = outcome.interventions[0]["time"]
@@ -43,7 +46,9 @@ def test_physical_pick_and_place_with_a_stolen_box():
     from secmpc_casadi.sims.pick_place_run import pick_place_options as options
 
     controller = SecMPC(pick_place.build(), options(kinematic=False))
-    outcome, _, world = run_pick_place(0, ("steal_box",), 25.0, mpc=controller, kinematic=False)
+    outcome, _, world = run_pick_place(
+        0, ("steal_box",), 25.0, mpc=controller, kinematic=False, clock=IDEAL
+    )
     assert outcome.backtracks >= 1
     assert outcome.success, outcome.summary()
     assert world.task_error() <= 0.01

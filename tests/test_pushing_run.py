@@ -11,7 +11,10 @@ import pytest
 from secmpc_casadi import cli
 from secmpc_casadi.cycle import SecMPC
 from secmpc_casadi.problems import pushing
+from secmpc_casadi.sims.harness import Clock
 from secmpc_casadi.sims.pushing_run import run_pushing
+
+IDEAL = Clock(realtime=False)  # deterministic: compute time is free
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +25,7 @@ def mpc():
 
 
 def test_static_box_completes_every_phase(mpc):
-    outcome, _, _ = run_pushing(0, (), 20.0, mpc=mpc)
+    outcome, _, _ = run_pushing(0, (), 20.0, mpc=mpc, clock=IDEAL)
     assert outcome.success
     assert outcome.backtracks == 0
     assert outcome.phase_progressions == 4
@@ -31,7 +34,7 @@ def test_static_box_completes_every_phase(mpc):
 
 
 def test_box_moved_mid_push_backtracks_and_reinitiates(mpc):
-    outcome, _, _ = run_pushing(0, ("move_red_box",), 25.0, mpc=mpc)
+    outcome, _, _ = run_pushing(0, ("move_red_box",), 25.0, mpc=mpc, clock=IDEAL)
     assert [item["kind"] for item in outcome.interventions] == ["move_red_box"]
     moved_at = outcome.interventions[0]["time"]
     log = outcome.log
@@ -51,6 +54,7 @@ def test_cli_run_pushing_kinematic_contract(tmp_path, capsys):
             "run",
             "pushing",
             "--kinematic",
+            "--ideal-clock",
             "--interventions",
             "none",
             "--duration",
@@ -69,6 +73,7 @@ def test_cli_run_pushing_kinematic_contract(tmp_path, capsys):
         assert key in summary
     assert set(summary["cycle_ms"]) >= {"median", "p99", "max"}
     assert summary["success"] is True
+    assert summary["realtime"] is False and summary["deadline_misses"] == 0
     assert (tmp_path / "push.png").stat().st_size > 10_000
     assert "time" in np.load(tmp_path / "l.npz")
     assert "SUCCESS" in capsys.readouterr().out

@@ -10,7 +10,10 @@ import pytest
 from secmpc_casadi import cli
 from secmpc_casadi.cycle import SecMPC
 from secmpc_casadi.problems import quadrotor_gates
+from secmpc_casadi.sims.harness import Clock
 from secmpc_casadi.sims.quadrotor_run import flight_summary, gates_options, run_gates
+
+IDEAL = Clock(realtime=False)  # deterministic: compute time is free
 
 
 @pytest.fixture(scope="module")
@@ -21,15 +24,22 @@ def mpc():
 
 
 def test_kinematic_flight_passes_gates_in_order(mpc):
-    outcome, _, world = run_gates(0, (), 8.0, kinematic=True, mpc=mpc)
+    outcome, _, world = run_gates(0, (), 8.0, kinematic=True, mpc=mpc, clock=IDEAL)
     assert world.counter.missed == 0
     assert world.counter.passed >= 4  # more than a lap of three gates in 8 s
     assert mpc.phase == 1  # never done: the sequence rolls
-    assert outcome.phase_progressions == world.counter.passed
+    # An approach waypoint and the gate itself: two progressions per gate passed.
+    per_gate = quadrotor_gates.GatesScene().phases_per_gate
+    assert outcome.phase_progressions in (
+        per_gate * world.counter.passed,
+        per_gate * world.counter.passed + 1,
+    )
 
 
 def test_physical_flight_with_a_displaced_gate(mpc):
-    outcome, _, world = run_gates(0, ("displace_gate",), 10.0, kinematic=False, mpc=mpc)
+    outcome, _, world = run_gates(
+        0, ("displace_gate",), 10.0, kinematic=False, mpc=mpc, clock=IDEAL
+    )
     assert [item["kind"] for item in outcome.interventions] == ["displace_gate"]
     summary = flight_summary(outcome, world)
     assert summary["gate_misses"] == 0

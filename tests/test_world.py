@@ -32,7 +32,10 @@ def test_scenario_worlds_are_worlds(scenario, kinematic):
     world = scenario.world(request)
     assert isinstance(world, World)
     measurement = world.measure(0.0)
-    assert set(measurement.parameters) == set(scenario.sample_parameters(rng))
+    parameters = measurement.parameters
+    if scenario.observe is not None:
+        parameters = scenario.observe(parameters)
+    assert set(parameters) == set(scenario.sample_parameters(rng))
     assert np.all(np.isfinite(measurement.q)) and np.all(measurement.qdot == 0.0)
     assert world.intervene(0.0, None) == []
 
