@@ -14,21 +14,33 @@ measured in the same run: the median warm timing solve at K = 5, d = 7
 (``calibration_ms``; the targets assume 0.1 ms). Targets, per scenario and set: cycle
 median ≤ 2 ms and p99 ≤ 10 ms at that calibration (scaled on a slower machine), max ≤
 30 ms and zero deadline misses on any machine.
+
+Every (scenario, intervention set, seed) is one trial. The suite measures compute time:
+by default it runs on one worker, this process, pinned to one core; with ``--workers N``
+each worker process is pinned to a core of its own, and with more workers than free
+cores their times distort each other.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+from contextlib import nullcontext
 
 import numpy as np
 
+from secmpc_casadi.benchmarks import report
 from secmpc_casadi.benchmarks.timing_speed import calibration_ms
+from secmpc_casadi.benchmarks.trials import pinned, run_trials
 from secmpc_casadi.sims import pick_place_run, pushing_run, quadrotor_run
 from secmpc_casadi.sims.harness import Clock, distribution
 from secmpc_casadi.sims.scenario import run_scenario
 
 DESCRIPTION = "cycle compute on the honest clock: scenarios × interventions × seeds"
+QUICK = "1 seed, 6 s runs, a short calibration"
+PARALLEL = True
+DEFAULT_WORKERS = 1
+MEASURES_TIME = True
+SUBPROBLEMS = ("waypoints", "timing", "short_path")
 
 SCENARIOS = {
     scenario.name: scenario
@@ -62,19 +74,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--core", type=int, default=None, help="the core to pin to (default: the last one)"
     )
     parser.add_argument("--no-pin", action="store_true", help="do not pin to one core")
-    parser.add_argument(
-        "--quick", action="store_true", help="CI size: 1 seed, 6 s runs, a short calibration"
-    )
-
-
-def _pin(core: int | None) -> int | None:
-    """Pin this process to one core; returns it (``None`` where affinity is unsupported)."""
-    if not hasattr(os, "sched_setaffinity"):
-        return None
-    cores = sorted(os.sched_getaffinity(0))
-    chosen = cores[-1] if core is None else core
-    os.sched_setaffinity(0, {chosen})
-    return chosen
 
 
 def _subproblem(times: list[float], iterations: list[int]) -> dict:
@@ -87,75 +86,142 @@ def _subproblem(times: list[float], iterations: list[int]) -> dict:
     }
 
 
+#: this process's controllers, one per (scenario, kinematic), built and compiled once.
+_CONTROLLERS: dict[tuple[str, bool], object] = {}
+
+
+def _controller(name: str, kinematic: bool):
+    if (name, kinematic) not in _CONTROLLERS:
+        mpc = SCENARIOS[name].controller(kinematic)
+        mpc.prepare()
+        _CONTROLLERS[name, kinematic] = mpc
+    return _CONTROLLERS[name, kinematic]
+
+
+def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
+    """One run ``(scenario, interventions, seed, duration, kinematic, compute_scale)`` on
+    the honest clock: success, the cycle and sub-problem times and iterations, late
+    cycles and deadline misses."""
+    name, label, seed, duration, kinematic, compute_scale = spec
+    scenario = SCENARIOS[name]
+    clock = Clock(realtime=True, compute_scale=compute_scale)
+    outcome, _, world = run_scenario(
+        scenario,
+        seed,
+        scenario.parse_interventions(label),
+        duration,
+        kinematic,
+        _controller(name, kinematic),
+        clock=clock,
+    )
+    return {
+        "success": bool(scenario.summarize(outcome, world)["success"]),
+        "cycle_ms": list(outcome.cycle_ms),
+        "late_cycles": outcome.late_cycles,
+        "deadline_misses": outcome.deadline_misses,
+        "times": {key: list(outcome.subproblem_ms[key]) for key in SUBPROBLEMS},
+        "iterations": {key: list(outcome.subproblem_iterations[key]) for key in SUBPROBLEMS},
+    }
+
+
 def run(args: argparse.Namespace) -> dict:
     """Run the grid, print a markdown table, return the JSON document."""
+    one_pinned = args.workers == 1 and args.executor == "local" and not args.no_pin
+    with pinned(args.core) if one_pinned else nullcontext() as core:
+        return _run(args, core)
+
+
+def _run(args: argparse.Namespace, core: int | None) -> dict:
     seeds = 1 if args.quick else args.seeds
     duration = args.duration if args.duration is not None else (6.0 if args.quick else None)
-    core = None if args.no_pin else _pin(args.core)
+    labels = args.interventions.split(";")
+    for name in args.scenarios:  # build and compile before the workers load the solvers
+        report.status(f"building the {name} controller (compiled once, then cached)")
+        _controller(name, args.kinematic)
     calibration = calibration_ms(replays=1 if args.quick else 3)
-    clock = Clock(realtime=True, compute_scale=args.compute_scale)
     scale = max(calibration / CALIBRATION_REFERENCE_MS, 1.0)
-    results: dict[str, dict] = {}
-    print(f"calibration: warm timing solve K=5 d=7 median {calibration:.3f} ms; core {core}")
-    print(
-        "| scenario | interventions | success | cycle median / p99 / max [ms] | late | misses "
-        "| waypoints p99 | timing p99 | short path p99 |"
+    where = f"core {core}" if core is not None else f"{args.workers} worker(s), {args.executor}"
+    if args.workers > 1 or args.executor != "local":
+        where += " (each local worker pinned to a core of its own)" if not args.no_pin else ""
+    print(f"calibration: warm timing solve K=5 d=7 median {calibration:.3f} ms; {where}")
+    specs = [
+        (name, label, seed, duration, args.kinematic, args.compute_scale)
+        for name in args.scenarios
+        for label in labels
+        for seed in range(seeds)
+    ]
+    outcomes = run_trials(
+        trial,
+        specs,
+        workers=args.workers,
+        executor=args.executor,
+        pin=not args.no_pin,
+        description="cycle",
     )
-    print("|---|---|---|---|---|---|---|---|---|")
-    for name in args.scenarios:
-        scenario = SCENARIOS[name]
-        mpc = scenario.controller(args.kinematic)
-        mpc.prepare()
-        results[name] = {}
-        for label in args.interventions.split(";"):
-            interventions = scenario.parse_interventions(label)
-            cycles, late, misses, successes = [], 0, 0, 0
-            times = {"waypoints": [], "timing": [], "short_path": []}
-            iterations = {"waypoints": [], "timing": [], "short_path": []}
-            for seed in range(seeds):
-                outcome, _, world = run_scenario(
-                    scenario, seed, interventions, duration, args.kinematic, mpc, clock=clock
-                )
-                summary = scenario.summarize(outcome, world)
-                successes += bool(summary["success"])
-                cycles += outcome.cycle_ms
-                late += outcome.late_cycles
-                misses += outcome.deadline_misses
-                for key in times:
-                    times[key] += outcome.subproblem_ms[key]
-                    iterations[key] += outcome.subproblem_iterations[key]
-            cycle = distribution(cycles)
-            entry = {
-                "cycle_ms": cycle,
-                "deadline_misses": misses,
-                "late_cycles": late,
-                "success": successes / seeds,
-                "successes": successes,
-                "runs": seeds,
-                "cycles": len(cycles),
-                "calibration_ms": calibration,
-                "targets_met": {
-                    "median": cycle["median"] <= TARGET_MEDIAN_MS * scale,
-                    "p99": cycle["p99"] <= TARGET_P99_MS * scale,
-                    "max": cycle["max"] <= TARGET_MAX_MS,
-                    "deadline_misses": misses == 0,
-                },
-                "subproblems": {key: _subproblem(times[key], iterations[key]) for key in times},
-            }
-            results[name][label] = entry
-            sub = entry["subproblems"]
-            print(
-                f"| {name} | {label} | {successes}/{seeds} | {cycle['median']:.2f} / "
-                f"{cycle['p99']:.2f} / {cycle['max']:.1f} | {late} | {misses} | "
-                + " | ".join(
+    results: dict[str, dict] = {}
+    rows = []
+    for index, (name, label) in enumerate((n, lab) for n in args.scenarios for lab in labels):
+        mine = outcomes[index * seeds : (index + 1) * seeds]
+        cycles = [value for outcome in mine for value in outcome["cycle_ms"]]
+        late = sum(outcome["late_cycles"] for outcome in mine)
+        misses = sum(outcome["deadline_misses"] for outcome in mine)
+        successes = sum(outcome["success"] for outcome in mine)
+        times = {key: [v for o in mine for v in o["times"][key]] for key in SUBPROBLEMS}
+        iterations = {key: [v for o in mine for v in o["iterations"][key]] for key in SUBPROBLEMS}
+        cycle = distribution(cycles)
+        entry = {
+            "cycle_ms": cycle,
+            "deadline_misses": misses,
+            "late_cycles": late,
+            "success": successes / seeds,
+            "successes": successes,
+            "runs": seeds,
+            "cycles": len(cycles),
+            "calibration_ms": calibration,
+            "targets_met": {
+                "median": cycle["median"] <= TARGET_MEDIAN_MS * scale,
+                "p99": cycle["p99"] <= TARGET_P99_MS * scale,
+                "max": cycle["max"] <= TARGET_MAX_MS,
+                "deadline_misses": misses == 0,
+            },
+            "subproblems": {key: _subproblem(times[key], iterations[key]) for key in times},
+        }
+        results.setdefault(name, {})[label] = entry
+        sub = entry["subproblems"]
+        rows.append(
+            [
+                name,
+                label,
+                f"{successes}/{seeds}",
+                f"{cycle['median']:.2f} / {cycle['p99']:.2f} / {cycle['max']:.1f}",
+                late,
+                misses,
+                *(
                     f"{sub[key]['p99_ms']:.2f}" if sub[key]["p99_ms"] is not None else "-"
-                    for key in ("waypoints", "timing", "short_path")
-                )
-                + " |"
-            )
+                    for key in SUBPROBLEMS
+                ),
+            ]
+        )
+    table = report.markdown_table(
+        [
+            "scenario",
+            "interventions",
+            "success",
+            "cycle median / p99 / max [ms]",
+            "late",
+            "misses",
+            "waypoints p99",
+            "timing p99",
+            "short path p99",
+        ],
+        rows,
+    )
+    print(table)
     return {
         "calibration_ms": calibration,
         "core": core,
+        "workers": args.workers,
+        "executor": str(args.executor),
         "seeds": seeds,
         "kinematic": args.kinematic,
         "compute_scale": args.compute_scale,
@@ -166,4 +232,5 @@ def run(args: argparse.Namespace) -> dict:
             "at_calibration_ms": CALIBRATION_REFERENCE_MS,
         },
         "scenarios": results,
+        "markdown": table,
     }

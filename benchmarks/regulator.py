@@ -31,14 +31,17 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 
 import numpy as np
 
+from secmpc_casadi.benchmarks import report
 from secmpc_casadi.timing import TimingOptions, TimingProblem
 from secmpc_casadi.timing_mpc import TimingMPC, TimingMPCOptions
 
 DESCRIPTION = "1D convergence to a waypoint: timing-optimal MPC vs clipped linear regulator"
+QUICK_COUNT, QUICK_PROFILES = 5, (1.0,)
+QUICK = f"{QUICK_COUNT} initial errors, one acceleration profile"
+FIGURES = ("regulator.png",)
 
 DECAY_FRACTION = 0.01
 SETTLED_FRACTION = 1e-6
@@ -104,11 +107,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dt", type=float, default=1e-3, help="regulator integration step [s] (default 1e-3)"
     )
-    parser.add_argument(
-        "--out-dir",
-        default="out/bench",
-        help="directory of the figure regulator.png (default out/bench)",
-    )
+    report.add_out_argument(parser, FIGURES, aliases=("--out-dir",))
 
 
 # -- timing-optimal ---------------------------------------------------------------------
@@ -325,8 +324,10 @@ def run(args: argparse.Namespace) -> dict:
             raise ValueError(
                 f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}"
             )
-    if args.count < 1:
-        raise ValueError(f"--count must be at least 1, got {args.count}")
+    count = QUICK_COUNT if args.quick else args.count
+    profile_x0 = list(QUICK_PROFILES) if args.quick else args.profile_x0
+    if count < 1:
+        raise ValueError(f"--count must be at least 1, got {count}")
     v0 = args.start_velocity
     timing = TimingOptions(time_cost=args.time_cost, ctrl_cost=args.ctrl_cost)
     problem = TimingProblem(1, 1, timing)
@@ -337,8 +338,8 @@ def run(args: argparse.Namespace) -> dict:
         raise ValueError(f"--omega and --accel-clip must be positive, got {omega}, {accel_clip}")
     mpc = TimingMPC([[0.0]], TimingMPCOptions(timing=timing, cutoff_s=args.cutoff))
 
-    x0_sweep = np.geomspace(args.x0_min, args.x0_max, args.count)
-    all_x0 = np.concatenate([x0_sweep, args.profile_x0])
+    x0_sweep = np.geomspace(args.x0_min, args.x0_max, count)
+    all_x0 = np.concatenate([x0_sweep, profile_x0])
     regulator = simulate_regulator(all_x0, v0, omega, accel_clip, args.dt)
     decay = [
         decay_time(regulator["times"], regulator["positions"][:, index], start)
@@ -355,9 +356,8 @@ def run(args: argparse.Namespace) -> dict:
         open_loop = result.spline().acceleration(closed_loop["times"])[:, 0]
         consistency.append(float(np.max(np.abs(open_loop - closed_loop["accelerations"]))))
 
-    count = len(x0_sweep)
     profiles = []
-    for index, start in enumerate(args.profile_x0, start=count):
+    for index, start in enumerate(profile_x0, start=count):
         keep = regulator["times"] <= 1.2 * max(decay[index], time_to_go[index])
         profiles.append(
             {
@@ -399,24 +399,30 @@ def run(args: argparse.Namespace) -> dict:
         f"({'fitted' if args.omega is None else 'given'} ω, "
         f"{'fitted' if args.accel_clip is None else 'given'} clip at x0 = {args.reference_x0:g})"
     )
-    print(f"{'x0':>8} {'TimingOpt τ':>12} {'MPC arrival':>12} {'regulator 1%':>13} {'ratio':>6}")
-    for start, tau, arrival, regulator_time in zip(
-        x0_sweep,
-        sweep["timing_time_to_go"],
-        sweep["mpc_arrival_time"],
-        sweep["regulator_decay_time"],
-        strict=True,
-    ):
-        arrival_text = "-" if arrival is None else f"{arrival:12.3f}"
-        print(
-            f"{start:8.3f} {tau:12.3f} {arrival_text:>12} {regulator_time:13.3f} "
-            f"{regulator_time / tau:6.2f}"
-        )
+    table = report.markdown_table(
+        ["x0", "TimingOpt τ [s]", "MPC arrival [s]", "regulator 1 % [s]", "ratio"],
+        [
+            [
+                f"{start:.3f}",
+                f"{tau:.3f}",
+                report.number(arrival, 3),
+                f"{regulator_time:.3f}",
+                f"{regulator_time / tau:.2f}",
+            ]
+            for start, tau, arrival, regulator_time in zip(
+                x0_sweep,
+                sweep["timing_time_to_go"],
+                sweep["mpc_arrival_time"],
+                sweep["regulator_decay_time"],
+                strict=True,
+            )
+        ],
+    )
+    print(table)
 
-    os.makedirs(args.out_dir, exist_ok=True)
-    figure_path = os.path.join(args.out_dir, "regulator.png")
+    figure_path = report.figure_path(args.out, FIGURES[0])
     _plot(profiles, sweep, settings, figure_path)
-    print(f"wrote {figure_path}")
+    report.status(f"wrote {figure_path}")
     return {
         "sweep": sweep,
         "profiles": [
@@ -436,4 +442,5 @@ def run(args: argparse.Namespace) -> dict:
         ],
         "settings": settings,
         "figure": figure_path,
+        "markdown": table,
     }

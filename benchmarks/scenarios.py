@@ -6,6 +6,10 @@ the first run, so cycle times exclude compilation. Reports, per intervention set
 success rate, completion time (mean ± std over successful runs), backtracks per run, for
 the quadrotor the gates passed and missed, and the distribution over all cycles of the
 whole-cycle and per-sub-problem compute times (median, p99, max).
+
+Every (intervention set, seed) is one trial. This is a success-rate study: the trials
+fan out to all cores by default, and its cycle times are then those of a shared machine
+(``secmpc bench cycle`` measures compute on one pinned core).
 """
 
 from __future__ import annotations
@@ -14,11 +18,21 @@ import argparse
 
 import numpy as np
 
+from secmpc_casadi.benchmarks import report
+from secmpc_casadi.benchmarks.timing_speed import measure_calibration
+from secmpc_casadi.benchmarks.trials import run_trials
 from secmpc_casadi.sims import pick_place_run, pushing_run, quadrotor_run
 from secmpc_casadi.sims.harness import distribution
 from secmpc_casadi.sims.scenario import run_scenario
 
 DESCRIPTION = "scenarios over seeds: success rate, completion time, backtracks, cycle times"
+QUICK_SEEDS, QUICK_INTERVENTIONS, QUICK_DURATION_S = 2, "none", 10.0
+QUICK = (
+    f"{QUICK_SEEDS} seeds, interventions {QUICK_INTERVENTIONS!r} only, {QUICK_DURATION_S:g} s runs"
+)
+PARALLEL = True
+MEASURES_TIME = True
+SUBPROBLEMS = ("waypoints", "timing", "short_path")
 
 SCENARIOS = {
     scenario.name: scenario
@@ -41,25 +55,59 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+#: this process's controllers, one per (scenario, kinematic), built and compiled once.
+_CONTROLLERS: dict[tuple[str, bool], object] = {}
+
+
+def controller(name: str, kinematic: bool):
+    """The prepared controller of scenario ``name`` in this process (built on first use)."""
+    if (name, kinematic) not in _CONTROLLERS:
+        mpc = SCENARIOS[name].controller(kinematic)
+        mpc.prepare()
+        _CONTROLLERS[name, kinematic] = mpc
+    return _CONTROLLERS[name, kinematic]
+
+
+def trial(spec: tuple[str, str, int, float, bool]) -> dict:
+    """One run ``(scenario, interventions, seed, duration, kinematic)``: its summary and
+    the compute time of every cycle and sub-problem solve."""
+    name, label, seed, duration, kinematic = spec
+    scenario = SCENARIOS[name]
+    mpc = controller(name, kinematic)
+    interventions = scenario.parse_interventions(label)
+    outcome, _, world = run_scenario(scenario, seed, interventions, duration, kinematic, mpc)
+    return {
+        "summary": scenario.summarize(outcome, world),
+        "cycle_ms": list(outcome.cycle_ms),
+        "subproblem_ms": {key: list(outcome.subproblem_ms[key]) for key in SUBPROBLEMS},
+    }
+
+
 def run(args: argparse.Namespace) -> dict:
-    """Run every intervention set over the seeds and print one line per set."""
+    """Run every intervention set over the seeds and print one row per set."""
+    seeds = QUICK_SEEDS if args.quick else args.seeds
+    labels = (QUICK_INTERVENTIONS if args.quick else args.interventions).split(";")
+    duration = QUICK_DURATION_S if args.quick else args.duration
     scenario = SCENARIOS[args.scenario]
-    mpc = scenario.controller(args.kinematic)
-    mpc.prepare()
-    results = {}
-    for label in args.interventions.split(";"):
-        interventions = scenario.parse_interventions(label)
-        runs, cycles = [], []
-        sub = {"waypoints": [], "timing": [], "short_path": []}
-        for seed in range(args.seeds):
-            outcome, _, world = run_scenario(
-                scenario, seed, interventions, args.duration, args.kinematic, mpc
-            )
-            summary = scenario.summarize(outcome, world)
-            runs.append(summary)
-            cycles.extend(outcome.cycle_ms)
-            for name, values in outcome.subproblem_ms.items():
-                sub[name].extend(values)
+    for label in labels:
+        scenario.parse_interventions(label)  # a bad set fails before any run
+    report.status(f"building the {args.scenario} controller (compiled once, then cached)")
+    controller(args.scenario, args.kinematic)
+    calibration = measure_calibration(args.quick)
+    specs = [
+        (args.scenario, label, seed, duration, args.kinematic)
+        for label in labels
+        for seed in range(seeds)
+    ]
+    outcomes = run_trials(
+        trial, specs, workers=args.workers, executor=args.executor, description=args.scenario
+    )
+    results, rows = {}, []
+    for index, label in enumerate(labels):
+        mine = outcomes[index * seeds : (index + 1) * seeds]
+        runs = [outcome["summary"] for outcome in mine]
+        cycles = [value for outcome in mine for value in outcome["cycle_ms"]]
+        sub = {key: [v for o in mine for v in o["subproblem_ms"][key]] for key in SUBPROBLEMS}
         times = [r["completion_time"] for r in runs if r["success"]]
         item = {
             "success_rate": sum(r["success"] for r in runs) / len(runs),
@@ -75,29 +123,59 @@ def run(args: argparse.Namespace) -> dict:
             item["gate_misses_total"] = int(sum(r["gate_misses"] for r in runs))
         results[label] = item
         time_text = (
-            f"{item['completion_time_mean']:.2f} ± {item['completion_time_std']:.2f} s"
+            f"{item['completion_time_mean']:.2f} ± {item['completion_time_std']:.2f}"
             if times
             else "-"
         )
-        extra = (
-            f", gates {item['gates_passed_mean']:.1f}/run, misses {item['gate_misses_total']}"
+        gates = (
+            f"{item['gates_passed_mean']:.1f} / {item['gate_misses_total']}"
             if "gates_passed_mean" in item
-            else ""
+            else "-"
         )
-        print(
-            f"{label:>8}: success {item['success_rate'] * 100:.0f}% ({len(runs)} seeds), "
-            f"completion {time_text}, backtracks {item['backtracks_mean']:.1f}/run{extra}, "
-            f"cycle {item['cycle_ms']['median']:.2f} ms median, "
-            f"{item['cycle_ms']['p99']:.1f} p99"
+        cycle = item["cycle_ms"]
+        rows.append(
+            [
+                label,
+                f"{sum(r['success'] for r in runs)}/{len(runs)}",
+                time_text,
+                f"{item['backtracks_mean']:.1f}",
+                gates,
+                f"{report.number(cycle['median'])} / {report.number(cycle['p99'], 1)} / "
+                f"{report.number(cycle['max'], 1)}",
+                *(
+                    f"{report.number(item['subproblem_ms'][key]['median'])} / "
+                    f"{report.number(item['subproblem_ms'][key]['p99'])}"
+                    for key in SUBPROBLEMS
+                ),
+            ]
         )
-        for name, stats in item["subproblem_ms"].items():
-            if stats["median"] is not None:
-                print(
-                    f"          {name:>10}: {stats['median']:.2f} ms median, {stats['p99']:.2f} p99"
-                )
+    table = report.markdown_table(
+        [
+            "interventions",
+            "success",
+            "completion [s]",
+            "backtracks/run",
+            "gates/run / misses",
+            "cycle median / p99 / max [ms]",
+            "waypoints median / p99",
+            "timing median / p99",
+            "short path median / p99",
+        ],
+        rows,
+    )
+    world = "kinematic" if args.kinematic else "MuJoCo"
+    print(
+        f"{args.scenario} ({world}), {seeds} seeds, {duration:g} s per run, "
+        f"{args.workers} worker(s): cycle times of a shared machine when workers > 1"
+    )
+    print(table)
     return {
         "scenario": args.scenario,
-        "seeds": args.seeds,
+        "seeds": seeds,
         "kinematic": args.kinematic,
+        "duration_s": duration,
+        "workers": args.workers,
+        "calibration_ms": calibration,
         "results": results,
+        "markdown": table,
     }

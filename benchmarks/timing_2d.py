@@ -27,14 +27,17 @@ instead grows continuously from zero and the "switch" is only the margin crossin
 from __future__ import annotations
 
 import argparse
-import os
 from dataclasses import dataclass
 
 import numpy as np
 
+from secmpc_casadi.benchmarks import report
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult
 
 DESCRIPTION = "timing-optimal 2D paths near a waypoint: steering through vs looping back"
+QUICK_COUNT = 5
+QUICK = f"{QUICK_COUNT} start offsets (the switch is still refined by bisection)"
+FIGURES = ("timing_2d.png",)
 
 WAYPOINTS = np.array([[0.0, 0.0], [0.0, 1.0]])
 START_VELOCITY = np.array([0.0, 1.0])
@@ -76,11 +79,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.01,
         help="overshoot past x_1 that counts as looping back (default 0.01)",
     )
-    parser.add_argument(
-        "--out-dir",
-        default="out/bench",
-        help="directory of the figure timing_2d.png (default out/bench)",
-    )
+    report.add_out_argument(parser, FIGURES, aliases=("--out-dir",))
 
 
 @dataclass(frozen=True)
@@ -349,14 +348,15 @@ def _plot(solutions: list[StartSolution], switch: float | None, args, path: str)
 
 def run(args: argparse.Namespace) -> dict:
     """Solve every start, find the switch, print a table and write timing_2d.png."""
-    if args.count < 2:
-        raise ValueError(f"--count must be at least 2, got {args.count}")
+    count = QUICK_COUNT if args.quick else args.count
+    if count < 2:
+        raise ValueError(f"--count must be at least 2, got {count}")
     if not args.y_min < args.y_max:
         raise ValueError(f"--y-min must be below --y-max, got {args.y_min} and {args.y_max}")
     options = TimingOptions(time_cost=args.time_cost, ctrl_cost=args.ctrl_cost)
     problem = TimingProblem(len(WAYPOINTS), WAYPOINTS.shape[1], options)
     study = _Study(problem, args.x_offset, args.margin, args.ctrl_cost, args.time_cost)
-    offsets = np.linspace(args.y_min, args.y_max, args.count)
+    offsets = np.linspace(args.y_min, args.y_max, count)
     solutions = _sweep(study, offsets)
 
     switches = []
@@ -378,32 +378,46 @@ def run(args: argparse.Namespace) -> dict:
             switches[-1]["discontinuous"] = bool(jump > JUMP_THRESHOLD_S)
     switch = switches[0]["y_offset"] if switches else None
 
-    print(
-        f"{'y offset':>9} {'tau_1':>7} {'tau_2':>7} {'total':>7} {'cost':>8} "
-        f"{'steer':>8} {'loop':>8} {'overshoot':>9}  loops back"
+    table = report.markdown_table(
+        [
+            "y offset",
+            "τ_1",
+            "τ_2",
+            "total [s]",
+            "cost",
+            "steer cost",
+            "loop cost",
+            "overshoot",
+            "loops back",
+        ],
+        [
+            [
+                f"{solution.y_offset:.3f}",
+                f"{solution.best.tau[0]:.3f}",
+                f"{solution.best.tau[1]:.3f}",
+                f"{np.sum(solution.best.tau):.3f}",
+                f"{solution.best.cost:.3f}",
+                report.number(solution.cost_steer, 3),
+                report.number(solution.cost_loop, 3),
+                f"{solution.overshoot:.3f}",
+                "yes" if solution.loops_back else "no",
+            ]
+            for solution in solutions
+        ],
     )
-    for solution in solutions:
-        result = solution.best
-        steer = "-" if solution.cost_steer is None else f"{solution.cost_steer:8.3f}"
-        loop = "-" if solution.cost_loop is None else f"{solution.cost_loop:8.3f}"
-        print(
-            f"{solution.y_offset:9.3f} {result.tau[0]:7.3f} {result.tau[1]:7.3f} "
-            f"{np.sum(result.tau):7.3f} {result.cost:8.3f} {steer:>8} {loop:>8} "
-            f"{solution.overshoot:9.3f}  {'yes' if solution.loops_back else 'no'}"
-        )
+    print(table)
     for item in switches:
         kind = "discontinuous" if item["discontinuous"] else "continuous"
         print(
-            f"switch at y offset {item['y_offset']:.4f} ({kind}): total time "
+            f"\nswitch at y offset {item['y_offset']:.4f} ({kind}): total time "
             f"{item['total_time_below']:.3f} s -> {item['total_time_above']:.3f} s"
         )
     if not switches:
-        print("no switch between steering and looping back in this range")
+        print("\nno switch between steering and looping back in this range")
 
-    os.makedirs(args.out_dir, exist_ok=True)
-    figure_path = os.path.join(args.out_dir, "timing_2d.png")
+    figure_path = report.figure_path(args.out, FIGURES[0])
     _plot(solutions, switch, args, figure_path)
-    print(f"wrote {figure_path}")
+    report.status(f"wrote {figure_path}")
     return {
         "starts": [
             {
@@ -424,13 +438,14 @@ def run(args: argparse.Namespace) -> dict:
         "switch_y_offset": switch,
         "switches": switches,
         "figure": figure_path,
+        "markdown": table,
         "settings": {
             "waypoints": WAYPOINTS.tolist(),
             "start_velocity": START_VELOCITY.tolist(),
             "x_offset": args.x_offset,
             "y_min": args.y_min,
             "y_max": args.y_max,
-            "count": args.count,
+            "count": count,
             "ctrl_cost": args.ctrl_cost,
             "time_cost": args.time_cost,
             "margin": args.margin,

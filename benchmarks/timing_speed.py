@@ -7,20 +7,37 @@ solution's spline and every waypoint jumps by N(0, 0.01²) per coordinate, each 
 warm-started from the previous one. ``--replays`` such sequences are run per
 configuration. Only warm solves are counted; the first replay of each configuration
 is a warm-up and is excluded. Target: median ≤ 0.15 ms for K = 5, d = 7 (generated SQP).
+
+Every configuration is one trial. The suite measures compute time, so it runs on one
+worker pinned to one core unless ``--workers`` says otherwise (trials that share cores
+distort each other's times). Writes ``timing.png`` (median and p99 against K) into
+``--out``.
 """
 
 from __future__ import annotations
 
 import argparse
+from contextlib import nullcontext
 from dataclasses import replace
 
 import numpy as np
 
+from secmpc_casadi.benchmarks import report
+from secmpc_casadi.benchmarks.trials import pinned, run_trials
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.timing import TimingOptions, TimingProblem
 
 DESCRIPTION = "timing-problem solve time vs K and dimension, generated SQP vs IPOPT"
 TARGET_MEDIAN_MS = 0.15
+QUICK_KS, QUICK_DIMS, QUICK_REPLAYS, QUICK_STEPS = (2, 5), (7,), 2, 20
+QUICK = (
+    f"K in {QUICK_KS}, d in {QUICK_DIMS}, generated SQP only, {QUICK_REPLAYS} replays of "
+    f"{QUICK_STEPS} steps"
+)
+FIGURES = ("timing.png",)
+PARALLEL = True
+DEFAULT_WORKERS = 1
+MEASURES_TIME = True
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,6 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--replays", type=int, default=6, help="sequences per configuration")
     parser.add_argument("--steps", type=int, default=40, help="warm solves per sequence")
     parser.add_argument("--seed", type=int, default=0)
+    report.add_out_argument(parser, FIGURES)
 
 
 def _replay(problem: TimingProblem, rng: np.random.Generator, steps: int):
@@ -80,6 +98,12 @@ def calibration_ms(replays: int = 3, steps: int = 40, seed: int = 0) -> float:
     return float(np.median(times))
 
 
+def measure_calibration(quick: bool = False) -> float:
+    """:func:`calibration_ms` as every suite that measures compute time reports it: one
+    replay with ``quick``, three otherwise [ms]."""
+    return calibration_ms(replays=1 if quick else 3)
+
+
 def _shifted(result, shift: float):
     tau = result.tau.copy()
     tau[0] -= shift
@@ -88,40 +112,118 @@ def _shifted(result, shift: float):
     return replace(result, tau=tau, decision=decision)
 
 
+#: this process's problems, one per (backend, K, d): built (and compiled) once.
+_PROBLEMS: dict[tuple[str, int, int], TimingProblem] = {}
+
+
+def _problem(backend: str, K: int, d: int) -> TimingProblem:
+    if (backend, K, d) not in _PROBLEMS:
+        options = TimingOptions(solver=NlpSolverOptions(backend=SolverBackend(backend)))
+        _PROBLEMS[backend, K, d] = TimingProblem(K, d, options)
+    return _PROBLEMS[backend, K, d]
+
+
+def trial(spec: tuple[str, int, int, int, int, int]) -> dict:
+    """One configuration ``(backend, K, d, seed, replays, steps)``: a warm-up replay, then
+    ``replays`` timed ones; returns its row."""
+    backend, K, d, seed, replays, steps = spec
+    problem = _problem(backend, K, d)
+    rng = np.random.default_rng((seed, K, d))
+    _replay(problem, rng, steps)  # warm-up, excluded
+    times, iterations, statuses = [], [], []
+    for _ in range(replays):
+        t, i, s = _replay(problem, rng, steps)
+        times += t
+        iterations += i
+        statuses += s
+    times = np.asarray(times)
+    return {
+        "backend": backend,
+        "K": K,
+        "dimension": d,
+        "median_ms": float(np.median(times)),
+        "p99_ms": float(np.percentile(times, 99)),
+        "max_ms": float(np.max(times)),
+        "median_iterations": float(np.median(iterations)),
+        "solved_fraction": float(np.mean([s == "solved" for s in statuses])),
+        "solves": int(times.size),
+    }
+
+
+def _plot(rows: list[dict], path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(6.5, 4.2), layout="constrained")
+    for backend in dict.fromkeys(row["backend"] for row in rows):
+        for d in sorted({row["dimension"] for row in rows}):
+            mine = sorted(
+                (r for r in rows if r["backend"] == backend and r["dimension"] == d),
+                key=lambda r: r["K"],
+            )
+            if not mine:
+                continue
+            ks = [r["K"] for r in mine]
+            (line,) = axes.semilogy(
+                ks, [r["median_ms"] for r in mine], "o-", label=f"{backend}, d={d} (median)"
+            )
+            axes.semilogy(ks, [r["p99_ms"] for r in mine], ":", color=line.get_color())
+    axes.axhline(TARGET_MEDIAN_MS, color="gray", linewidth=0.8, linestyle="--")
+    axes.set_xlabel("waypoints K")
+    axes.set_ylabel("warm solve [ms] (dotted: p99)")
+    axes.set_title(f"timing problem, warm replays (dashed: target {TARGET_MEDIAN_MS} ms)")
+    axes.grid(alpha=0.3, which="both")
+    axes.legend(fontsize=8)
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
 def run(args: argparse.Namespace) -> dict:
     """Time every (backend, K, d); print a table; return the distributions' summaries."""
-    rows = []
-    for backend in args.backends:
-        options = TimingOptions(solver=NlpSolverOptions(backend=SolverBackend(backend)))
-        for d in args.dims:
-            for K in args.ks:
-                problem = TimingProblem(K, d, options)
-                rng = np.random.default_rng((args.seed, K, d))
-                _replay(problem, rng, args.steps)  # warm-up, excluded
-                times, iterations, statuses = [], [], []
-                for _ in range(args.replays):
-                    t, i, s = _replay(problem, rng, args.steps)
-                    times += t
-                    iterations += i
-                    statuses += s
-                times = np.asarray(times)
-                row = {
-                    "backend": backend,
-                    "K": K,
-                    "dimension": d,
-                    "median_ms": float(np.median(times)),
-                    "p99_ms": float(np.percentile(times, 99)),
-                    "max_ms": float(np.max(times)),
-                    "median_iterations": float(np.median(iterations)),
-                    "solved_fraction": float(np.mean([s == "solved" for s in statuses])),
-                    "solves": int(times.size),
-                }
-                rows.append(row)
-                print(
-                    f"{backend:14s} K={K:2d} d={d}  median {row['median_ms']:7.3f} ms  "
-                    f"p99 {row['p99_ms']:7.3f} ms  iterations {row['median_iterations']:4.1f}  "
-                    f"solved {100 * row['solved_fraction']:5.1f}%"
-                )
+    quick = args.quick
+    backends = ["sqp-generated"] if quick else args.backends
+    dims = list(QUICK_DIMS) if quick else args.dims
+    ks = list(QUICK_KS) if quick else args.ks
+    replays = QUICK_REPLAYS if quick else args.replays
+    steps = QUICK_STEPS if quick else args.steps
+    specs = [(b, K, d, args.seed, replays, steps) for b in backends for d in dims for K in ks]
+    if args.workers > 1 or args.executor != "local":
+        for backend, K, d, *_ in report.progress(specs, description="building"):
+            _problem(backend, K, d)  # compiled once, before the workers load it
+    pinned_run = args.workers == 1 and args.executor == "local"
+    print(
+        f"{'one worker pinned to one core' if pinned_run else f'{args.workers} workers'} "
+        f"({args.executor}); warm solves only, the first replay of each configuration excluded"
+    )
+    with pinned() if pinned_run else nullcontext():
+        calibration = measure_calibration(quick)
+        rows = run_trials(
+            trial,
+            specs,
+            workers=args.workers,
+            executor=args.executor,
+            pin=True,
+            description="timing",
+        )
+    table = report.markdown_table(
+        ["backend", "K", "d", "median [ms]", "p99 [ms]", "max [ms]", "iterations", "solved"],
+        [
+            [
+                r["backend"],
+                r["K"],
+                r["dimension"],
+                f"{r['median_ms']:.3f}",
+                f"{r['p99_ms']:.3f}",
+                f"{r['max_ms']:.3f}",
+                f"{r['median_iterations']:.1f}",
+                f"{100 * r['solved_fraction']:.1f} %",
+            ]
+            for r in rows
+        ],
+    )
+    print(table)
     target = next(
         (
             r
@@ -130,11 +232,16 @@ def run(args: argparse.Namespace) -> dict:
         ),
         None,
     )
-    summary = {"rows": rows, "target_median_ms": TARGET_MEDIAN_MS}
+    summary = {"rows": rows, "target_median_ms": TARGET_MEDIAN_MS, "calibration_ms": calibration}
     if target is not None:
         summary["target_met"] = target["median_ms"] <= TARGET_MEDIAN_MS
         print(
-            f"target K=5 d=7 generated SQP: median {target['median_ms']:.3f} ms "
-            f"(target ≤ {TARGET_MEDIAN_MS} ms): {'met' if summary['target_met'] else 'MISSED'}"
+            f"\ntarget K=5 d=7 generated SQP: median {target['median_ms']:.3f} ms "
+            f"(target ≤ {TARGET_MEDIAN_MS} ms): {'met' if summary['target_met'] else 'MISSED'}; "
+            f"calibration {calibration:.3f} ms"
         )
+    figure = report.figure_path(args.out, FIGURES[0])
+    _plot(rows, figure)
+    report.status(f"wrote {figure}")
+    summary.update(figure=figure, markdown=table, workers=args.workers)
     return summary

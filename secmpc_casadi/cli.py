@@ -189,21 +189,9 @@ def _json_default(value: Any) -> Any:
 
 # -- secmpc bench ----------------------------------------------------------------------------
 def _bench(args: argparse.Namespace) -> int:
-    from secmpc_casadi import benchmarks
+    from secmpc_casadi.benchmarks import runner
 
-    module = benchmarks.load(args.name)
-    parser = argparse.ArgumentParser(
-        prog=f"secmpc bench {args.name}",
-        description=module.__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    module.add_arguments(parser)
-    parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
-    options = parser.parse_args(args.options)
-    result = module.run(options)
-    if options.json:
-        _write_json(result, options.json)
-        print(f"wrote {options.json}")
+    runner.run(args.name, args.options)
     return 0
 
 

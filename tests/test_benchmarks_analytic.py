@@ -9,27 +9,25 @@ import math
 import numpy as np
 import pytest
 
-from secmpc_casadi.benchmarks import regulator, timing_2d
+from secmpc_casadi.benchmarks import regulator, runner, timing_2d
 from secmpc_casadi.timing import TimingOptions, TimingProblem
 
 
-def _arguments(module, *options: str) -> argparse.Namespace:
-    parser = argparse.ArgumentParser()
-    module.add_arguments(parser)
-    return parser.parse_args(list(options))
+def _arguments(name: str, *options: str) -> argparse.Namespace:
+    return runner.parser(name).parse_args(list(options))
 
 
 @pytest.fixture(scope="module")
 def timing_2d_result(tmp_path_factory) -> dict:
     out_dir = tmp_path_factory.mktemp("timing_2d")
-    return timing_2d.run(_arguments(timing_2d, "--count", "7", "--out-dir", str(out_dir)))
+    return timing_2d.run(_arguments("timing-2d", "--count", "7", "--out-dir", str(out_dir)))
 
 
 @pytest.fixture(scope="module")
 def regulator_result(tmp_path_factory) -> dict:
     out_dir = tmp_path_factory.mktemp("regulator")
     return regulator.run(
-        _arguments(regulator, "--count", "5", "--profile-x0", "1", "--out-dir", str(out_dir))
+        _arguments("regulator", "--count", "5", "--profile-x0", "1", "--out-dir", str(out_dir))
     )
 
 

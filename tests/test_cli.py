@@ -83,11 +83,12 @@ def test_every_command_has_help(capsys):
             main(command)
         assert exit_info.value.code == 0
         assert "usage" in capsys.readouterr().out
-    for name in ("hunting", "timing", "timing-2d", "regulator"):
+    for name in ("hunting", "timing", "timing-2d", "regulator", "cycle", "scaling", "all"):
         with pytest.raises(SystemExit) as exit_info:
             main(["bench", name, "--help"])
         assert exit_info.value.code == 0
-        assert "--json" in capsys.readouterr().out
+        text = capsys.readouterr().out
+        assert "--json" in text and "--quick" in text and "--out" in text
     with pytest.raises(SystemExit):
         main(["run", "hunting", "--help"])
     assert "--interventions" in capsys.readouterr().out

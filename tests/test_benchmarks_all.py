@@ -1,0 +1,66 @@
+"""``secmpc bench all``: every suite's JSON and figures under --out, and the results page."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from secmpc_casadi.benchmarks import all_suites, regulator, results_page
+from secmpc_casadi.cli import main
+
+#: a representative subset in CI time: figures, parallel trials, a timed suite.
+SUITES = ("timing-2d", "regulator", "hunting", "timing")
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    assert main(["bench", "all", "--quick", "--suites", *SUITES, "--out", str(out)]) == 0
+    return out
+
+
+def test_every_suite_writes_its_json_with_the_environment(quick_run):
+    for name in SUITES:
+        document = json.loads((quick_run / f"{name}.json").read_text())
+        assert document["environment"]["casadi"]
+        assert document["markdown"].startswith("|")
+
+
+def test_the_page_names_its_command_the_environment_and_the_claims(quick_run):
+    page = (quick_run / "results.md").read_text()
+    assert f"`{results_page.COMMAND}`" in page
+    assert "--quick" in page and "CI-sized run" in page
+    assert "calibration_ms" in page and "casadi" in page
+    assert "14.1 ± 0.6 s" in page  # the paper's hunting claim beside ours
+    assert "discontinuous switch at y offset" in page
+    assert "TimingOpt time-to-go" in page
+    assert "The peers suite did not run." in page or "## Peers" in page
+
+
+def test_the_page_links_figures_and_data_that_exist(quick_run):
+    page = (quick_run / "results.md").read_text()
+    links = re.findall(r"\]\(([^)]+)\)", page)
+    assert {"timing_2d.png", "regulator.png", "hunting.png", "timing.png"} <= set(links)
+    for link in links:
+        assert (quick_run / link).is_file(), link
+
+
+def test_the_documentation_page_sits_beside_its_data(tmp_path):
+    assert all_suites.page_path(str(tmp_path / "docs" / "results"), None) == (
+        tmp_path / "docs" / "results.md"
+    )
+    assert all_suites.page_path(str(tmp_path / "out"), None) == tmp_path / "out" / "results.md"
+    assert all_suites.page_path("x", "y/page.md") == Path("y/page.md")
+
+
+def test_a_failing_suite_is_on_the_page_and_fails_the_command(tmp_path, monkeypatch):
+    def broken(args):
+        raise RuntimeError("deliberately broken")
+
+    monkeypatch.setattr(regulator, "run", broken)
+    with pytest.raises(SystemExit, match="1 suite"):
+        main(["bench", "all", "--quick", "--suites", "regulator", "--out", str(tmp_path)])
+    assert "deliberately broken" in (tmp_path / "results.md").read_text()
