@@ -14,7 +14,9 @@ A suite module may set ``QUICK`` (help text), ``FIGURES`` (the file names it wri
 into ``--out``; it then declares ``--out`` itself with
 :func:`~secmpc_casadi.benchmarks.report.add_out_argument`), ``PARALLEL``,
 ``DEFAULT_WORKERS`` and ``MEASURES_TIME`` (its result then carries ``calibration_ms``,
-copied into the environment; the runner measures it when the suite did not).
+copied into the environment; the runner measures it when the suite did not). A suite
+need not declare the shared options; where it does, the shared declaration replaces
+its own.
 """
 
 from __future__ import annotations
@@ -69,6 +71,9 @@ def parser(name: str) -> argparse.ArgumentParser:
         prog=f"secmpc bench {name}",
         description=module.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
+        # a suite that declares a shared option itself (--quick, --json) gets the shared
+        # one instead of a conflict error
+        conflict_handler="resolve",
     )
     module.add_arguments(result)
     add_shared_arguments(result, module)

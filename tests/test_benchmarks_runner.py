@@ -27,6 +27,18 @@ def test_every_suite_accepts_the_shared_options(name, tmp_path):
         assert options.workers == expected and options.executor == "local"
 
 
+def test_a_suite_declaring_a_shared_option_itself_does_not_conflict(monkeypatch):
+    module = benchmarks.load("regulator")
+    own = module.add_arguments
+
+    def add_arguments(parser):
+        own(parser)
+        parser.add_argument("--quick", action="store_true", help="the suite's own")
+
+    monkeypatch.setattr(module, "add_arguments", add_arguments)
+    assert runner.parser("regulator").parse_args(["--quick"]).quick
+
+
 def test_suites_written_elsewhere_are_registered_once_they_exist():
     folder = Path(benchmarks.__file__).parent
     for name, module in benchmarks.OPTIONAL_BENCHMARKS.items():
