@@ -62,7 +62,12 @@ from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.options import NlpSolverOptions
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import SequenceProblem
-from secmpc_casadi.short_path import ShortPathOptions, ShortPathResult, ShortPathSolver
+from secmpc_casadi.short_path import (
+    ShortPathOptions,
+    ShortPathResult,
+    ShortPathSolver,
+    step_phases,
+)
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.symbols import Role
 from secmpc_casadi.timing import TimingOptions
@@ -600,11 +605,7 @@ class SecMPC:
 
     def _step_phases(self, time: float, spline: CubicSpline) -> tuple[np.ndarray, np.ndarray]:
         """Phase k(t_i) active at each short-path step and its waypoint's dofs."""
-        K = self.problem.num_phases
-        times = time + self.short_path.step_times
-        knots = spline.times[1:]
-        upcoming = knots[knots >= time]  # a kept ξ* (cutoff) still has passed knots
-        passed = np.searchsorted(upcoming, times, side="left")
-        phases = np.minimum(min(self.phase, K) + passed, K)
-        dofs = np.array([self.dofs_of_phase(k) for k in phases]).reshape(len(times), -1)
-        return phases.astype(int), dofs
+        steps = self.short_path.step_times
+        phases = step_phases(time, steps, spline.times[1:], self.phase, self.problem.num_phases)
+        dofs = np.array([self.dofs_of_phase(k) for k in phases]).reshape(len(steps), -1)
+        return phases, dofs

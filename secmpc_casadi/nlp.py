@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 
 import secmpc_casadi.codegen as codegen
 import secmpc_casadi.generated_sqp as generated_sqp
+from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 
 
@@ -84,6 +85,38 @@ class NlpResult:
         return self.status is SolverStatus.SOLVED
 
 
+@dataclass(frozen=True)
+class NlpInputs:
+    """The inputs of one solver call, in the order of the CasADi (and C) function's
+    arguments ``x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0``.
+
+    Attributes:
+        x0: initial guess of z.
+        p: packed parameters.
+        lbx, ubx: bounds of z (±inf: none).
+        lbg, ubg: bounds of g (equal for an equality row).
+        lam_x0, lam_g0: initial multipliers of the bounds and of g (zeros: none).
+    """
+
+    x0: np.ndarray
+    p: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    lam_x0: np.ndarray
+    lam_g0: np.ndarray
+
+    #: Argument names of the solver function, in order.
+    NAMES = ("x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_x0", "lam_g0")
+    #: Output names of the solver function, in order.
+    OUTPUTS = ("x", "f", "g", "lam_x", "lam_g", "lam_p")
+
+    def values(self) -> tuple[np.ndarray, ...]:
+        """The arrays in argument order."""
+        return tuple(np.asarray(getattr(self, name), dtype=float) for name in self.NAMES)
+
+
 def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[str, dict]:
     # In-process solvers evaluate the NLP in CasADi's virtual machine, where an MX graph
     # of Function calls is much slower than its SX expansion (IPOPT retries of the
@@ -124,6 +157,56 @@ def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[s
     return "sqpmethod", {**settings, **options.raw_options}
 
 
+#: ∞-norm of the SQP step at or below which a generated solve that neither converged nor
+#: hit a limit counts as :attr:`SolverStatus.STEP_TOO_SMALL`.
+STEP_TOLERANCE = 1e-10
+
+
+def compiled_status(
+    code: int, stats: ArrayLike, x: ArrayLike, f: float, tolerance: float, cap: int
+) -> SolverStatus:
+    """The status of one generated-SQP call, from its C return code and statistics.
+
+    Args:
+        code: the return code of the generated function (0: no evaluation error).
+        stats: the :data:`~secmpc_casadi.generated_sqp.STATS_FIELDS` of the call.
+        x, f: the returned iterate and its objective.
+        tolerance: the solver's primal and dual tolerance.
+        cap: the iteration cap of the call.
+
+    The rules, in order: a nonzero code or a non-finite x or f is FAILED; primal and
+    dual infeasibility below the tolerance is SOLVED; a spent time budget is TIME_LIMIT;
+    ``cap`` iterations is ITERATION_LIMIT; a step of at most :data:`STEP_TOLERANCE` is
+    STEP_TOO_SMALL; anything else is FAILED. The C export documents the same rules.
+    """
+    stats = dict(zip(generated_sqp.STATS_FIELDS, np.asarray(stats, dtype=float), strict=True))
+    if code != 0 or not np.all(np.isfinite(x)) or not math.isfinite(f):
+        return SolverStatus.FAILED
+    if stats["primal_infeasibility"] < tolerance and stats["dual_infeasibility"] < tolerance:
+        return SolverStatus.SOLVED
+    if stats["time_limit"]:
+        return SolverStatus.TIME_LIMIT
+    if stats["iterations"] >= cap:
+        return SolverStatus.ITERATION_LIMIT
+    if stats["step_norm"] <= STEP_TOLERANCE:
+        return SolverStatus.STEP_TOO_SMALL
+    return SolverStatus.FAILED
+
+
+def nlp_function(name: str, x, p, f, g, options: NlpSolverOptions) -> ca.Function:
+    """The ``casadi.nlpsol`` of ``min f s.t. g`` with the settings of ``options``."""
+    plugin, settings = _solver_options(options, isinstance(x, ca.MX))
+    if options.objective_hessian and plugin == "sqpmethod":
+        settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
+    return ca.nlpsol(name, plugin, {"x": x, "p": p, "f": f, "g": g}, settings)
+
+
+def generated_source(function: ca.Function) -> str:
+    """The instrumented C source of an ``sqpmethod`` solver: what the generated-SQP
+    backend compiles, and what :mod:`secmpc_casadi.export` writes."""
+    return generated_sqp.instrument(codegen.generate_source(function), function.name())
+
+
 _CASADI_STATUS = {
     "Solve_Succeeded": SolverStatus.SOLVED,
     "Solved_To_Acceptable_Level": SolverStatus.SOLVED,
@@ -160,13 +243,13 @@ class NlpSolver:
         self.options = options or NlpSolverOptions()
         g = ca.SX(0, 1) if g is None else g
         self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
-        plugin, settings = _solver_options(self.options, isinstance(x, ca.MX))
-        if self.options.objective_hessian and plugin == "sqpmethod":
-            settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
-        self.function = ca.nlpsol(name, plugin, {"x": x, "p": p, "f": f, "g": g}, settings)
+        self.function = nlp_function(name, x, p, f, g, self.options)
         self._compiled: codegen.CompiledFunction | None = None
+        #: The instrumented C source compiled (generated SQP only, else ``None``).
+        self.source: str | None = None
         if self.options.backend is SolverBackend.SQP_GENERATED:
-            source = generated_sqp.instrument(codegen.generate_source(self.function), name)
+            source = generated_source(self.function)
+            self.source = source
             library = codegen.compile_source(source, name)
             self._compiled = codegen.CompiledFunction(library, self.function)
             self._read_stats = self._compiled.symbol("secmpc_stats")
@@ -234,21 +317,9 @@ class NlpSolver:
         code = compiled()
         solve_ms = (time.perf_counter() - start) * 1e3
         self._read_stats(compiled.memory, self._stats.ctypes.data)
-        iterations, primal, dual, step, failed_qps, timed_out, best, _elapsed = self._stats
+        iterations, primal, _dual, _step, failed_qps, _timed_out, best, _elapsed = self._stats
         x, f, g, lam_x, lam_g, _lam_p = (np.array(out) for out in compiled.outputs)
-        tolerance = self.options.tolerance
-        if code != 0 or not np.all(np.isfinite(x)) or not np.isfinite(f[0]):
-            status = SolverStatus.FAILED
-        elif primal < tolerance and dual < tolerance:
-            status = SolverStatus.SOLVED
-        elif timed_out:
-            status = SolverStatus.TIME_LIMIT
-        elif iterations >= cap:
-            status = SolverStatus.ITERATION_LIMIT
-        elif step <= 1e-10:
-            status = SolverStatus.STEP_TOO_SMALL
-        else:
-            status = SolverStatus.FAILED
+        status = compiled_status(code, self._stats, x, float(f[0]), self.options.tolerance, cap)
         return NlpResult(
             x,
             float(f[0]),
@@ -264,8 +335,7 @@ class NlpSolver:
         )
 
     def _solve_in_process(self, values: list) -> NlpResult:
-        names = ["x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_x0", "lam_g0"]
-        arguments = dict(zip(names, values, strict=True))
+        arguments = dict(zip(NlpInputs.NAMES, values, strict=True))
         start = time.perf_counter()
         try:
             solution = self.function(**arguments)
@@ -316,8 +386,33 @@ class NlpFamily:
 
     def __init__(self, name: str, x, p, f, g) -> None:
         self.name = name
+        g = type(x)(0, 1) if g is None else g
         self._transcription = (x, p, f, g)
         self._solvers: dict[tuple[NlpSolverOptions, str], NlpSolver] = {}
+        self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
+
+    @property
+    def transcription(self) -> tuple:
+        """The symbols ``(x, p, f, g)`` of the NLP."""
+        return self._transcription
+
+    def function(self, options: NlpSolverOptions) -> ca.Function:
+        """The ``casadi.nlpsol`` for ``options``, built anew and never compiled."""
+        return nlp_function(self.name, *self._transcription, options)
+
+    def generated_source(self, options: NlpSolverOptions) -> str:
+        """The instrumented C source that a generated-SQP solver with ``options``
+        compiles (nothing is compiled here).
+
+        Raises:
+            InvalidOptionError: ``options.backend`` is not ``SQP_GENERATED``.
+        """
+        if options.backend is not SolverBackend.SQP_GENERATED:
+            raise InvalidOptionError(
+                f"{self.name}: C source exists for the backend "
+                f"{SolverBackend.SQP_GENERATED.value!r} only, got {options.backend.value!r}"
+            )
+        return generated_source(self.function(options))
 
     def solver(self, options: NlpSolverOptions, owner: str = "control") -> NlpSolver:
         """The solver for ``options`` and ``owner``, built (and compiled) on first use."""

@@ -34,6 +34,7 @@ from secmpc_casadi.constraints import Constraint, Scope, check_name, check_uniqu
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.kinematics import FUNCTION_OPTIONS, Kinematics
 from secmpc_casadi.symbols import Role, Symbols
+from secmpc_casadi.vector_layout import VectorBlock, VectorLayout
 
 
 def _vector(value: npt.ArrayLike | None, size: int, default: float, what: str) -> np.ndarray:
@@ -349,6 +350,23 @@ class SequenceProblem:
 
     def split_parameters(self, parameters: Any) -> dict[str, Any]:
         return {name: parameters[s] for name, s in self._parameter_slices.items()}
+
+    def parameter_layout(self) -> VectorLayout:
+        """Blocks of the packed parameter vector (:meth:`parameter_vector`): each
+        :class:`Parameter`'s name, index range and description."""
+        blocks = []
+        for parameter in self.parameters:
+            where = self._parameter_slices[parameter.name]  # what parameter_vector fills
+            blocks.append(
+                VectorBlock(
+                    parameter.name,
+                    where.start,
+                    where.stop,
+                    (parameter.size,),
+                    parameter.description,
+                )
+            )
+        return VectorLayout(blocks)
 
     def parameter_vector(self, values: Mapping[str, npt.ArrayLike]) -> np.ndarray:
         """Pack measured parameters into one vector, checking names, shapes and finiteness.

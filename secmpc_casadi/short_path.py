@@ -34,11 +34,12 @@ import numpy.typing as npt
 
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.nlp import NlpFamily, NlpInputs, NlpResult, NlpSolver, SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.symbols import Role
+from secmpc_casadi.vector_layout import VectorLayout, stack
 
 
 def _default_solver() -> NlpSolverOptions:
@@ -171,15 +172,36 @@ class ShortPathResult:
         return CubicSpline(self.times, self.positions, self.velocities)
 
 
+def step_phases(
+    time: float, step_times: np.ndarray, knot_times: np.ndarray, phase: int, num_phases: int
+) -> np.ndarray:
+    """The phase k(t_i) active at each step ``time + step_times``: ``phase`` until the
+    reference passes its next knot (``knot_times``: the spline's end times of x_κ, x_{κ+1},
+    ...; those already passed are ignored), one more after each, at most K."""
+    times = time + np.asarray(step_times, dtype=float)
+    knots = np.asarray(knot_times, dtype=float)
+    upcoming = knots[knots >= time]  # a kept ξ* (cutoff) still has passed knots
+    passed = np.searchsorted(upcoming, times, side="left")
+    return np.minimum(min(phase, num_phases) + passed, num_phases).astype(int)
+
+
 class ShortPathSolver:
     """The short-path NLP of a problem, built once for all phases.
 
     Args:
         problem: the task (its running constraints with scopes BOTH and SHORT_PATH).
         options: horizon, weights and solver settings.
+        build_solver: build (and compile) ``options.solver`` now; ``False`` leaves that
+            to the first solve, e.g. for an inspection or a C export.
     """
 
-    def __init__(self, problem: SequenceProblem, options: ShortPathOptions | None = None):
+    def __init__(
+        self,
+        problem: SequenceProblem,
+        options: ShortPathOptions | None = None,
+        *,
+        build_solver: bool = True,
+    ):
         self.problem = problem
         self.options = options or ShortPathOptions()
         options = self.options
@@ -235,13 +257,36 @@ class ShortPathSolver:
         self._scales = np.array(scales)
         self._equality = np.array([label.equality for label in labels], dtype=bool)
         g = ca.vertcat(*blocks) if blocks else ca.MX(0, 1)
-        z = ca.vec(q)
-        p = ca.vertcat(q_start, v_start, ca.vec(reference), home, ca.vec(dofs), parameters)
+        z, self._decision_layout = stack(
+            [("q", q, "q_i, robot configuration at t_i = iΔ, one row per step i = 1..N", (N, nq))]
+        )
+        p, self._parameter_layout = stack(
+            [
+                ("q_start", q_start, "q_0 = x, the (filtered) start configuration"),
+                ("v_start", v_start, "ẋ, the start velocity (virtual q_{−1} = x − Δ ẋ)"),
+                (
+                    "reference",
+                    reference,
+                    "ξ*(t_i), the timing spline, one row per step",
+                    (N, nq),
+                ),
+                ("home", home, "q_home of the home term w_h ‖q_i − q_home‖²"),
+                (
+                    "dofs",
+                    dofs,
+                    "manipulation dofs of the waypoint of the phase active at each step, "
+                    "one row per step",
+                    (N, ndof),
+                ),
+                ("parameters", parameters, "the task's measured parameters, packed"),
+            ]
+        )
         self.lbx = np.tile(problem.q_lower, N)
         self.ubx = np.tile(problem.q_upper, N)
         self.name = f"{problem.name}_short_path_{N}"
         self._family = NlpFamily(self.name, z, p, cost, g)
-        self.solver(options.solver)
+        if build_solver:
+            self.solver(options.solver)
         self._lam_x = np.zeros(z.numel())
         self._lam_g = np.zeros(g.numel())
         self._previous: ShortPathResult | None = None
@@ -251,9 +296,95 @@ class ShortPathSolver:
         return self._family.solver(options)
 
     def prepare(self) -> None:
-        """Build the retry solver now too."""
+        """Build (and compile) the solver and the retry solver now."""
+        self.solver(self.options.solver)
         if self.options.retry_solver is not None:
             self.solver(self.options.retry_solver)
+
+    @property
+    def family(self) -> NlpFamily:
+        """The transcription (for its C source, see :mod:`secmpc_casadi.export`)."""
+        return self._family
+
+    def parameter_layout(self, task_parameters: bool = True) -> VectorLayout:
+        """Blocks of the packed parameter vector p; with ``task_parameters`` the block
+        ``parameters`` is split into the task's named :class:`~secmpc_casadi.problem.Parameter`."""
+        if not task_parameters:
+            return self._parameter_layout
+        return self._parameter_layout.expand("parameters", self.problem.parameter_layout())
+
+    def decision_layout(self) -> VectorLayout:
+        """Blocks of the decision vector z."""
+        return self._decision_layout
+
+    @property
+    def labels(self) -> tuple[RowLabel, ...]:
+        """Label of each row of g."""
+        return self._labels
+
+    @property
+    def row_phases(self) -> np.ndarray:
+        """Phase of each row of g (0: the problem's rows of every phase, always active)."""
+        return self._row_phase.copy()
+
+    @property
+    def row_steps(self) -> np.ndarray:
+        """Step (0-based, the row constrains q_{i+1}) of each row of g."""
+        return self._row_step.copy()
+
+    @property
+    def row_scales(self) -> np.ndarray:
+        """Scale of each row of g (g holds scale × φ)."""
+        return self._scales.copy()
+
+    def constraint_bounds(self, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(lbg, ubg, active)`` for the phases k(t_i) of the steps: the rows of the
+        active phase (and of every phase) get ``φ ≤ 0`` (``= 0`` for equalities), the
+        others are free (±inf)."""
+        phases = np.asarray(phases, dtype=int)
+        active = (phases[self._row_step] == self._row_phase) | (self._row_phase == 0)
+        lbg = np.where(active, np.where(self._equality, 0.0, -np.inf), -np.inf)
+        ubg = np.where(active, 0.0, np.inf)
+        return lbg, ubg, active
+
+    def solver_inputs(
+        self,
+        time: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        reference: CubicSpline,
+        phases: np.ndarray,
+        dofs: np.ndarray,
+        parameters: np.ndarray,
+        home: np.ndarray | None = None,
+        *,
+        warm: bool = True,
+    ) -> NlpInputs:
+        """What :meth:`solve` passes the first solver (arguments as there): the guess is
+        the previous path at the step times (the reference beyond it or without one),
+        clipped to the bounds; ``warm`` passes the last multipliers, zero for the rows
+        inactive now."""
+        home = self.problem.home if home is None else home
+        times = time + self.step_times
+        reference_q = reference.position(times)  # (N, nq)
+        p = self._parameter_layout.pack(
+            {
+                "q_start": q,
+                "v_start": v,
+                "reference": reference_q,
+                "home": home,
+                "dofs": dofs,
+                "parameters": parameters,
+            }
+        )
+        lbg, ubg, active = self.constraint_bounds(phases)
+        guess = self._warm_guess(times, reference_q)
+        z0 = np.clip(guess.ravel(), self.lbx, self.ubx)
+        # Rows whose phase is not active at their step are free: their multipliers must
+        # start at zero, or the QP of the first iteration is built on stale activity.
+        lam_x = self._lam_x.copy() if warm else np.zeros(self.lbx.size)
+        lam_g = np.where(active, self._lam_g, 0.0) if warm else np.zeros(lbg.size)
+        return NlpInputs(z0, p, self.lbx, self.ubx, lbg, ubg, lam_x, lam_g)
 
     def reset(self) -> None:
         """Forget the previous path (the next solve starts from the reference)."""
@@ -293,33 +424,23 @@ class ShortPathSolver:
             parameters: packed measured parameters (``problem.parameter_vector``).
             home: home pose (default: the problem's).
         """
-        problem = self.problem
-        home = problem.home if home is None else home
-        times = time + self.step_times
-        reference_q = reference.position(times)  # (N, nq)
-        p = np.concatenate([q, v, reference_q.ravel(), home, dofs.ravel(), parameters])
-        active = (phases[self._row_step] == self._row_phase) | (self._row_phase == 0)
-        lbg = np.where(active, np.where(self._equality, 0.0, -np.inf), -np.inf)
-        ubg = np.where(active, 0.0, np.inf)
-        guess = self._warm_guess(times, reference_q)
-        z0 = np.clip(guess.ravel(), self.lbx, self.ubx)
+        inputs = self.solver_inputs(time, q, v, reference, phases, dofs, parameters, home)
+        z0, p, lbx, ubx, lbg, ubg, lam_x, lam_g = inputs.values()
+        active = self.constraint_bounds(phases)[2]
         attempts = [(self.options.solver, True)]
         if self.options.retry_solver is not None:
             attempts.append((self.options.retry_solver, False))
-        # Rows whose phase is not active at their step are free: their multipliers must
-        # start at zero, or the QP of the first iteration is built on stale activity.
-        self._lam_g[~active] = 0.0
         iterations, solve_ms = 0, 0.0
         for options, warm in attempts:
             result = self.solver(options).solve(
                 z0,
                 p,
-                self.lbx,
-                self.ubx,
+                lbx,
+                ubx,
                 lbg,
                 ubg,
-                self._lam_x if warm else None,
-                self._lam_g if warm else None,
+                lam_x if warm else None,
+                lam_g if warm else None,
                 # Iterates feasible within the acceptable violation compare by cost.
                 best_tolerance=self.options.acceptable_violation,
             )

@@ -36,9 +36,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
-from secmpc_casadi.nlp import NlpSolver, SolverStatus
+from secmpc_casadi.nlp import NlpFamily, NlpInputs, NlpSolver, SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.splines import CubicSpline, cubic_piece_cost_function
+from secmpc_casadi.vector_layout import VectorLayout, stack
 
 _TANGENT_EPSILON = 1e-9  # regularizes |x_{k+1} − x_{k−1}| for coinciding waypoints
 
@@ -195,9 +196,18 @@ class TimingProblem:
         num_waypoints: K ≥ 1.
         dimension: d ≥ 1.
         options: costs, limits, tangent mode and solver settings.
+        build_solver: build (and compile) the solver now; ``False`` leaves that to the
+            first solve, e.g. for an inspection or a C export.
     """
 
-    def __init__(self, num_waypoints: int, dimension: int, options: TimingOptions | None = None):
+    def __init__(
+        self,
+        num_waypoints: int,
+        dimension: int,
+        options: TimingOptions | None = None,
+        *,
+        build_solver: bool = True,
+    ):
         if not isinstance(num_waypoints, int | np.integer) or num_waypoints < 1:
             raise InvalidInputError(f"the number of waypoints K must be ≥ 1, got {num_waypoints!r}")
         if not isinstance(dimension, int | np.integer) or dimension < 1:
@@ -206,9 +216,10 @@ class TimingProblem:
         self.dimension = int(dimension)
         self.options = options or TimingOptions()
         self._closed_form = self.num_waypoints == 1 and not self.options.has_limits
-        self._nlp: NlpSolver | None = None
-        if not self._closed_form:
-            self._build()
+        self._solver: NlpSolver | None = None
+        self._build()
+        if build_solver:
+            self.prepare()
 
     # -- construction ---------------------------------------------------------------
     def _build(self) -> None:
@@ -238,10 +249,40 @@ class TimingProblem:
         for k in range(K):
             piece = (positions[:, k], velocities[k], positions[:, k + 1], velocities[k + 1], tau[k])
             objective += ctrl_cost * piece_cost(*piece)
-            constraints += _limit_constraints(*piece, limit_symbols)
-        decision = ca.vertcat(tau, ca.vec(velocity_parameters))
-        parameters = ca.vertcat(
-            x0, v0, ca.vec(waypoints), time_cost, ctrl_cost, *limit_symbols.values()
+            blocks = _limit_constraints(*piece, limit_symbols)
+            constraints += [rows for _, rows in blocks]
+        #: What each block of d rows of g per piece limits (the same for every piece).
+        self.limit_row_names = tuple(name for name, _ in blocks)
+        velocity_meaning = (
+            "s_k, speeds of v_k = s_k t̂_k along the tangents, k = 1..K−1"
+            if options.tangent_velocities
+            else "v_k, waypoint velocities, one row per waypoint k = 1..K−1 (v_K = 0)"
+        )
+        decision, self._decision_layout = stack(
+            [
+                ("tau", tau, "τ_k, delta time of piece k (from x_{k−1} to x_k) [s]", (K,)),
+                (
+                    "s" if options.tangent_velocities else "v",
+                    velocity_parameters,
+                    velocity_meaning,
+                    (K - 1,) if options.tangent_velocities else (K - 1, d),
+                ),
+            ]
+        )
+        limit_meaning = {
+            "max_velocity": "per-dof limit of |ξ̇| [unit/s]",
+            "max_acceleration": "per-dof limit of |ξ̈| [unit/s²]",
+            "max_jerk": "per-dof limit of |d³ξ/dt³| [unit/s³]",
+        }
+        parameters, self._parameter_layout = stack(
+            [
+                ("x0", x0, "x, the start position (the measured or filtered state)"),
+                ("v0", v0, "ẋ, the start velocity"),
+                ("waypoints", waypoints, "x_{1:K}, one row per waypoint", (K, d)),
+                ("time_cost", time_cost, "weight of the total time Σ τ [1/s]"),
+                ("ctrl_cost", ctrl_cost, "α, weight of the squared accelerations Σ ψ"),
+                *((name, symbol, limit_meaning[name]) for name, symbol in limit_symbols.items()),
+            ]
         )
         g = ca.vertcat(*constraints) if constraints else None
         solver_options = options.solver
@@ -258,14 +299,69 @@ class TimingProblem:
         if limit_symbols:
             name += "_" + "".join(key.split("_")[1][0] for key in limit_symbols)
         self._per_knot = per_knot
+        self._limit_names = tuple(limit_symbols)
         self._symbols = (decision, parameters, objective, g)
         self._ipopt: NlpSolver | None = None
-        self._nlp = NlpSolver(name, decision, parameters, objective, g, solver_options)
+        self._solver_options = solver_options
+        self._name = name
+        self._family = (
+            None if self._closed_form else NlpFamily(name, decision, parameters, objective, g)
+        )
+
+    @property
+    def _nlp(self) -> NlpSolver:
+        """The solver of :attr:`solver_options`, built (and compiled) on first use."""
+        if self._solver is None:
+            self._solver = self._family.solver(self._solver_options)
+        return self._solver
+
+    def prepare(self) -> None:
+        """Build (and compile) the solver now (nothing to build in closed form)."""
+        if not self._closed_form:
+            self._nlp  # noqa: B018 - the property builds it
+
+    @property
+    def closed_form(self) -> bool:
+        """K = 1 without limits: solved in closed form (the best root of a quartic, see
+        the module docstring); there is no NLP."""
+        return self._closed_form
+
+    @property
+    def family(self) -> NlpFamily | None:
+        """The transcription (``None`` in closed form), for its C source."""
+        return self._family
+
+    @property
+    def solver_options(self) -> NlpSolverOptions | None:
+        """The options the solver is built with: the options' solver, convexified when
+        limits are on (``None`` in closed form)."""
+        return None if self._closed_form else self._solver_options
+
+    @property
+    def name(self) -> str:
+        """The solver's C identifier, e.g. ``timing_K3_d7`` (in closed form, the name the
+        C export gives the closed-form function)."""
+        return self._name
+
+    def parameter_layout(self) -> VectorLayout:
+        """Blocks of the packed parameter vector p (in closed form: of the vector the
+        exported closed-form function reads)."""
+        return self._parameter_layout
+
+    def decision_layout(self) -> VectorLayout:
+        """Blocks of the decision vector z (in closed form: τ_1 alone)."""
+        return self._decision_layout
+
+    def _require_nlp(self, what: str) -> None:
+        if self._closed_form:
+            raise InvalidInputError(
+                f"{what}: the K = 1 problem without limits has no NLP (closed form)"
+            )
 
     @property
     def num_constraints(self) -> int:
         """Rows of the limit constraints g (0 without limits)."""
-        return 0 if self._nlp is None else self._nlp.ng
+        return 0 if self._family is None else self._family.ng
 
     def decision_vector(self, tau: ArrayLike, vels: ArrayLike) -> np.ndarray:
         """The NLP decision vector of (τ, v_{1:K−1}); in tangent mode v_k is projected."""
@@ -348,35 +444,10 @@ class TimingProblem:
             )
         if self._closed_form:
             return _solve_single_piece(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
-        if warm_start is not None:
-            initial, lam_x, lam_g = warm_start.decision, warm_start.lam_x, warm_start.lam_g
-            initial = initial.copy()
-            initial[:K] = np.maximum(initial[:K], tau_min)
-        else:
-            initial, lam_x, lam_g = (
-                self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min),
-                None,
-                None,
-            )
-        limits = [
-            np.broadcast_to(np.asarray(getattr(self.options, name)), (d,))
-            for name in ("max_velocity", "max_acceleration", "max_jerk")
-            if getattr(self.options, name) is not None
-        ]
-        parameters = np.concatenate([x0, v0, waypoints.ravel(), [time_cost, ctrl_cost], *limits])
-        lbx = np.full(self._nlp.nx, -np.inf)
-        ubx = np.full(self._nlp.nx, np.inf)
-        lbx[:K] = tau_min
-        if self.options.max_velocity is not None:
-            bound = np.tile(limits[0], K - 1)
-            if self.options.tangent_velocities:  # |s_k t̂_k,i| ≤ V_i  ⟺  |s_k| ≤ min_i V_i/|t̂_k,i|
-                tangents = np.abs(_unit_tangents(x0, waypoints))
-                bound = np.min(limits[0] / np.maximum(tangents, 1e-12), axis=1)
-            lbx[K:], ubx[K:] = -bound, bound
-        ng = self._nlp.ng
-        bounds = (lbx, ubx, np.full(ng, -np.inf), np.zeros(ng))
+        inputs = self._inputs(x0, v0, waypoints, warm_start, time_cost, ctrl_cost, tau_min)
+        initial, parameters, *bounds, lam_x, lam_g = inputs.values()
         first = self._robust_nlp() if robust_only else self._nlp
-        result = first.solve(initial, parameters, *bounds, lam_x, lam_g)
+        result = first.solve(*inputs.values())
         retries, solve_ms, iterations = 0, result.solve_ms, result.iterations
         if not robust_only and not _usable(result, K, tau_min) and warm_start is not None:
             # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
@@ -384,7 +455,7 @@ class TimingProblem:
             cold = self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
             result = self._nlp.solve(cold, parameters, *bounds)
             solve_ms, iterations = solve_ms + result.solve_ms, iterations + result.iterations
-        robust = self._nlp.options.backend is not SolverBackend.IPOPT and robust_retry
+        robust = self._solver_options.backend is not SolverBackend.IPOPT and robust_retry
         if not robust_only and robust and not _usable(result, K, tau_min):
             retries += 1
             result = self._robust_nlp().solve(initial, parameters, *bounds, lam_x, lam_g)
@@ -408,16 +479,84 @@ class TimingProblem:
             retries,
         )
 
+    def solver_inputs(
+        self,
+        x0: ArrayLike,
+        v0: ArrayLike,
+        waypoints: ArrayLike,
+        warm_start: TimingResult | None = None,
+        *,
+        time_cost: float | None = None,
+        ctrl_cost: float | None = None,
+        tau_min: float | None = None,
+    ) -> NlpInputs:
+        """What the first attempt of :meth:`solve` passes the solver (K ≥ 2 or limits on):
+        the warm start's decision (τ raised to τ_min) and multipliers, or the cold start
+        of :meth:`_cold_start` with zero multipliers; bounds τ ≥ τ_min (and the
+        velocity limits on v), g ≤ 0."""
+        self._require_nlp("solver_inputs")
+        K, d = self.num_waypoints, self.dimension
+        time_cost = self.options.time_cost if time_cost is None else float(time_cost)
+        ctrl_cost = self.options.ctrl_cost if ctrl_cost is None else float(ctrl_cost)
+        tau_min = self.options.tau_min if tau_min is None else float(tau_min)
+        _check_costs(time_cost, ctrl_cost, tau_min)
+        return self._inputs(
+            checked_array("x0", x0, (d,)),
+            checked_array("v0", v0, (d,)),
+            checked_array("waypoints", waypoints, (K, d)),
+            warm_start,
+            time_cost,
+            ctrl_cost,
+            tau_min,
+        )
+
+    def _inputs(self, x0, v0, waypoints, warm_start, time_cost, ctrl_cost, tau_min) -> NlpInputs:
+        K, d = self.num_waypoints, self.dimension
+        nx, ng = self._family.nx, self._family.ng
+        if warm_start is not None:
+            initial = warm_start.decision.copy()
+            initial[:K] = np.maximum(initial[:K], tau_min)
+            lam_x, lam_g = warm_start.lam_x, warm_start.lam_g
+        else:
+            initial = self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
+            lam_x, lam_g = np.zeros(nx), np.zeros(ng)
+        limits = {
+            name: np.broadcast_to(np.asarray(getattr(self.options, name)), (d,))
+            for name in self._limit_names
+        }
+        parameters = self._parameter_layout.pack(
+            {
+                "x0": x0,
+                "v0": v0,
+                "waypoints": waypoints,
+                "time_cost": time_cost,
+                "ctrl_cost": ctrl_cost,
+                **limits,
+            }
+        )
+        lbx = np.full(nx, -np.inf)
+        ubx = np.full(nx, np.inf)
+        lbx[:K] = tau_min
+        if "max_velocity" in limits:
+            bound = np.tile(limits["max_velocity"], K - 1)
+            if self.options.tangent_velocities:  # |s_k t̂_k,i| ≤ V_i  ⟺  |s_k| ≤ min_i V_i/|t̂_k,i|
+                tangents = np.abs(_unit_tangents(x0, waypoints))
+                bound = np.min(limits["max_velocity"] / np.maximum(tangents, 1e-12), axis=1)
+            lbx[K:], ubx[K:] = -bound, bound
+        return NlpInputs(
+            initial, parameters, lbx, ubx, np.full(ng, -np.inf), np.zeros(ng), lam_x, lam_g
+        )
+
     def prepare_robust(self) -> None:
         """Build the IPOPT solver now (before a background thread may need it)."""
-        if self._nlp is not None:
+        if not self._closed_form:
             self._robust_nlp()
 
     def _robust_nlp(self) -> NlpSolver:
         """IPOPT on the same NLP, built on first need: the last resort of :meth:`solve`."""
         if self._ipopt is None:
-            options = replace(self._nlp.options, backend=SolverBackend.IPOPT)
-            self._ipopt = NlpSolver(self._nlp.name + "_ipopt", *self._symbols, options)
+            options = replace(self._solver_options, backend=SolverBackend.IPOPT)
+            self._ipopt = NlpSolver(self._family.name + "_ipopt", *self._symbols, options)
         return self._ipopt
 
     def _velocities(self, decision: np.ndarray, x0: np.ndarray, waypoints: np.ndarray):
@@ -469,8 +608,9 @@ def _unit(vector: ca.SX) -> ca.SX:
     return vector / ca.sqrt(ca.sumsqr(vector) + _TANGENT_EPSILON**2)
 
 
-def _limit_constraints(x0, v0, x1, v1, tau, limits: dict) -> list:
-    """Rows g ≤ 0 enforcing the limits at each extremum of one cubic piece.
+def _limit_constraints(x0, v0, x1, v1, tau, limits: dict) -> list[tuple[str, ca.SX]]:
+    """Named row blocks (d rows each) g ≤ 0 enforcing the limits at each extremum of
+    one cubic piece.
 
     Jerk 6a is constant; acceleration 2b + 6a t is extremal at t ∈ {0, τ}; both are
     multiplied by a power of τ to stay polynomial. Velocity is quadratic in t: in
@@ -484,16 +624,19 @@ def _limit_constraints(x0, v0, x1, v1, tau, limits: dict) -> list:
     if "max_jerk" in limits:
         jerk_times_tau3 = 6.0 * (-2.0 * delta + tau * (v0 + v1))
         bound = limits["max_jerk"] * tau**3
-        rows += [jerk_times_tau3 - bound, -jerk_times_tau3 - bound]
+        rows += [
+            ("τ³ (jerk − max_jerk)", jerk_times_tau3 - bound),
+            ("τ³ (−jerk − max_jerk)", -jerk_times_tau3 - bound),
+        ]
     if "max_acceleration" in limits:
         start_times_tau2 = 2.0 * (3.0 * delta - tau * (v1 + 2.0 * v0))
         end_times_tau2 = -6.0 * delta + tau * (4.0 * v1 + 2.0 * v0)
         bound = limits["max_acceleration"] * tau**2
         rows += [
-            start_times_tau2 - bound,
-            -start_times_tau2 - bound,
-            end_times_tau2 - bound,
-            -end_times_tau2 - bound,
+            ("τ² (start acceleration − max_acceleration)", start_times_tau2 - bound),
+            ("τ² (−start acceleration − max_acceleration)", -start_times_tau2 - bound),
+            ("τ² (end acceleration − max_acceleration)", end_times_tau2 - bound),
+            ("τ² (−end acceleration − max_acceleration)", -end_times_tau2 - bound),
         ]
     if "max_velocity" in limits:
         control = 3.0 * delta / tau - v0 - v1
@@ -504,7 +647,10 @@ def _limit_constraints(x0, v0, x1, v1, tau, limits: dict) -> list:
         extremum = (1 - s) ** 2 * v0 + 2 * s * (1 - s) * control + s**2 * v1
         extremum = ca.if_else(inside, extremum, 0.0)
         bound = limits["max_velocity"]
-        rows += [extremum - bound, -extremum - bound]
+        rows += [
+            ("interior velocity extremum − max_velocity", extremum - bound),
+            ("−interior velocity extremum − max_velocity", -extremum - bound),
+        ]
     return rows
 
 

@@ -38,10 +38,11 @@ import numpy.typing as npt
 from secmpc_casadi.background import BackgroundWorker
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.nlp import NlpFamily, NlpInputs, NlpResult, NlpSolver, SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.symbols import Role
+from secmpc_casadi.vector_layout import VectorLayout, stack
 
 
 def _default_solver() -> NlpSolverOptions:
@@ -160,9 +161,24 @@ class WaypointsResult:
 
 
 class WaypointsNlp:
-    """The transcribed NLP for phases κ..K (built once, solved many times)."""
+    """The transcribed NLP for phases κ..K (built once, solved many times).
 
-    def __init__(self, problem: SequenceProblem, phase: int, options: WaypointsOptions) -> None:
+    Args:
+        problem: the task.
+        phase: κ, the first phase solved for.
+        options: costs and solvers.
+        build_solver: build (and compile) ``options.solver`` now; ``False`` leaves that
+            to the first solve, e.g. for an inspection or a C export.
+    """
+
+    def __init__(
+        self,
+        problem: SequenceProblem,
+        phase: int,
+        options: WaypointsOptions,
+        *,
+        build_solver: bool = True,
+    ) -> None:
         self.problem = problem
         self.phase = phase
         count = problem.num_phases - phase + 1
@@ -229,15 +245,53 @@ class WaypointsNlp:
         self.lbg = np.where(equality, 0.0, -np.inf)
         self.ubg = np.zeros(len(labels))
 
-        z = ca.vertcat(ca.vec(q), shared_dofs, ca.vec(local_dofs))
-        p = ca.vertcat(
-            q_start,
-            dofs_start,
-            home,
-            ca.vec(dofs_reference),
-            ca.vec(q_reference),
-            q_proximal_weight,
-            parameters,
+        z, self._decision_layout = stack(
+            [
+                ("q", q, "q_k, robot dofs of waypoints κ..K, one row per waypoint", (count, nq)),
+                (
+                    "shared_dofs",
+                    shared_dofs,
+                    "manipulation dof entries shared by all waypoints (one variable each)",
+                ),
+                (
+                    "local_dofs",
+                    local_dofs,
+                    "per-waypoint manipulation dof entries, one row per waypoint",
+                    (count, n_local),
+                ),
+            ]
+        )
+        p, self._parameter_layout = stack(
+            [
+                ("q_start", q_start, "q of x_{κ−1}: the measured robot configuration"),
+                (
+                    "dofs_start",
+                    dofs_start,
+                    "d of x_{κ−1}: the manipulation dofs of waypoint κ−1 (κ = 1: those "
+                    "of waypoint 1's guess)",
+                ),
+                ("home", home, "q_home of the home term w_h ‖q_k − q_home‖²"),
+                (
+                    "dofs_reference",
+                    dofs_reference,
+                    "d̄_k of the proximal term w_d ‖d_k − d̄_k‖²: the previous solution "
+                    "(the guess), one row per waypoint",
+                    (count, ndof),
+                ),
+                (
+                    "q_reference",
+                    q_reference,
+                    "q̄_k of the proximal term w_q ‖q_k − q̄_k‖²: the previous solution "
+                    "(the guess), one row per waypoint",
+                    (count, nq),
+                ),
+                (
+                    "q_proximal_weight",
+                    q_proximal_weight,
+                    "w_q: 0 on a cold start, waypoint_proximal_weight otherwise",
+                ),
+                ("parameters", parameters, "the task's measured parameters, packed"),
+            ]
         )
         self._q_proximal_weight = options.waypoint_proximal_weight
         self.lbx = np.concatenate(
@@ -256,13 +310,45 @@ class WaypointsNlp:
         )
         self.name = f"{problem.name}_waypoints_{count}"
         self._family = NlpFamily(self.name, z, p, cost, g)
-        self.solver(options.solver)
+        if build_solver:
+            self.solver(options.solver)
         self.lam_x = np.zeros(z.numel())
         self.lam_g = np.zeros(g.numel())
 
     def solver(self, options: NlpSolverOptions, owner: str = "control") -> NlpSolver:
         """The NLP solver for ``options`` and ``owner``, built (and compiled) on first use."""
         return self._family.solver(options, owner)
+
+    @property
+    def family(self) -> NlpFamily:
+        """The transcription (for its C source, see :mod:`secmpc_casadi.export`)."""
+        return self._family
+
+    def parameter_layout(self, task_parameters: bool = True) -> VectorLayout:
+        """Blocks of the packed parameter vector p; with ``task_parameters`` the block
+        ``parameters`` is split into the task's named :class:`~secmpc_casadi.problem.Parameter`."""
+        if not task_parameters:
+            return self._parameter_layout
+        return self._parameter_layout.expand("parameters", self.problem.parameter_layout())
+
+    def decision_layout(self) -> VectorLayout:
+        """Blocks of the decision vector z."""
+        return self._decision_layout
+
+    @property
+    def shared_dof_indices(self) -> np.ndarray:
+        """Entries of the manipulation dofs held by ``shared_dofs``, in order."""
+        return self._shared.copy()
+
+    @property
+    def local_dof_indices(self) -> np.ndarray:
+        """Entries of the manipulation dofs held by each row of ``local_dofs``."""
+        return self._local.copy()
+
+    @property
+    def row_scales(self) -> np.ndarray:
+        """Scale of each row of g (g holds scale × φ)."""
+        return self._scales.copy()
 
     def pack(self, q: np.ndarray, dofs: np.ndarray) -> np.ndarray:
         """Decision vector from waypoints q (count, nq) and dofs (count, ndof)."""
@@ -296,26 +382,59 @@ class WaypointsNlp:
         multipliers; any other owner (the background worker) uses its own solver
         instance and leaves this object's state alone.
         """
-        q_weight = 0.0 if cold else self._q_proximal_weight
-        p = np.concatenate(
-            [q_start, dofs_start, home, dofs_guess.ravel(), q_guess.ravel(), [q_weight], parameters]
-        )
-        z0 = np.clip(self.pack(q_guess, dofs_guess), self.lbx, self.ubx)
         control = owner == "control"
-        result = self.solver(options, owner).solve(
-            z0,
+        inputs = self.solver_inputs(
+            q_guess,
+            dofs_guess,
+            q_start,
+            dofs_start,
+            home,
+            parameters,
+            warm_multipliers=warm_multipliers and control,
+            cold=cold,
+        )
+        result = self.solver(options, owner).solve(*inputs.values())
+        finite = np.all(np.isfinite(result.lam_x)) and np.all(np.isfinite(result.lam_g))
+        if control and finite:
+            self.lam_x, self.lam_g = result.lam_x, result.lam_g
+        return result
+
+    def solver_inputs(
+        self,
+        q_guess: np.ndarray,
+        dofs_guess: np.ndarray,
+        q_start: np.ndarray,
+        dofs_start: np.ndarray,
+        home: np.ndarray,
+        parameters: np.ndarray,
+        *,
+        warm_multipliers: bool = False,
+        cold: bool = False,
+    ) -> NlpInputs:
+        """What :meth:`solve` passes the solver: the guess (clipped to the bounds) is
+        also the proximal reference, ``cold`` turns w_q off, and ``warm_multipliers``
+        passes the last call's multipliers (zeros otherwise)."""
+        p = self._parameter_layout.pack(
+            {
+                "q_start": q_start,
+                "dofs_start": dofs_start,
+                "home": home,
+                "dofs_reference": dofs_guess,
+                "q_reference": q_guess,
+                "q_proximal_weight": 0.0 if cold else self._q_proximal_weight,
+                "parameters": parameters,
+            }
+        )
+        return NlpInputs(
+            np.clip(self.pack(q_guess, dofs_guess), self.lbx, self.ubx),
             p,
             self.lbx,
             self.ubx,
             self.lbg,
             self.ubg,
-            self.lam_x if warm_multipliers and control else None,
-            self.lam_g if warm_multipliers and control else None,
+            self.lam_x if warm_multipliers else np.zeros(self.lbx.size),
+            self.lam_g if warm_multipliers else np.zeros(self.lbg.size),
         )
-        finite = np.all(np.isfinite(result.lam_x)) and np.all(np.isfinite(result.lam_g))
-        if control and finite:
-            self.lam_x, self.lam_g = result.lam_x, result.lam_g
-        return result
 
     def violations(self, result: NlpResult) -> tuple[float, float, str | None, float]:
         """Unscaled violations of the constraint rows and the bounds of ``result``."""
