@@ -26,6 +26,7 @@ from secmpc_casadi.exceptions import (
     SecMPCError,
     UnsupportedJointError,
 )
+from secmpc_casadi.export import ExportManifest, export_c
 from secmpc_casadi.features import constancy, distances, frames, geometry, joint_limits
 from secmpc_casadi.kinematics import Kinematics, RootJoint
 from secmpc_casadi.nlp import SolverStatus
@@ -39,6 +40,7 @@ from secmpc_casadi.symbols import Role, Symbols
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult
 from secmpc_casadi.timing_mpc import TimingEvent, TimingMPC, TimingMPCOptions, TimingMPCReport
 from secmpc_casadi.timing_plan import BacktrackTiming, CutoffReference, TimingPlan
+from secmpc_casadi.vector_layout import VectorBlock, VectorLayout
 from secmpc_casadi.waypoints import WaypointsOptions, WaypointsResult, WaypointsSolver
 
 __version__ = "0.1.0"
@@ -55,6 +57,7 @@ __all__ = [
     "CycleLog",
     "CycleReport",
     "CycleStatus",
+    "ExportManifest",
     "InvalidFrameError",
     "InvalidInputError",
     "InvalidOptionError",
@@ -89,6 +92,8 @@ __all__ = [
     "TimingResult",
     "Transition",
     "UnsupportedJointError",
+    "VectorBlock",
+    "VectorLayout",
     "WaypointsOptions",
     "WaypointsResult",
     "WaypointsSolver",
@@ -98,6 +103,7 @@ __all__ = [
     "distances",
     "equality",
     "example_robot_urdf",
+    "export_c",
     "frames",
     "geometry",
     "inequality",

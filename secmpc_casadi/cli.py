@@ -6,17 +6,25 @@ Sub-commands:
 - ``secmpc bench NAME [options] [--json OUT]``: run a benchmark or study;
 - ``secmpc run SCENARIO [options]``: run a scenario end to end with a summary;
 - ``secmpc waypoints TASK [--seed S] [--json OUT]``: solve a task's waypoints problem for a
-  randomized initial scene and report feasibility (the first thing to run on a new task).
+  randomized initial scene and report feasibility (the first thing to run on a new task);
+- ``secmpc codegen TARGET --out DIR``: write a task's C solvers, with a Makefile, a README
+  documenting every input and an example program (:func:`secmpc_casadi.export.export_c`).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import json
 import math
+import shlex
 import sys
+import textwrap
+import time
 from collections.abc import Sequence
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -296,6 +304,123 @@ def _waypoints(args: argparse.Namespace) -> int:
     return 0 if report["feasible"] else 1
 
 
+# -- secmpc codegen ------------------------------------------------------------------------
+_TARGET_FORMS = "a registered task ({names}), path/to/task.py:build or package.module:build"
+
+
+def load_task(target: str) -> tuple[Any, ModuleType]:
+    """The problem that TARGET's function returns, and the module defining it.
+
+    TARGET is a registered task name, ``path/to/task.py[:function]`` or
+    ``package.module[:function]``; the function (default ``build``) is called without
+    arguments and must return a :class:`~secmpc_casadi.problem.SequenceProblem`.
+
+    Raises:
+        InputError: a missing file, module or function, or a bad return value; the
+            message names it.
+    """
+    from secmpc_casadi import problems
+    from secmpc_casadi.problem import SequenceProblem
+
+    forms = _TARGET_FORMS.format(names=", ".join(problems.PROBLEMS))
+    if target in problems.PROBLEMS:
+        module, function_name = problems.load(target), "build"
+    else:
+        where, _, function_name = target.rpartition(":") if ":" in target else (target, "", "")
+        function_name = function_name or "build"
+        if not where:
+            raise InputError(f"TARGET {target!r}: give {forms}")
+        module = _import_target(target, where, forms)
+    function = getattr(module, function_name, None)
+    if not callable(function):
+        raise InputError(f"TARGET {target!r}: {module.__name__} has no function {function_name!r}")
+    problem = function()
+    if not isinstance(problem, SequenceProblem):
+        raise InputError(
+            f"TARGET {target!r}: {function_name}() returned {type(problem).__name__}, "
+            "not a SequenceProblem"
+        )
+    return problem, module
+
+
+def _import_target(target: str, where: str, forms: str) -> ModuleType:
+    if where.endswith(".py") or "/" in where or "\\" in where:
+        path = Path(where)
+        if not path.is_file():
+            raise InputError(f"TARGET {target!r}: no file {where}")
+        name = f"secmpc_user_task_{path.stem}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        if spec is None or spec.loader is None:
+            raise InputError(f"TARGET {target!r}: {where} is not a Python file")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        folder = str(path.resolve().parent)
+        sys.path.insert(0, folder)  # the task may import its neighbours
+        try:
+            spec.loader.exec_module(module)
+        finally:
+            sys.path.remove(folder)
+        return module
+    try:
+        return importlib.import_module(where)
+    except ModuleNotFoundError as error:
+        if error.name and where.startswith(error.name):
+            raise InputError(
+                f"TARGET {target!r}: no module named {error.name!r}; give {forms}"
+            ) from None
+        raise
+
+
+def _codegen_description() -> str:
+    from secmpc_casadi import problems
+
+    paragraphs = [
+        "Generate the C solvers that a SecMPC controller of the task runs on its control "
+        "path (default SecMPCOptions): the waypoints NLP of every phase count, the timing "
+        "problem of every K (K = 1 in closed form) and the short path, each the "
+        "instrumented generated SQP the library compiles, with a header (sizes, parameter "
+        "and decision layouts, bounds, entry points). Also writes a Makefile (a shared and "
+        "a static library per solver, and the example program), README.md documenting "
+        "every input, parameter block, output and status code, and main.c, which solves "
+        "the inputs the library passes at a sample scene (from the task module's "
+        "sample_parameters(rng) and INITIAL_CONFIGURATION when it has them).",
+        "TARGET: " + _TARGET_FORMS.format(names=", ".join(problems.PROBLEMS)) + ". The "
+        "function is called without arguments and returns a SequenceProblem. A missing "
+        "file, module or function, or another return value, exits with status 2.",
+    ]
+    text = "\n\n".join(textwrap.fill(paragraph, 88) for paragraph in paragraphs)
+    return (
+        text + "\n\nexample:\n  secmpc codegen pushing --out pushing_c\n"
+        "  make -C pushing_c -j4 && pushing_c/main"
+    )
+
+
+def _codegen(args: argparse.Namespace) -> int:
+    from secmpc_casadi.export import export_c
+
+    problem, module = load_task(args.target)
+    parameters = None
+    if hasattr(module, "sample_parameters"):
+        parameters = module.sample_parameters(np.random.default_rng(args.seed))
+    configuration = getattr(module, "INITIAL_CONFIGURATION", None)
+    command = "secmpc codegen " + " ".join(
+        shlex.quote(part) for part in (args.target, "--out", args.out, "--seed", str(args.seed))
+    )
+    start = time.perf_counter()
+    manifest = export_c(
+        problem,
+        args.out,
+        example_parameters=parameters,
+        example_configuration=configuration,
+        progress=lambda line: print(line, flush=True),
+        command=command,
+    )
+    print(f"exported {len(manifest.solvers)} solvers in {time.perf_counter() - start:.1f} s:")
+    for name in manifest.files:
+        print(f"  {Path(args.out) / name}")
+    return 0
+
+
 def _add_registry_command(
     commands, command: str, metavar: str, registry: dict, help: str, handler
 ) -> None:
@@ -379,6 +504,23 @@ def build_parser() -> argparse.ArgumentParser:
         "--warm-solves", type=int, default=3, help="warm re-solves timed (default 3)"
     )
     waypoints.set_defaults(handler=_waypoints)
+
+    codegen = commands.add_parser(
+        "codegen",
+        help="write a task's C solvers, a Makefile, a README and an example program",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=_codegen_description(),
+    )
+    codegen.add_argument(
+        "target",
+        metavar="TARGET",
+        help="task name, path/to/task.py[:build] or package.module[:build]",
+    )
+    codegen.add_argument("--out", required=True, metavar="DIR", help="export folder")
+    codegen.add_argument(
+        "--seed", type=int, default=0, help="seed of the example scene (default 0)"
+    )
+    codegen.set_defaults(handler=_codegen)
     return parser
 
 

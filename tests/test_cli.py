@@ -78,6 +78,7 @@ def test_every_command_has_help(capsys):
         ["timing", "solve", "--help"],
         ["bench", "--help"],
         ["run", "--help"],
+        ["codegen", "--help"],
     ):
         with pytest.raises(SystemExit) as exit_info:
             main(command)
@@ -129,3 +130,68 @@ def test_run_hunting_writes_summary_and_plot(tmp_path, capsys):
     assert len(data["interventions"]) == 2
     assert plot.stat().st_size > 10_000
     assert "full sequence" in capsys.readouterr().out
+
+
+# -- secmpc codegen --------------------------------------------------------------------------
+TASK_FILE = """
+from secmpc_casadi.problems import point_sequence
+
+def build():
+    return point_sequence.build(num_phases=1)
+
+def two():
+    return point_sequence.build(num_phases=2)
+
+def not_a_problem():
+    return 42
+"""
+
+
+@pytest.fixture
+def task_file(tmp_path):
+    path = tmp_path / "my_task.py"
+    path.write_text(TASK_FILE)
+    return path
+
+
+@pytest.mark.parametrize(
+    "suffix, solvers",
+    [("", ["point_sequence_waypoints_1", "timing_K1_d3"]), (":two", ["timing_K2_d3"])],
+)
+def test_codegen_of_a_task_file(tmp_path, task_file, capsys, suffix, solvers):
+    out = tmp_path / "out"
+    assert main(["codegen", f"{task_file}{suffix}", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for name in solvers:
+        assert (out / f"{name}.c").is_file() and (out / f"{name}.h").is_file()
+        assert f"{name}: wrote" in printed  # a progress line per solver
+    assert "secmpc codegen" in (out / "README.md").read_text()
+    assert str(out / "Makefile") in printed
+
+
+def test_codegen_of_a_module_function(tmp_path, capsys):
+    out = tmp_path / "out"
+    target = "secmpc_casadi.problems.point_sequence:build"
+    assert main(["codegen", target, "--out", str(out)]) == 0
+    assert (out / "point_sequence_waypoints_3.c").is_file()
+    assert "[7/7] point_sequence_short_path_10" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "target, message",
+    [
+        ("{folder}/missing.py:build", "no file {folder}/missing.py"),
+        ("{task}:nothing", "has no function 'nothing'"),
+        ("{task}:not_a_problem", "not_a_problem() returned int, not a SequenceProblem"),
+        ("no_such_package.tasks:build", "no module named 'no_such_package'"),
+        ("no_such_task", "no module named 'no_such_task'"),
+    ],
+)
+def test_codegen_target_errors_name_the_problem(tmp_path, task_file, capsys, target, message):
+    values = {"folder": tmp_path, "task": task_file}
+    code = main(["codegen", target.format(**values), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message.format(**values) in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
