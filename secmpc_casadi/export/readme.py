@@ -479,10 +479,12 @@ def readme(
             "",
             "It prints one line per result, `<solver> <key> <values...>`: `status`, "
             "`return_code`, `iterations`, `objective`, `max_violation` (scaled rows and "
-            "bounds), for the waypoints `max_eq_violation` and `max_ineq_violation` (in the "
-            "constraints' units, as `WaypointsResult`), for the timing `tau` and `cost`, then "
-            "every block of x and x itself. Without `--time-budget` the output is the same on "
-            "every run; it matches the library's Python solve of the same inputs.",
+            "bounds), for the waypoints and the short path `max_eq_violation` and "
+            "`max_ineq_violation` (in the constraints' units, as `WaypointsResult`), for the "
+            "timing `tau` and `cost`, then every block of x and x itself. Without "
+            "`--time-budget` the output is the same on every run but for `elapsed_s`, and "
+            "equal to the library's Python solve of the same inputs (secmpc-casadi's "
+            "`tests/test_export.py` checks this to 1e-9 on a small task).",
             "",
         ]
     return "\n".join(lines)

@@ -155,7 +155,7 @@ class TaskSolvers:
             timing = self.timing[count]
             if timing.closed_form:
                 items.append(self.describe_closed_form(timing))
-            elif timing.solver_options.backend is not SolverBackend.IPOPT:
+            elif count > 1:  # K = 1 with limits: IPOPT in the library
                 items.append(self.describe_timing(timing))
         items.append(self.describe_short_path())
         return items
