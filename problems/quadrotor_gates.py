@@ -46,6 +46,8 @@ class GatesScene:
     Attributes:
         approach_distance: how far in front of a gate its approach waypoint lies.
         floor_clearance: lowest height of the vehicle's centre in the short path.
+        crossing_margin: a frame counts as passed once the vehicle is this far past its
+            plane minus the controller's waypoint tolerance θ̂ (equal to θ̂: once across).
     """
 
     opening_half: float = 0.5
@@ -56,6 +58,7 @@ class GatesScene:
     clearance: float = 0.02
     approach_distance: float = 0.4
     floor_clearance: float = 0.3
+    crossing_margin: float = 0.05
 
     @property
     def pass_half(self) -> float:
@@ -114,7 +117,17 @@ def _in_frame(k: int, scene: GatesScene):
         )
 
     return (
-        equality("in_plane_of_frame", lambda s: rows(s)[0]),
+        # The waypoint lies in the frame's plane (solved for); what is checked is that the
+        # vehicle got through it: past the plane (within the check's tolerance θ̂ of
+        # ``crossing_margin`` past it, i.e. across it when θ̂ = crossing_margin) and
+        # inside the opening. "Near the plane" would let a vehicle that turns away
+        # before crossing count as through.
+        equality("in_plane_of_frame", lambda s: rows(s)[0], scope=Scope.WAYPOINTS),
+        inequality(
+            "through_plane_of_frame",
+            lambda s: scene.crossing_margin - rows(s)[0],
+            scope=Scope.MONITOR,
+        ),
         inequality("inside_opening", lambda s: rows(s)[1]),
     )
 

@@ -109,7 +109,8 @@ class PushingExperimenter:
             return applied
         if report.phase == PUSH_PHASE and self._push_started is None:
             self._push_started = time
-        if "move_red_box" in self.pending and self._push_started is not None:
+        pushing_now = report.waypoint_dofs.size > 0  # not yet done
+        if "move_red_box" in self.pending and self._push_started is not None and pushing_now:
             if time - self._push_started >= 0.4:
                 self.pending.remove("move_red_box")
                 first = self.rng.choice([-1.0, 1.0])
