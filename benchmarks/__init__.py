@@ -16,6 +16,7 @@ BENCHMARKS: dict[str, str] = {
     "timing-2d": "secmpc_casadi.benchmarks.timing_2d",
     "regulator": "secmpc_casadi.benchmarks.regulator",
     "hunting": "secmpc_casadi.benchmarks.hunting",
+    "hunting-protocols": "secmpc_casadi.benchmarks.hunting_protocols",
     "timing": "secmpc_casadi.benchmarks.timing_speed",
     "scenarios": "secmpc_casadi.benchmarks.scenarios",
     "cycle": "secmpc_casadi.benchmarks.cycle",
