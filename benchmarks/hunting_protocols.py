@@ -50,6 +50,8 @@ DESCRIPTION = "hunting protocols vs the paper's −21 %, with the open-loop boun
 PAPER_FULL_S = 11.2
 PAPER_BASELINE_S = 14.1
 PAPER_STD_S = 0.6
+PAPER_TRIALS = 20
+PAPER_RATIO = PAPER_FULL_S / PAPER_BASELINE_S
 _LIBRARY_DEFAULTS = TimingMPCOptions()
 
 
@@ -290,7 +292,9 @@ def draw_trial(protocol: Protocol, seed: int, trial: int) -> tuple[np.ndarray, n
 # -- the study --------------------------------------------------------------------------------
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the study."""
-    parser.add_argument("--trials", type=int, default=None, help="trials per protocol (20)")
+    parser.add_argument(
+        "--trials", type=int, default=None, help=f"trials per protocol (default {PAPER_TRIALS})"
+    )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument(
         "--protocol",
@@ -309,8 +313,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per trial")
 
 
-class _Runner:
-    """Controllers and bounds built once per configuration and reused across trials."""
+class TrialRunner:
+    """Runs the trials of protocols; controllers and bounds are built once per
+    configuration and reused across trials and protocols.
+
+    Args:
+        time_limit_s: a closed-loop trial that has not finished by then ends [s].
+    """
 
     def __init__(self, time_limit_s: float):
         self.time_limit_s = time_limit_s
@@ -319,6 +328,7 @@ class _Runner:
         self._bounds: dict[tuple, OpenLoopBound] = {}
 
     def bound(self, protocol: Protocol) -> OpenLoopBound:
+        """The open-loop bound with the protocol's costs."""
         key = (protocol.time_cost, protocol.ctrl_cost)
         if key not in self._bounds:
             self._bounds[key] = OpenLoopBound(timing=protocol.timing)
@@ -327,6 +337,8 @@ class _Runner:
     def trial(
         self, protocol: Protocol, waypoints: np.ndarray, seed: tuple, full: bool
     ) -> HuntingOutcome:
+        """One closed-loop trial of ``protocol`` from rest at the origin; ``seed`` is the
+        trial's draw seed, from which both methods get the same jumps."""
         rng = np.random.default_rng((*seed, 1))  # the jumps: the same for both methods
         if protocol.loop is Loop.REFERENCE:
             return self._reference_hunter(protocol).run(waypoints, rng, full)
@@ -389,7 +401,7 @@ def _closed_summary(outcomes: list[HuntingOutcome]) -> dict:
 
 
 def run_protocol(
-    protocol: Protocol, trials: int, seed: int, runner: _Runner, closed_loop: bool = True
+    protocol: Protocol, trials: int, seed: int, runner: TrialRunner, closed_loop: bool = True
 ) -> dict:
     """Open-loop bound and (unless ``closed_loop`` is False) both closed loops of one
     protocol over ``trials`` trials; the result as JSON."""
@@ -421,6 +433,7 @@ def run_protocol(
                 "min": float(np.min(ratios)),
                 "median": float(np.median(ratios)),
                 "max": float(np.max(ratios)),
+                "fraction_at_or_below_paper": float(np.mean(np.asarray(ratios) <= PAPER_RATIO)),
             },
             "full_cost_mean": float(np.mean([r.full_cost for r in open_loop])),
             "chain_cost_mean": float(np.mean([r.chain_cost for r in open_loop])),
@@ -432,6 +445,21 @@ def run_protocol(
         result["change_percent"] = 100.0 * (
             result["full"]["mean"] / result["one_phase"]["mean"] - 1.0
         )
+        # the spread of a paper-sized study: the change over consecutive blocks of trials
+        full_times = np.asarray(result["full"]["values"])
+        baseline_times = np.asarray(result["one_phase"]["values"])
+        blocks = (
+            range(0, trials - PAPER_TRIALS + 1, PAPER_TRIALS) if trials >= 2 * PAPER_TRIALS else ()
+        )
+        result["change_percent_per_paper_block"] = [
+            100.0
+            * (
+                full_times[i : i + PAPER_TRIALS].mean()
+                / baseline_times[i : i + PAPER_TRIALS].mean()
+                - 1.0
+            )
+            for i in blocks
+        ]
     return result
 
 
@@ -449,12 +477,12 @@ def _fitted(protocol: Protocol, results: dict, run_source) -> Protocol:
 
 def run(args: argparse.Namespace) -> dict:
     """Run the chosen protocols, print a markdown table, return the JSON document."""
-    trials = args.trials or (QUICK_TRIALS if args.quick else 20)
+    trials = args.trials or (QUICK_TRIALS if args.quick else PAPER_TRIALS)
     if trials < 1:
         raise InvalidOptionError(f"--trials must be ≥ 1, got {trials}")
     names = args.protocol or (list(QUICK_PROTOCOLS) if args.quick else list(PROTOCOLS_BY_NAME))
     closed_loop = not args.open_loop_only
-    runner = _Runner(args.time_limit)
+    runner = TrialRunner(args.time_limit)
     results: dict[str, dict] = {}
 
     def run_one(protocol: Protocol) -> dict:
@@ -473,7 +501,8 @@ def run(args: argparse.Namespace) -> dict:
             "full_s": PAPER_FULL_S,
             "one_phase_s": PAPER_BASELINE_S,
             "std_s": PAPER_STD_S,
-            "change_percent": 100.0 * (PAPER_FULL_S / PAPER_BASELINE_S - 1.0),
+            "trials": PAPER_TRIALS,
+            "change_percent": 100.0 * (PAPER_RATIO - 1.0),
         },
         "settings": {"trials": trials, "seed": args.seed, "time_limit_s": args.time_limit},
     }

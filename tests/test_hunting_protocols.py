@@ -117,3 +117,11 @@ def test_quick_run(capsys):
     np.testing.assert_allclose(full, open_full, atol=cycle_s / 50)
     assert np.all(np.asarray(baseline) >= np.asarray(chain) - cycle_s / 50)
     assert np.all(np.asarray(baseline) <= np.asarray(chain) + 5 * cycle_s)
+
+
+def test_long_runs_report_the_change_per_paper_sized_block():
+    runner = hunting_protocols.TrialRunner(time_limit_s=0.3)  # every trial ends unfinished
+    protocol = PROTOCOLS_BY_NAME["reference-informed-static"]
+    result = hunting_protocols.run_protocol(protocol, 2 * hunting_protocols.PAPER_TRIALS, 0, runner)
+    assert result["full"]["completed"] == 0
+    assert result["change_percent_per_paper_block"] == pytest.approx([0.0, 0.0])
