@@ -25,6 +25,7 @@ BENCHMARKS: dict[str, str] = {
     "timing-2d": f"{_PACKAGE}.timing_2d",
     "regulator": f"{_PACKAGE}.regulator",
     "hunting": f"{_PACKAGE}.hunting",
+    "hunting-protocols": f"{_PACKAGE}.hunting_protocols",
     "timing": f"{_PACKAGE}.timing_speed",
     "scenarios": f"{_PACKAGE}.scenarios",
     "cycle": f"{_PACKAGE}.cycle",
