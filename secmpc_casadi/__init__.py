@@ -25,11 +25,12 @@ from secmpc_casadi.exceptions import (
     InvalidOptionError,
     SecMPCError,
     UnsupportedJointError,
+    UntrustedLibraryError,
 )
 from secmpc_casadi.features import constancy, distances, frames, geometry, joint_limits
 from secmpc_casadi.kinematics import Kinematics, RootJoint
 from secmpc_casadi.nlp import SolverStatus
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.options import NlpSolverOptions, OptimizationLevel, SolverBackend
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
 from secmpc_casadi.robots import available_robots, example_robot_urdf
@@ -61,6 +62,7 @@ __all__ = [
     "Kinematics",
     "ManipulationDof",
     "NlpSolverOptions",
+    "OptimizationLevel",
     "Parameter",
     "Phase",
     "PhaseSequence",
@@ -89,6 +91,7 @@ __all__ = [
     "TimingResult",
     "Transition",
     "UnsupportedJointError",
+    "UntrustedLibraryError",
     "WaypointsOptions",
     "WaypointsResult",
     "WaypointsSolver",

@@ -1,44 +1,63 @@
 """Generate C code from CasADi functions, compile it, and cache the shared libraries.
 
-A compiled library is cached on disk under :func:`cache_dir`, keyed by the SHA-256
-of the generated C source, the compiler command and the CasADi version, so an
-unchanged problem is never recompiled, and a changed one can never load a stale
+A compiled library is cached on disk (:mod:`secmpc_casadi.cache`, which loads only what
+it built), keyed by the SHA-256 of the generated C source, the compiler command, its
+``--version`` output, the compile flags and the CasADi version, so an unchanged problem
+is never recompiled, and a changed one (or a new compiler) can never load a stale
 library. The C source is a complete description of the problem (every expression,
 sparsity pattern and solver setting), which makes it the safest key.
 
-Set ``SECMPC_CACHE_DIR`` to move the cache (default ``~/.cache/secmpc-casadi``) and
-``SECMPC_CC`` to choose the compiler (default ``cc``).
+:func:`compile_sources` compiles many sources in parallel processes (the compiler is an
+external process, so one thread per running compiler is enough) and reports each
+solver, cached or compiled, on the ``secmpc_casadi.codegen`` logger at ``INFO`` (quiet
+unless the application shows it; the ``secmpc`` command does, on stderr).
+
+Compile flags: ``-shared -fPIC`` and an optimization level, chosen per solver by
+:func:`optimization_level`: ``-O1`` for generated sources larger than
+:data:`LARGE_SOURCE_BYTES` (the waypoints and short-path solvers, whose compile time
+``-O2`` roughly doubles for no measurable gain in solve time), ``-O2`` below. The level
+is part of the cache key, and ``NlpSolverOptions.optimization`` overrides it.
+
+Set ``SECMPC_CACHE_DIR`` to move the cache (default ``~/.cache/secmpc-casadi``),
+``SECMPC_CC`` to choose the compiler (default ``cc``) and ``SECMPC_COMPILE_JOBS`` to
+bound the parallel compilers (default: the CPUs this process may use).
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import ctypes
+import functools
 import hashlib
+import logging
 import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Callable
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from secmpc_casadi.exceptions import CodegenError
+import secmpc_casadi.cache as cache
+from secmpc_casadi.cache import cache_dir
+from secmpc_casadi.exceptions import CodegenError, UntrustedLibraryError
+from secmpc_casadi.options import OptimizationLevel
+
+logger = logging.getLogger(__name__)
 
 #: Memory slots of a generated function in one loaded library: each solver instance
 #: checks out its own (so instances can run in parallel threads); once they are all
 #: taken, a private copy of the library is loaded for the next instance.
 MAX_NUM_THREADS = 8
-COMPILE_FLAGS = ("-O2", "-shared", "-fPIC", f"-DCASADI_MAX_NUM_THREADS={MAX_NUM_THREADS}")
-
-
-def cache_dir() -> Path:
-    """Folder of compiled solvers (created on first use)."""
-    root = os.environ.get("SECMPC_CACHE_DIR") or Path.home() / ".cache" / "secmpc-casadi"
-    path = Path(root)
-    path.mkdir(parents=True, exist_ok=True)
-    return path
+#: Flags of every library besides the optimization level.
+BASE_FLAGS = ("-shared", "-fPIC", f"-DCASADI_MAX_NUM_THREADS={MAX_NUM_THREADS}")
+#: Generated sources above this size [bytes] compile at ``-O1`` by default.
+LARGE_SOURCE_BYTES = 400_000
 
 
 def compiler() -> str:
@@ -52,6 +71,29 @@ def compiler() -> str:
     return command
 
 
+@functools.cache
+def compiler_version(command: str) -> str:
+    """``command --version`` (stdout and stderr), run once per process and command."""
+    try:
+        result = subprocess.run([command, "--version"], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired) as error:
+        raise CodegenError(f"`{command} --version` failed: {error}") from None
+    return f"{result.returncode}\n{result.stdout}\n{result.stderr}"
+
+
+def optimization_level(source: str) -> OptimizationLevel:
+    """The default level of a generated source: ``-O1`` above :data:`LARGE_SOURCE_BYTES`,
+    ``-O2`` below."""
+    if len(source) > LARGE_SOURCE_BYTES:
+        return OptimizationLevel.O1
+    return OptimizationLevel.O2
+
+
+def compile_flags(level: OptimizationLevel) -> tuple[str, ...]:
+    """The compiler flags of a library at ``level``."""
+    return (OptimizationLevel(level).value, *BASE_FLAGS)
+
+
 def generate_source(function: ca.Function) -> str:
     """C source of ``function`` (and everything it calls), as one string (nothing is
     written to disk, and the working directory is left alone)."""
@@ -60,32 +102,163 @@ def generate_source(function: ca.Function) -> str:
     return generator.dump()
 
 
-def compile_source(source: str, name: str) -> Path:
+@dataclass(frozen=True)
+class LibrarySource:
+    """One library to build: C ``source`` under ``name`` (the cache file prefix) at
+    optimization ``level`` (default: :func:`optimization_level` of the source)."""
+
+    name: str
+    source: str
+    level: OptimizationLevel | None = None
+
+    @property
+    def flags(self) -> tuple[str, ...]:
+        """The compile flags (without the compiler and the file names)."""
+        return compile_flags(self.level or optimization_level(self.source))
+
+    def library(self) -> Path:
+        """The cached library's path, named by the hash of everything that builds it."""
+        command = compiler()
+        key = "\n".join(
+            [self.source, command, compiler_version(command), *self.flags, ca.__version__]
+        )
+        digest = hashlib.sha256(key.encode()).hexdigest()[:20]
+        return cache_dir() / f"{self.name}_{digest}.so"
+
+
+def compile_source(source: str, name: str, level: OptimizationLevel | None = None) -> Path:
     """Compile C source into a cached shared library and return its path.
 
-    The write is atomic (compile to a temporary file, then rename), so concurrent
-    processes building the same solver never load a half-written library.
+    A cached library is reused only if :func:`secmpc_casadi.cache.verify` trusts it;
+    otherwise it is rebuilt, with a warning naming the file and the reason. The build
+    is atomic (compile to a temporary file, then rename, then record its hash) and
+    locked per library, so concurrent processes building the same solver never load a
+    half-written library and only one of them compiles it.
     """
+    item = LibrarySource(name, source, level)
+    start = time.perf_counter()
+    library, compiled = _build(item)
+    if compiled:
+        logger.info(
+            "solver %s: compiled at %s in %.1f s", name, item.flags[0], time.perf_counter() - start
+        )
+    return library
+
+
+def _build(item: LibrarySource) -> tuple[Path, bool]:
+    """Build ``item`` unless it is cached and trusted; returns (path, compiled)."""
+    library = item.library()
+    with cache.lock(library):
+        if os.path.lexists(library):
+            try:
+                cache.verify(library)
+                return library, False
+            except UntrustedLibraryError as error:
+                warnings.warn(f"{error}; rebuilding it, not loading it", stacklevel=3)
+                cache.discard(library)
+        _compile(item, library)
+    return library, True
+
+
+def _compile(item: LibrarySource, library: Path) -> None:
     command = compiler()
-    digest = hashlib.sha256(
-        "\n".join([source, command, *COMPILE_FLAGS, ca.__version__]).encode()
-    ).hexdigest()[:20]
-    library = cache_dir() / f"{name}_{digest}.so"
-    if library.exists():
-        return library
-    with tempfile.TemporaryDirectory(dir=cache_dir()) as folder:
-        source_path = Path(folder) / f"{name}.c"
-        source_path.write_text(source)
+    with tempfile.TemporaryDirectory(dir=library.parent) as folder:
+        source_path = Path(folder) / f"{item.name}.c"
+        source_path.write_text(item.source)
         output = Path(folder) / library.name
         result = subprocess.run(
-            [command, *COMPILE_FLAGS, str(source_path), "-o", str(output), "-lm"],
+            [command, *item.flags, str(source_path), "-o", str(output), "-lm"],
             capture_output=True,
             text=True,
         )
         if result.returncode != 0:
-            raise CodegenError(f"compiling {name} failed:\n{result.stderr[-2000:]}")
-        os.replace(output, library)
-    return library
+            raise CodegenError(f"compiling {item.name} failed:\n{result.stderr[-2000:]}")
+        details = {
+            "compiler": command,
+            "compiler_version": compiler_version(command).splitlines()[1:2],
+            "flags": list(item.flags),
+            "casadi": ca.__version__,
+        }
+        cache.install(output, library, details)
+
+
+def compile_jobs() -> int:
+    """How many compilers run at once: ``SECMPC_COMPILE_JOBS`` or the usable CPUs."""
+    named = os.environ.get("SECMPC_COMPILE_JOBS")
+    if named:
+        try:
+            jobs = int(named)
+        except ValueError:
+            jobs = 0
+        if jobs < 1:
+            raise CodegenError(f"SECMPC_COMPILE_JOBS must be a positive integer, got {named!r}")
+        return jobs
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def compile_sources(items: Sequence[LibrarySource], jobs: int | None = None) -> list[Path]:
+    """Build many libraries, the missing ones in parallel compilers; returns their paths
+    in the order of ``items``.
+
+    Reports one line per library on the ``secmpc_casadi.codegen`` logger (INFO): which
+    solver, n of N, cached or compiled, and the seconds it took. Cached, trusted
+    libraries are not rebuilt; untrusted ones are, as in :func:`compile_source`. The
+    largest sources start first, so the longest compile does not come last.
+    """
+    total = len(items)
+    paths: list[Path | None] = [None] * total
+    done = 0
+    missing = []
+    for index, item in enumerate(items):
+        start = time.perf_counter()
+        library = item.library()
+        if _trusted(library):
+            paths[index] = library
+            done += 1
+            logger.info(
+                "solver %d/%d %s: cached (%.2f s)",
+                done,
+                total,
+                item.name,
+                time.perf_counter() - start,
+            )
+        else:
+            missing.append(index)
+    if not missing:
+        return paths
+    workers = min(jobs or compile_jobs(), len(missing))
+    logger.info("compiling %d solvers in %d parallel jobs", len(missing), workers)
+    missing.sort(key=lambda index: -len(items[index].source))
+    started = time.perf_counter()
+
+    def build(index: int) -> tuple[int, bool, float]:
+        start = time.perf_counter()
+        paths[index], compiled = _build(items[index])
+        return index, compiled, time.perf_counter() - start
+
+    with concurrent.futures.ThreadPoolExecutor(workers, "secmpc-cc") as pool:
+        futures = [pool.submit(build, index) for index in missing]
+        for future in concurrent.futures.as_completed(futures):
+            index, compiled, seconds = future.result()
+            done += 1
+            item = items[index]
+            how = f"compiled at {item.flags[0]}" if compiled else "built by another process"
+            logger.info("solver %d/%d %s: %s in %.1f s", done, total, item.name, how, seconds)
+    logger.info(
+        "%d solvers ready (%d compiled) in %.1f s",
+        total,
+        len(missing),
+        time.perf_counter() - started,
+    )
+    return paths
+
+
+def _trusted(library: Path) -> bool:
+    try:
+        cache.verify(library)
+    except UntrustedLibraryError:
+        return False
+    return True
 
 
 class CompiledFunction:
@@ -107,10 +280,11 @@ class CompiledFunction:
         self.name = function.name()
         self.library_path = Path(library)
         self._private_copy: Path | None = None
+        digest = cache.verify(self.library_path)  # raises rather than load an untrusted file
         self._lib = ctypes.CDLL(str(library))
         self._memory = self._checkout()
         if self._memory < 0:  # every slot taken: a private copy has slots of its own
-            self._private_copy = _private_copy(self.library_path)
+            self._private_copy = _private_copy(self.library_path, digest)
             self._lib = ctypes.CDLL(str(self._private_copy))
             self._memory = self._checkout()
             if self._memory < 0:
@@ -174,9 +348,14 @@ class CompiledFunction:
             self._private_copy.unlink(missing_ok=True)
 
 
-def _private_copy(library: Path) -> Path:
-    """A copy of ``library`` under a name of its own, which ``dlopen`` loads anew."""
+def _private_copy(library: Path, digest: str) -> Path:
+    """A copy of ``library`` (whose SHA-256 is ``digest``) under a name of its own, which
+    ``dlopen`` loads anew; the copy is checked against ``digest`` before it is used."""
     handle, name = tempfile.mkstemp(prefix=library.stem + "_", suffix=".so", dir=library.parent)
-    os.close(handle)
-    shutil.copyfile(library, name)
-    return Path(name)
+    os.close(handle)  # mkstemp's file is 0600: the user's alone
+    copy = Path(name)
+    shutil.copyfile(library, copy)
+    if cache.file_digest(copy) != digest:
+        copy.unlink(missing_ok=True)
+        raise UntrustedLibraryError(f"{library}: changed while it was being copied")
+    return copy

@@ -29,5 +29,10 @@ class CodegenError(SecMPCError, RuntimeError):
     """Generating, compiling or loading a C solver failed."""
 
 
+class UntrustedLibraryError(CodegenError):
+    """A cached library fails a check before loading (owner, permissions, SHA-256); the
+    message names the file and the reason. The cache rebuilds such a file, never loads it."""
+
+
 class UnsupportedJointError(SecMPCError, NotImplementedError):
     """A kinematic model contains a joint type the CasADi transcription does not handle."""

@@ -29,6 +29,24 @@ class SolverBackend(enum.Enum):
     IPOPT = "ipopt"
 
 
+class OptimizationLevel(enum.Enum):
+    """The C compiler's optimization level of a generated solver (part of its cache key).
+
+    Attributes:
+        O0: no optimization (fastest compile, slow solves; for debugging).
+        O1: the default for large generated sources (see
+            :func:`secmpc_casadi.codegen.optimization_level`): about half the compile
+            time of ``-O2`` on them.
+        O2: the default for small sources.
+        O3: more inlining and vectorization.
+    """
+
+    O0 = "-O0"
+    O1 = "-O1"
+    O2 = "-O2"
+    O3 = "-O3"
+
+
 def _frozen_mapping(mapping: Mapping[str, Any] | None) -> Mapping[str, Any]:
     return MappingProxyType(dict(mapping or {}))
 
@@ -54,6 +72,8 @@ class NlpSolverOptions:
             generated SQP checks it after every iteration and returns its best iterate
             with status ``TIME_LIMIT``; IPOPT stops at ``max_wall_time``; the in-process
             SQP has no budget.
+        optimization: generated SQP only: the compiler's optimization level, ``None``
+            for the default by source size (:func:`secmpc_casadi.codegen.optimization_level`).
         raw_options: passed unchanged to ``casadi.nlpsol`` (e.g. ``{"ipopt.mu_init":
             1e-3}``); overrides what this class sets.
     """
@@ -65,6 +85,7 @@ class NlpSolverOptions:
     qp_max_iterations: int = 1000
     objective_hessian: bool = False
     time_budget_s: float | None = None
+    optimization: OptimizationLevel | None = None
     raw_options: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
@@ -94,6 +115,14 @@ class NlpSolverOptions:
             raise InvalidOptionError(
                 f"time_budget_s must be None or positive [s], got {self.time_budget_s!r}"
             )
+        if self.optimization is not None and not isinstance(self.optimization, OptimizationLevel):
+            try:
+                object.__setattr__(self, "optimization", OptimizationLevel(self.optimization))
+            except ValueError:
+                valid = ", ".join(repr(level.value) for level in OptimizationLevel)
+                raise InvalidOptionError(
+                    f"optimization must be None or one of {valid}, got {self.optimization!r}"
+                ) from None
         object.__setattr__(self, "raw_options", _frozen_mapping(self.raw_options))
 
     def cache_key(self) -> tuple:
@@ -106,5 +135,6 @@ class NlpSolverOptions:
             self.qp_max_iterations,
             self.objective_hessian,
             self.time_budget_s,
+            None if self.optimization is None else self.optimization.value,
             tuple(sorted((k, repr(v)) for k, v in self.raw_options.items())),
         )
