@@ -58,7 +58,7 @@ from secmpc_casadi.cycle_report import (
     cycle_status,
 )
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
-from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.nlp import SolverStatus, build_all, deferred_builds
 from secmpc_casadi.options import NlpSolverOptions
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import SequenceProblem
@@ -249,17 +249,20 @@ class SecMPC:
         self.sequence = PhaseSequence(problem.num_phases, options.never_done)
         threaded = options.background is BackgroundMode.THREAD
         self.worker = BackgroundWorker() if threaded else None
-        self.waypoints = WaypointsSolver(problem, options.waypoints, self.worker)
-        self.timing_plan = TimingPlan(
-            problem.nq,
-            options.timing,
-            options.cutoff_s,
-            options.tau_init_s,
-            options.cutoff_reference,
-            options.backtrack_timing,
-            self.worker,
-        )
-        self.short_path = ShortPathSolver(problem, options.short_path)
+        # Solvers built here compile in prepare(), in parallel with the rest (or on
+        # their first solve if prepare() is never called).
+        with deferred_builds() as self._unbuilt:
+            self.waypoints = WaypointsSolver(problem, options.waypoints, self.worker)
+            self.timing_plan = TimingPlan(
+                problem.nq,
+                options.timing,
+                options.cutoff_s,
+                options.tau_init_s,
+                options.cutoff_reference,
+                options.backtrack_timing,
+                self.worker,
+            )
+            self.short_path = ShortPathSolver(problem, options.short_path)
         self.reset()
 
     def reset(self) -> None:
@@ -277,10 +280,16 @@ class SecMPC:
         self._valid_since: dict[str, float] = {}  # sub-problem → time of its last own solution
 
     def prepare(self) -> None:
-        """Build and compile every sub-problem this controller can need."""
-        self.waypoints.prepare()
-        self.timing_plan.prepare(self.problem.num_phases)
-        self.short_path.prepare()
+        """Build every sub-problem this controller can need: generate all the solvers'
+        C sources, then compile the missing libraries in parallel and load them.
+        Progress (each solver, cached or compiled, and its seconds) goes to the
+        ``secmpc_casadi.codegen`` logger."""
+        with deferred_builds() as solvers:
+            self.waypoints.prepare()
+            self.timing_plan.prepare(self.problem.num_phases)
+            self.short_path.prepare()
+        build_all([*self._unbuilt, *solvers])
+        self._unbuilt = []
 
     def grant(self, idle_s: float) -> None:
         """A simulation's clock: the controller left ``idle_s`` of this period idle, the

@@ -9,14 +9,32 @@ the in-process solve time. Every sub-problem (timing, waypoints, short path) use
 The generated SQP solver is instrumented (:mod:`secmpc_casadi.generated_sqp`): each call
 reports its statistics, stops at a wall-clock time budget or a runtime iteration cap,
 and returns the best iterate it saw.
+
+Building a generated solver has two steps: generating its C source (in-process, at
+construction) and compiling it (an external compiler). A solver constructed alone
+compiles at once. Inside :func:`parallel_builds`, solvers only generate their source,
+and the block compiles all the missing libraries in parallel when it ends, which is
+how the sub-problems' ``prepare`` methods build many solvers at once::
+
+    with parallel_builds():
+        solvers = [NlpSolver(...), NlpSolver(...)]  # sources generated
+    # here every library is compiled (in parallel) and loaded
+
+:func:`deferred_builds` only collects the solvers and leaves them unbuilt (build them
+later with :func:`build_all`); an unbuilt solver builds itself on its first solve.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import ctypes
 import enum
+import logging
 import math
+import threading
 import time
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import casadi as ca
@@ -26,6 +44,8 @@ from numpy.typing import ArrayLike
 import secmpc_casadi.codegen as codegen
 import secmpc_casadi.generated_sqp as generated_sqp
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+
+logger = logging.getLogger(__name__)
 
 
 class SolverStatus(enum.Enum):
@@ -165,15 +185,49 @@ class NlpSolver:
             settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
         self.function = ca.nlpsol(name, plugin, {"x": x, "p": p, "f": f, "g": g}, settings)
         self._compiled: codegen.CompiledFunction | None = None
+        self._source: codegen.LibrarySource | None = None
+        self._build_lock = threading.Lock()
+        self.generate_s = 0.0
         if self.options.backend is SolverBackend.SQP_GENERATED:
+            start = time.perf_counter()
             source = generated_sqp.instrument(codegen.generate_source(self.function), name)
-            library = codegen.compile_source(source, name)
+            self.generate_s = time.perf_counter() - start
+            self._source = codegen.LibrarySource(name, source, self.options.optimization)
+            collector = _COLLECTOR.get()
+            if collector is None:
+                self.build()
+            else:
+                collector.append(self)
+
+    @property
+    def built(self) -> bool:
+        """The solver is ready to solve (its library is loaded, or it needs none)."""
+        return self._source is None
+
+    @property
+    def library_source(self) -> codegen.LibrarySource | None:
+        """What is still to be compiled (``None`` once built, or for in-process backends)."""
+        return self._source
+
+    def build(self, library=None) -> None:
+        """Compile (unless cached) and load the generated library; does nothing once built.
+
+        Args:
+            library: the path of the already compiled library (from
+                :func:`~secmpc_casadi.codegen.compile_sources`); default: compile now.
+        """
+        with self._build_lock:
+            if self._source is None:
+                return
+            if library is None:
+                library = codegen.compile_source(self._source.source, self.name, self._source.level)
             self._compiled = codegen.CompiledFunction(library, self.function)
             self._read_stats = self._compiled.symbol("secmpc_stats")
             self._read_stats.argtypes = [ctypes.c_int, ctypes.c_void_p]
             self._set_limits = self._compiled.symbol("secmpc_limits")
             self._set_limits.argtypes = [ctypes.c_int] + [ctypes.c_double] * 3
             self._stats = np.zeros(len(generated_sqp.STATS_FIELDS))
+            self._source = None  # the source is megabytes; the library is what is needed
 
     def solve(
         self,
@@ -212,6 +266,8 @@ class NlpSolver:
             np.zeros(self.nx) if lam_x0 is None else lam_x0,
             np.zeros(self.ng) if lam_g0 is None else lam_g0,
         ]
+        if self._source is not None:
+            self.build()  # constructed under deferred_builds and never built since
         if self._compiled is not None:
             cap = self.options.max_iterations
             if max_iterations is not None:
@@ -303,6 +359,61 @@ class NlpSolver:
             solve_ms,
             primal,
         )
+
+
+_COLLECTOR: contextvars.ContextVar[list[NlpSolver] | None] = contextvars.ContextVar(
+    "secmpc_nlp_collector", default=None
+)
+
+
+@contextlib.contextmanager
+def deferred_builds() -> Iterator[list[NlpSolver]]:
+    """Collect the generated solvers constructed in this block (of this thread) without
+    compiling them; yields the list. Inside an enclosing block, they join its list too.
+
+    Build them with :func:`build_all`; one that is never built explicitly builds itself
+    on its first solve.
+    """
+    collected: list[NlpSolver] = []
+    outer = _COLLECTOR.get()
+    token = _COLLECTOR.set(collected)
+    try:
+        yield collected
+    finally:
+        _COLLECTOR.reset(token)
+        if outer is not None:
+            outer.extend(collected)
+
+
+@contextlib.contextmanager
+def parallel_builds() -> Iterator[None]:
+    """Generate the sources of the solvers constructed in this block, then compile the
+    missing libraries in parallel and load them when it ends (see :func:`build_all`).
+    Nested inside another :func:`parallel_builds` or :func:`deferred_builds`, the
+    outermost block does the building."""
+    if _COLLECTOR.get() is not None:
+        yield
+        return
+    with deferred_builds() as collected:
+        yield
+    build_all(collected)
+
+
+def build_all(solvers: Iterable[NlpSolver], jobs: int | None = None) -> None:
+    """Build every unbuilt solver of ``solvers``: the missing libraries compile in
+    parallel (at most ``jobs`` compilers, default: every usable CPU), then each solver
+    loads its own. Progress goes to the ``secmpc_casadi.codegen`` logger."""
+    pending = [solver for solver in solvers if not solver.built]
+    if not pending:
+        return
+    logger.info(
+        "generated %d solver sources in %.1f s",
+        len(pending),
+        sum(solver.generate_s for solver in pending),
+    )
+    libraries = codegen.compile_sources([solver.library_source for solver in pending], jobs)
+    for solver, library in zip(pending, libraries, strict=True):
+        solver.build(library)
 
 
 class NlpFamily:

@@ -34,7 +34,7 @@ import numpy.typing as npt
 
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus, parallel_builds
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.splines import CubicSpline
@@ -252,8 +252,9 @@ class ShortPathSolver:
 
     def prepare(self) -> None:
         """Build the retry solver now too."""
-        if self.options.retry_solver is not None:
-            self.solver(self.options.retry_solver)
+        with parallel_builds():
+            if self.options.retry_solver is not None:
+                self.solver(self.options.retry_solver)
 
     def reset(self) -> None:
         """Forget the previous path (the next solve starts from the reference)."""

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from secmpc_casadi.background import BackgroundWorker
-from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.nlp import SolverStatus, parallel_builds
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult, central_velocities
 
@@ -149,11 +149,13 @@ class TimingPlan:
         return self._problems[num_waypoints]
 
     def prepare(self, largest: int) -> None:
-        """Build (compile or load) the problems of 1..``largest`` waypoints now."""
-        for count in range(1, largest + 1):
-            problem = self.problem(count)
-            if self.worker is not None:
-                problem.prepare_robust()
+        """Build (compile or load) the problems of 1..``largest`` waypoints now (the
+        sources first, then the libraries compiled in parallel)."""
+        with parallel_builds():
+            for count in range(1, largest + 1):
+                problem = self.problem(count)
+                if self.worker is not None:
+                    problem.prepare_robust()
 
     @property
     def tau(self) -> np.ndarray | None:

@@ -38,7 +38,7 @@ import numpy.typing as npt
 from secmpc_casadi.background import BackgroundWorker
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver, SolverStatus, parallel_builds
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.symbols import Role
@@ -387,12 +387,14 @@ class WaypointsSolver:
         return self._nlps[phase]
 
     def prepare(self) -> None:
-        """Build every phase count now, so no cycle pays for compilation."""
-        for phase in range(1, self.problem.num_phases + 1):
-            nlp = self.nlp(phase)
-            if self.options.cold_solver is not None:
-                owner = "control" if self.worker is None else "background"
-                nlp.solver(self.options.cold_solver, owner)
+        """Build every phase count now, so no cycle pays for compilation (the sources
+        first, then the libraries compiled in parallel)."""
+        with parallel_builds():
+            for phase in range(1, self.problem.num_phases + 1):
+                nlp = self.nlp(phase)
+                if self.options.cold_solver is not None:
+                    owner = "control" if self.worker is None else "background"
+                    nlp.solver(self.options.cold_solver, owner)
 
     @property
     def waypoints(self) -> np.ndarray:

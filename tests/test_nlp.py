@@ -8,7 +8,14 @@ import pytest
 from secmpc_casadi import codegen
 from secmpc_casadi.exceptions import CodegenError, InvalidOptionError
 from secmpc_casadi.generated_sqp import instrument
-from secmpc_casadi.nlp import NlpSolver, SolverStatus, max_violation
+from secmpc_casadi.nlp import (
+    NlpSolver,
+    SolverStatus,
+    build_all,
+    deferred_builds,
+    max_violation,
+    parallel_builds,
+)
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 
 
@@ -144,3 +151,37 @@ def test_missing_compiler_is_a_clear_error(monkeypatch):
     monkeypatch.setenv("SECMPC_CC", "no-such-compiler-here")
     with pytest.raises(CodegenError, match="not found"):
         codegen.compiler()
+
+
+def test_a_solver_alone_is_built_on_construction():
+    assert toy().built
+
+
+def test_deferred_solvers_generate_their_source_and_build_later():
+    with deferred_builds() as collected:
+        solvers = [toy(), toy(max_iterations=9, name="toy_nine"), toy(SolverBackend.SQP)]
+    assert collected == solvers[:2]  # in-process backends have nothing to build
+    assert not any(solver.built for solver in solvers[:2]) and solvers[2].built
+    assert solvers[0].library_source.name == "toy_nlp"
+    build_all(collected, jobs=2)
+    assert all(solver.built for solver in solvers)
+    assert solvers[0].solve(*TOY_ARGUMENTS).status is SolverStatus.SOLVED
+
+
+def test_an_unbuilt_solver_builds_itself_on_its_first_solve():
+    with deferred_builds():
+        solver = toy(name="toy_lazy")
+    assert not solver.built
+    assert solver.solve(*TOY_ARGUMENTS).status is SolverStatus.SOLVED and solver.built
+
+
+def test_parallel_builds_build_when_the_outermost_block_ends():
+    with deferred_builds() as outer:
+        with parallel_builds():
+            solver = toy(name="toy_nested")
+        assert not solver.built  # the enclosing block builds
+    assert outer == [solver]
+    with parallel_builds():
+        solver = toy(name="toy_block")
+        assert not solver.built
+    assert solver.built
