@@ -9,6 +9,8 @@ the same object.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -119,9 +121,11 @@ def run_scenario(
     noise: float = 0.0,
     verbose: bool = False,
     video_every: int = 0,
+    viewer: bool = False,
 ) -> tuple[RunOutcome, SecMPC, World]:
     """One run of ``scenario``; returns the outcome, the controller (reuse it: its
-    solvers are built) and the world. ``clock`` defaults to the honest clock."""
+    solvers are built) and the world. ``clock`` defaults to the honest clock; with
+    ``viewer``, MuJoCo's passive viewer shows the world (see :func:`check_viewer`)."""
     if mpc is None:
         mpc = scenario.controller(kinematic)
         mpc.prepare()
@@ -130,15 +134,52 @@ def run_scenario(
     parameters = scenario.sample_parameters(rng)
     chosen = scenario.default_interventions if interventions is None else tuple(interventions)
     world = scenario.world(WorldRequest(parameters, chosen, rng, kinematic, noise, mpc))
-    outcome = run_loop(
-        mpc,
-        world,
-        scenario.duration_s if duration is None else duration,
-        clock=clock,
-        verbose=verbose,
-        video_every=video_every,
-    )
+    with contextlib.ExitStack() as stack:
+        shown = world
+        if viewer:
+            check_viewer(kinematic)
+            import mujoco.viewer
+
+            handle = stack.enter_context(mujoco.viewer.launch_passive(world.model, world.data))
+            shown = ViewedWorld(world, handle)
+        outcome = run_loop(
+            mpc,
+            shown,
+            scenario.duration_s if duration is None else duration,
+            clock=clock,
+            verbose=verbose,
+            video_every=video_every,
+        )
     return outcome, mpc, world
+
+
+def check_viewer(kinematic: bool) -> None:
+    """Raise :class:`InvalidInputError` unless MuJoCo's viewer can open: it needs the
+    MuJoCo simulation and a display (``DISPLAY`` or ``WAYLAND_DISPLAY``)."""
+    if kinematic:
+        raise InvalidInputError("--viewer needs the MuJoCo simulation (drop --kinematic)")
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise InvalidInputError(
+            "--viewer needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+            "use --video OUT.gif to watch a run without one"
+        )
+
+
+class ViewedWorld:
+    """A MuJoCo world shown in a passive viewer, synced after every world step; every
+    other call goes to the world itself."""
+
+    def __init__(self, world: World, viewer) -> None:
+        self._world = world
+        self._viewer = viewer
+
+    def step(self, time: float, duration: float) -> None:
+        self._world.step(time, duration)
+        if self._viewer.is_running():
+            self._viewer.sync()
+
+    def __getattr__(self, name: str):
+        return getattr(self._world, name)
 
 
 # -- secmpc run SCENARIO ----------------------------------------------------------------
@@ -161,6 +202,11 @@ def add_run_arguments(parser: argparse.ArgumentParser, scenario: Scenario) -> No
     parser.add_argument("--verbose", action="store_true", help="print every cycle")
     parser.add_argument(
         "--video", metavar="OUT.gif", help="render a video, .gif or .mp4 (MuJoCo mode)"
+    )
+    parser.add_argument(
+        "--viewer",
+        action="store_true",
+        help="show the run in MuJoCo's passive viewer (needs a display; MuJoCo mode)",
     )
     clock = parser.add_mutually_exclusive_group()
     clock.add_argument(
@@ -190,6 +236,8 @@ def run_from_arguments(scenario: Scenario, args: argparse.Namespace) -> dict:
     """``secmpc run NAME``: run, print a one-screen summary, write what was asked for."""
     if args.kinematic and args.video:
         raise InvalidInputError("--video needs the MuJoCo simulation (drop --kinematic)")
+    if args.viewer:
+        check_viewer(args.kinematic)  # refuse now, not after building the solvers
     outcome, _, world = run_scenario(
         scenario,
         args.seed,
@@ -200,6 +248,7 @@ def run_from_arguments(scenario: Scenario, args: argparse.Namespace) -> dict:
         noise=args.noise,
         verbose=args.verbose,
         video_every=VIDEO_EVERY if args.video else 0,
+        viewer=args.viewer,
     )
     summary = {
         "scenario": scenario.name,

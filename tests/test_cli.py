@@ -129,3 +129,18 @@ def test_run_hunting_writes_summary_and_plot(tmp_path, capsys):
     assert len(data["interventions"]) == 2
     assert plot.stat().st_size > 10_000
     assert "full sequence" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ((), "--viewer needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set)"),
+        (("--kinematic",), "--viewer needs the MuJoCo simulation (drop --kinematic)"),
+    ],
+)
+def test_viewer_is_refused_in_one_line_where_it_cannot_open(capsys, monkeypatch, extra, message):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["run", "pushing", "--viewer", *extra]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"secmpc: error: {message}")
