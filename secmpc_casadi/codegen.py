@@ -12,11 +12,11 @@ external process, so one thread per running compiler is enough) and reports each
 solver, cached or compiled, on the ``secmpc_casadi.codegen`` logger at ``INFO`` (quiet
 unless the application shows it; the ``secmpc`` command does, on stderr).
 
-Compile flags: ``-shared -fPIC`` and an optimization level, chosen per solver by
-:func:`optimization_level`: ``-O1`` for generated sources larger than
-:data:`LARGE_SOURCE_BYTES` (the waypoints and short-path solvers, whose compile time
-``-O2`` roughly doubles for no measurable gain in solve time), ``-O2`` below. The level
-is part of the cache key, and ``NlpSolverOptions.optimization`` overrides it.
+Compile flags: ``-shared -fPIC`` and an optimization level, ``-O2`` unless
+``NlpSolverOptions.optimization`` chooses another; the level is part of the cache key.
+``-O1`` compiles the pushing task's solvers in about 30 % less compiler CPU time, but
+its waypoints and short-path solvers then solve 4–25 % slower (``docs/solvers.md``), so
+``-O2`` stays the default.
 
 Set ``SECMPC_CACHE_DIR`` to move the cache (default ``~/.cache/secmpc-casadi``),
 ``SECMPC_CC`` to choose the compiler (default ``cc``) and ``SECMPC_COMPILE_JOBS`` to
@@ -56,8 +56,8 @@ logger = logging.getLogger(__name__)
 MAX_NUM_THREADS = 8
 #: Flags of every library besides the optimization level.
 BASE_FLAGS = ("-shared", "-fPIC", f"-DCASADI_MAX_NUM_THREADS={MAX_NUM_THREADS}")
-#: Generated sources above this size [bytes] compile at ``-O1`` by default.
-LARGE_SOURCE_BYTES = 400_000
+#: The optimization level of a solver whose options choose none.
+DEFAULT_OPTIMIZATION = OptimizationLevel.O2
 
 
 def compiler() -> str:
@@ -81,14 +81,6 @@ def compiler_version(command: str) -> str:
     return f"{result.returncode}\n{result.stdout}\n{result.stderr}"
 
 
-def optimization_level(source: str) -> OptimizationLevel:
-    """The default level of a generated source: ``-O1`` above :data:`LARGE_SOURCE_BYTES`,
-    ``-O2`` below."""
-    if len(source) > LARGE_SOURCE_BYTES:
-        return OptimizationLevel.O1
-    return OptimizationLevel.O2
-
-
 def compile_flags(level: OptimizationLevel) -> tuple[str, ...]:
     """The compiler flags of a library at ``level``."""
     return (OptimizationLevel(level).value, *BASE_FLAGS)
@@ -105,16 +97,16 @@ def generate_source(function: ca.Function) -> str:
 @dataclass(frozen=True)
 class LibrarySource:
     """One library to build: C ``source`` under ``name`` (the cache file prefix) at
-    optimization ``level`` (default: :func:`optimization_level` of the source)."""
+    optimization ``level``."""
 
     name: str
     source: str
-    level: OptimizationLevel | None = None
+    level: OptimizationLevel = DEFAULT_OPTIMIZATION
 
     @property
     def flags(self) -> tuple[str, ...]:
         """The compile flags (without the compiler and the file names)."""
-        return compile_flags(self.level or optimization_level(self.source))
+        return compile_flags(self.level)
 
     def library(self) -> Path:
         """The cached library's path, named by the hash of everything that builds it."""
@@ -126,7 +118,7 @@ class LibrarySource:
         return cache_dir() / f"{self.name}_{digest}.so"
 
 
-def compile_source(source: str, name: str, level: OptimizationLevel | None = None) -> Path:
+def compile_source(source: str, name: str, level: OptimizationLevel = DEFAULT_OPTIMIZATION) -> Path:
     """Compile C source into a cached shared library and return its path.
 
     A cached library is reused only if :func:`secmpc_casadi.cache.verify` trusts it;

@@ -58,7 +58,7 @@ from secmpc_casadi.cycle_report import (
     cycle_status,
 )
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
-from secmpc_casadi.nlp import SolverStatus, build_all, deferred_builds
+from secmpc_casadi.nlp import SolverStatus, deferred_builds, parallel_builds
 from secmpc_casadi.options import NlpSolverOptions
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import SequenceProblem
@@ -284,11 +284,10 @@ class SecMPC:
         C sources, then compile the missing libraries in parallel and load them.
         Progress (each solver, cached or compiled, and its seconds) goes to the
         ``secmpc_casadi.codegen`` logger."""
-        with deferred_builds() as solvers:
+        with parallel_builds(self._unbuilt):
             self.waypoints.prepare()
             self.timing_plan.prepare(self.problem.num_phases)
             self.short_path.prepare()
-        build_all([*self._unbuilt, *solvers])
         self._unbuilt = []
 
     def grant(self, idle_s: float) -> None:

@@ -179,6 +179,7 @@ class NlpSolver:
         self.name = name
         self.options = options or NlpSolverOptions()
         g = ca.SX(0, 1) if g is None else g
+        self._transcription = (x, p, f, g)
         self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
         plugin, settings = _solver_options(self.options, isinstance(x, ca.MX))
         if self.options.objective_hessian and plugin == "sqpmethod":
@@ -198,6 +199,10 @@ class NlpSolver:
                 self.build()
             else:
                 collector.append(self)
+
+    def with_options(self, options: NlpSolverOptions, name: str | None = None) -> NlpSolver:
+        """The same NLP built with other ``options`` (e.g. another backend or level)."""
+        return NlpSolver(name or self.name, *self._transcription, options)
 
     @property
     def built(self) -> bool:
@@ -386,17 +391,20 @@ def deferred_builds() -> Iterator[list[NlpSolver]]:
 
 
 @contextlib.contextmanager
-def parallel_builds() -> Iterator[None]:
+def parallel_builds(pending: Iterable[NlpSolver] = ()) -> Iterator[None]:
     """Generate the sources of the solvers constructed in this block, then compile the
-    missing libraries in parallel and load them when it ends (see :func:`build_all`).
-    Nested inside another :func:`parallel_builds` or :func:`deferred_builds`, the
-    outermost block does the building."""
-    if _COLLECTOR.get() is not None:
+    missing libraries in parallel and load them when it ends (see :func:`build_all`),
+    together with the unbuilt solvers of ``pending``. Nested inside another
+    :func:`parallel_builds` or :func:`deferred_builds`, the outermost block does the
+    building."""
+    outer = _COLLECTOR.get()
+    if outer is not None:
         yield
+        outer.extend(solver for solver in pending if solver not in outer)
         return
     with deferred_builds() as collected:
         yield
-    build_all(collected)
+    build_all([*pending, *collected])
 
 
 def build_all(solvers: Iterable[NlpSolver], jobs: int | None = None) -> None:

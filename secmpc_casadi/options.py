@@ -34,10 +34,9 @@ class OptimizationLevel(enum.Enum):
 
     Attributes:
         O0: no optimization (fastest compile, slow solves; for debugging).
-        O1: the default for large generated sources (see
-            :func:`secmpc_casadi.codegen.optimization_level`): about half the compile
-            time of ``-O2`` on them.
-        O2: the default for small sources.
+        O1: about 30 % less compiler time than ``-O2`` on the pushing task's solvers,
+            4–25 % slower solves of its waypoints and short path (``docs/solvers.md``).
+        O2: the default.
         O3: more inlining and vectorization.
     """
 
@@ -72,8 +71,8 @@ class NlpSolverOptions:
             generated SQP checks it after every iteration and returns its best iterate
             with status ``TIME_LIMIT``; IPOPT stops at ``max_wall_time``; the in-process
             SQP has no budget.
-        optimization: generated SQP only: the compiler's optimization level, ``None``
-            for the default by source size (:func:`secmpc_casadi.codegen.optimization_level`).
+        optimization: generated SQP only: the C compiler's optimization level (part of
+            the cache key), see :class:`OptimizationLevel`.
         raw_options: passed unchanged to ``casadi.nlpsol`` (e.g. ``{"ipopt.mu_init":
             1e-3}``); overrides what this class sets.
     """
@@ -85,7 +84,7 @@ class NlpSolverOptions:
     qp_max_iterations: int = 1000
     objective_hessian: bool = False
     time_budget_s: float | None = None
-    optimization: OptimizationLevel | None = None
+    optimization: OptimizationLevel = OptimizationLevel.O2
     raw_options: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
@@ -115,13 +114,13 @@ class NlpSolverOptions:
             raise InvalidOptionError(
                 f"time_budget_s must be None or positive [s], got {self.time_budget_s!r}"
             )
-        if self.optimization is not None and not isinstance(self.optimization, OptimizationLevel):
+        if not isinstance(self.optimization, OptimizationLevel):
             try:
                 object.__setattr__(self, "optimization", OptimizationLevel(self.optimization))
             except ValueError:
                 valid = ", ".join(repr(level.value) for level in OptimizationLevel)
                 raise InvalidOptionError(
-                    f"optimization must be None or one of {valid}, got {self.optimization!r}"
+                    f"optimization must be one of {valid}, got {self.optimization!r}"
                 ) from None
         object.__setattr__(self, "raw_options", _frozen_mapping(self.raw_options))
 
@@ -135,6 +134,6 @@ class NlpSolverOptions:
             self.qp_max_iterations,
             self.objective_hessian,
             self.time_budget_s,
-            None if self.optimization is None else self.optimization.value,
+            self.optimization.value,
             tuple(sorted((k, repr(v)) for k, v in self.raw_options.items())),
         )

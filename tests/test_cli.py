@@ -83,7 +83,7 @@ def test_every_command_has_help(capsys):
             main(command)
         assert exit_info.value.code == 0
         assert "usage" in capsys.readouterr().out
-    for name in ("hunting", "timing", "timing-2d", "regulator"):
+    for name in ("hunting", "timing", "timing-2d", "regulator", "compile"):
         with pytest.raises(SystemExit) as exit_info:
             main(["bench", name, "--help"])
         assert exit_info.value.code == 0

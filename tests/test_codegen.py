@@ -1,3 +1,4 @@
+import json
 import logging
 import os
 import subprocess
@@ -121,16 +122,15 @@ def test_the_compiler_version_is_asked_once_per_process():
     assert codegen.compiler_version.cache_info().misses == 1
 
 
-def test_the_optimization_level_is_chosen_by_size_and_keys_the_cache():
-    small = codegen.generate_source(function())
-    assert codegen.optimization_level(small) is OptimizationLevel.O2
-    assert codegen.optimization_level("x" * (codegen.LARGE_SOURCE_BYTES + 1)) is (
-        OptimizationLevel.O1
-    )
-    default = codegen.LibrarySource("square", small)
-    chosen = codegen.LibrarySource("square", small, OptimizationLevel.O1)
-    assert default.flags[0] == "-O2" and chosen.flags[0] == "-O1"
-    assert default.library() != chosen.library()
+def test_the_optimization_level_keys_the_cache():
+    source = codegen.generate_source(function())
+    default = codegen.LibrarySource("square", source)
+    chosen = codegen.LibrarySource("square", source, OptimizationLevel.O1)
+    assert default.flags[0] == codegen.DEFAULT_OPTIMIZATION.value == "-O2"
+    assert chosen.flags[0] == "-O1" and default.library() != chosen.library()
+    library = codegen.compile_source(source, "square", OptimizationLevel.O1)
+    assert library == chosen.library()
+    assert json.loads(cache.sidecar(library).read_text())["flags"][0] == "-O1"
 
 
 def test_sources_compile_in_parallel_and_report_their_progress(caplog):

@@ -16,7 +16,7 @@ from secmpc_casadi.nlp import (
     max_violation,
     parallel_builds,
 )
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.options import NlpSolverOptions, OptimizationLevel, SolverBackend
 
 
 def toy(backend=SolverBackend.SQP_GENERATED, max_iterations=50, name="toy_nlp", **options):
@@ -185,3 +185,35 @@ def test_parallel_builds_build_when_the_outermost_block_ends():
         solver = toy(name="toy_block")
         assert not solver.built
     assert solver.built
+
+
+def test_parallel_builds_take_earlier_deferred_solvers_along():
+    with deferred_builds() as earlier:
+        first = toy(name="toy_earlier")
+    with deferred_builds() as outer:
+        with parallel_builds(earlier):
+            second = toy(name="toy_later")
+    assert outer == [second, first] and not first.built  # handed to the outer block
+    with parallel_builds(earlier):
+        third = toy(name="toy_third")
+    assert first.built and third.built
+
+
+def test_optimization_level_option_is_validated_and_keys_the_solver():
+    assert NlpSolverOptions(optimization="-O1").optimization is OptimizationLevel.O1
+    with pytest.raises(InvalidOptionError, match=r"optimization must be one of .*'-O2'.*'fast'"):
+        NlpSolverOptions(optimization="fast")
+    with deferred_builds() as collected:
+        fast_compiling = toy(name="toy_o1", optimization=OptimizationLevel.O1)
+    assert collected[0].library_source.flags[0] == "-O1"
+    build_all(collected)
+    assert fast_compiling.solve(*TOY_ARGUMENTS).status is SolverStatus.SOLVED
+
+
+def test_the_same_nlp_with_other_options():
+    generated = toy()
+    in_process = generated.with_options(NlpSolverOptions(backend=SolverBackend.SQP))
+    assert in_process.name == generated.name and in_process.options.backend is SolverBackend.SQP
+    np.testing.assert_allclose(
+        in_process.solve(*TOY_ARGUMENTS).x, generated.solve(*TOY_ARGUMENTS).x, atol=1e-10
+    )
