@@ -30,6 +30,7 @@ BENCHMARKS: dict[str, str] = {
     "scenarios": f"{_PACKAGE}.scenarios",
     "cycle": f"{_PACKAGE}.cycle",
     "scaling": f"{_PACKAGE}.scaling",
+    "compile": f"{_PACKAGE}.compile",
 }
 
 #: suites whose modules may not exist yet: name -> module file in this folder.

@@ -119,32 +119,23 @@ def recorded_compiles(fresh: bool = True) -> Iterator[list[dict]]:
     ``compile_s`` and ``cached`` (loaded from the disk cache, not compiled: its compile
     time is ``None``). ``fresh``: build in an empty cache, so every solver compiles."""
     records: list[dict] = []
-    original = codegen.compile_source
-
-    def recording(source: str, name: str):
-        start_wall, start = time.time(), time.perf_counter()
-        library = original(source, name)
-        seconds = time.perf_counter() - start
-        cached = library.stat().st_mtime < start_wall  # compiled libraries are new files
-        records.append(
-            {
-                "name": name,
-                "bytes": len(source.encode()),
-                "compile_s": None if cached else seconds,
-                "cached": cached,
-            }
-        )
-        return library
-
     saved = os.environ.get("SECMPC_CACHE_DIR")
     with tempfile.TemporaryDirectory(prefix="secmpc-scaling-") as folder:
         if fresh:
             os.environ["SECMPC_CACHE_DIR"] = folder
-        codegen.compile_source = recording
         try:
-            yield records
+            with codegen.observe_builds() as builds:
+                yield records
         finally:
-            codegen.compile_source = original
+            records.extend(
+                {
+                    "name": build.name,
+                    "bytes": build.source_bytes,
+                    "compile_s": build.seconds if build.compiled else None,
+                    "cached": not build.compiled,
+                }
+                for build in builds
+            )
             if saved is None:
                 os.environ.pop("SECMPC_CACHE_DIR", None)
             else:

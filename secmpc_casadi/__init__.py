@@ -25,12 +25,13 @@ from secmpc_casadi.exceptions import (
     InvalidOptionError,
     SecMPCError,
     UnsupportedJointError,
+    UntrustedLibraryError,
 )
 from secmpc_casadi.export import ExportManifest, export_c
 from secmpc_casadi.features import constancy, distances, frames, geometry, joint_limits
 from secmpc_casadi.kinematics import Kinematics, RootJoint
 from secmpc_casadi.nlp import SolverStatus
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.options import NlpSolverOptions, OptimizationLevel, SolverBackend
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import (
     GripperAction,
@@ -71,6 +72,7 @@ __all__ = [
     "Kinematics",
     "ManipulationDof",
     "NlpSolverOptions",
+    "OptimizationLevel",
     "Parameter",
     "Phase",
     "PhaseSequence",
@@ -99,6 +101,7 @@ __all__ = [
     "TimingResult",
     "Transition",
     "UnsupportedJointError",
+    "UntrustedLibraryError",
     "VectorBlock",
     "VectorLayout",
     "WaypointsOptions",

@@ -29,6 +29,23 @@ class SolverBackend(enum.Enum):
     IPOPT = "ipopt"
 
 
+class OptimizationLevel(enum.Enum):
+    """The C compiler's optimization level of a generated solver (part of its cache key).
+
+    Attributes:
+        O0: no optimization (fastest compile, slow solves; for debugging).
+        O1: about 30 % less compiler time than ``-O2`` on the pushing task's solvers,
+            4–25 % slower solves of its waypoints and short path (``docs/solvers.md``).
+        O2: the default.
+        O3: more inlining and vectorization.
+    """
+
+    O0 = "-O0"
+    O1 = "-O1"
+    O2 = "-O2"
+    O3 = "-O3"
+
+
 def _frozen_mapping(mapping: Mapping[str, Any] | None) -> Mapping[str, Any]:
     return MappingProxyType(dict(mapping or {}))
 
@@ -54,6 +71,8 @@ class NlpSolverOptions:
             generated SQP checks it after every iteration and returns its best iterate
             with status ``TIME_LIMIT``; IPOPT stops at ``max_wall_time``; the in-process
             SQP has no budget.
+        optimization: generated SQP only: the C compiler's optimization level (part of
+            the cache key), see :class:`OptimizationLevel`.
         raw_options: passed unchanged to ``casadi.nlpsol`` (e.g. ``{"ipopt.mu_init":
             1e-3}``); overrides what this class sets.
     """
@@ -65,6 +84,7 @@ class NlpSolverOptions:
     qp_max_iterations: int = 1000
     objective_hessian: bool = False
     time_budget_s: float | None = None
+    optimization: OptimizationLevel = OptimizationLevel.O2
     raw_options: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
@@ -94,6 +114,14 @@ class NlpSolverOptions:
             raise InvalidOptionError(
                 f"time_budget_s must be None or positive [s], got {self.time_budget_s!r}"
             )
+        if not isinstance(self.optimization, OptimizationLevel):
+            try:
+                object.__setattr__(self, "optimization", OptimizationLevel(self.optimization))
+            except ValueError:
+                valid = ", ".join(repr(level.value) for level in OptimizationLevel)
+                raise InvalidOptionError(
+                    f"optimization must be one of {valid}, got {self.optimization!r}"
+                ) from None
         object.__setattr__(self, "raw_options", _frozen_mapping(self.raw_options))
 
     def cache_key(self) -> tuple:
@@ -106,5 +134,6 @@ class NlpSolverOptions:
             self.qp_max_iterations,
             self.objective_hessian,
             self.time_budget_s,
+            self.optimization.value,
             tuple(sorted((k, repr(v)) for k, v in self.raw_options.items())),
         )

@@ -34,7 +34,14 @@ import numpy.typing as npt
 
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.nlp import NlpFamily, NlpInputs, NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.nlp import (
+    NlpFamily,
+    NlpInputs,
+    NlpResult,
+    NlpSolver,
+    SolverStatus,
+    parallel_builds,
+)
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.splines import CubicSpline
@@ -298,10 +305,11 @@ class ShortPathSolver:
         return self._family.solver(options)
 
     def prepare(self) -> None:
-        """Build (and compile) the solver and the retry solver now."""
-        self.solver(self.options.solver)
-        if self.options.retry_solver is not None:
-            self.solver(self.options.retry_solver)
+        """Build (and compile) the solver and the retry solver now, in parallel."""
+        with parallel_builds():
+            self.solver(self.options.solver)
+            if self.options.retry_solver is not None:
+                self.solver(self.options.retry_solver)
 
     @property
     def family(self) -> NlpFamily:

@@ -84,7 +84,16 @@ def test_every_command_has_help(capsys):
             main(command)
         assert exit_info.value.code == 0
         assert "usage" in capsys.readouterr().out
-    for name in ("hunting", "timing", "timing-2d", "regulator", "cycle", "scaling", "all"):
+    for name in (
+        "hunting",
+        "timing",
+        "timing-2d",
+        "regulator",
+        "cycle",
+        "scaling",
+        "all",
+        "compile",
+    ):
         with pytest.raises(SystemExit) as exit_info:
             main(["bench", name, "--help"])
         assert exit_info.value.code == 0
@@ -196,3 +205,18 @@ def test_codegen_target_errors_name_the_problem(tmp_path, task_file, capsys, tar
     assert message.format(**values) in err
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ((), "--viewer needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set)"),
+        (("--kinematic",), "--viewer needs the MuJoCo simulation (drop --kinematic)"),
+    ],
+)
+def test_viewer_is_refused_in_one_line_where_it_cannot_open(capsys, monkeypatch, extra, message):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["run", "pushing", "--viewer", *extra]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"secmpc: error: {message}")

@@ -8,8 +8,15 @@ import pytest
 from secmpc_casadi import codegen
 from secmpc_casadi.exceptions import CodegenError, InvalidOptionError
 from secmpc_casadi.generated_sqp import instrument
-from secmpc_casadi.nlp import NlpSolver, SolverStatus, max_violation
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.nlp import (
+    NlpSolver,
+    SolverStatus,
+    build_all,
+    deferred_builds,
+    max_violation,
+    parallel_builds,
+)
+from secmpc_casadi.options import NlpSolverOptions, OptimizationLevel, SolverBackend
 
 
 def toy(backend=SolverBackend.SQP_GENERATED, max_iterations=50, name="toy_nlp", **options):
@@ -144,3 +151,69 @@ def test_missing_compiler_is_a_clear_error(monkeypatch):
     monkeypatch.setenv("SECMPC_CC", "no-such-compiler-here")
     with pytest.raises(CodegenError, match="not found"):
         codegen.compiler()
+
+
+def test_a_solver_alone_is_built_on_construction():
+    assert toy().built
+
+
+def test_deferred_solvers_generate_their_source_and_build_later():
+    with deferred_builds() as collected:
+        solvers = [toy(), toy(max_iterations=9, name="toy_nine"), toy(SolverBackend.SQP)]
+    assert collected == solvers[:2]  # in-process backends have nothing to build
+    assert not any(solver.built for solver in solvers[:2]) and solvers[2].built
+    assert solvers[0].library_source.name == "toy_nlp"
+    build_all(collected, jobs=2)
+    assert all(solver.built for solver in solvers)
+    assert solvers[0].solve(*TOY_ARGUMENTS).status is SolverStatus.SOLVED
+
+
+def test_an_unbuilt_solver_builds_itself_on_its_first_solve():
+    with deferred_builds():
+        solver = toy(name="toy_lazy")
+    assert not solver.built
+    assert solver.solve(*TOY_ARGUMENTS).status is SolverStatus.SOLVED and solver.built
+
+
+def test_parallel_builds_build_when_the_outermost_block_ends():
+    with deferred_builds() as outer:
+        with parallel_builds():
+            solver = toy(name="toy_nested")
+        assert not solver.built  # the enclosing block builds
+    assert outer == [solver]
+    with parallel_builds():
+        solver = toy(name="toy_block")
+        assert not solver.built
+    assert solver.built
+
+
+def test_parallel_builds_take_earlier_deferred_solvers_along():
+    with deferred_builds() as earlier:
+        first = toy(name="toy_earlier")
+    with deferred_builds() as outer:
+        with parallel_builds(earlier):
+            second = toy(name="toy_later")
+    assert outer == [second, first] and not first.built  # handed to the outer block
+    with parallel_builds(earlier):
+        third = toy(name="toy_third")
+    assert first.built and third.built
+
+
+def test_optimization_level_option_is_validated_and_keys_the_solver():
+    assert NlpSolverOptions(optimization="-O1").optimization is OptimizationLevel.O1
+    with pytest.raises(InvalidOptionError, match=r"optimization must be one of .*'-O2'.*'fast'"):
+        NlpSolverOptions(optimization="fast")
+    with deferred_builds() as collected:
+        fast_compiling = toy(name="toy_o1", optimization=OptimizationLevel.O1)
+    assert collected[0].library_source.flags[0] == "-O1"
+    build_all(collected)
+    assert fast_compiling.solve(*TOY_ARGUMENTS).status is SolverStatus.SOLVED
+
+
+def test_the_same_nlp_with_other_options():
+    generated = toy()
+    in_process = generated.with_options(NlpSolverOptions(backend=SolverBackend.SQP))
+    assert in_process.name == generated.name and in_process.options.backend is SolverBackend.SQP
+    np.testing.assert_allclose(
+        in_process.solve(*TOY_ARGUMENTS).x, generated.solve(*TOY_ARGUMENTS).x, atol=1e-10
+    )
