@@ -74,6 +74,8 @@ class ShortPathOptions:
             Hessian by default: the cost is least squares and the running constraints'
             curvature made ``qrqp`` stall on indefinite QPs; 35% faster per cycle).
         retry_solver: backend of the retry after a failed solve (``None``: no retry).
+        warm_multipliers: start each solve from the last solve's multipliers (the rows
+            inactive now at zero); ``False`` starts from zero multipliers.
         acceptable_violation: largest constraint violation [constraint units, m] of a
             usable path: the best iterate of the capped SQP within it is tracked rather
             than paying for the retry. The caps (6 SQP iterations of at most 30 QP
@@ -89,6 +91,7 @@ class ShortPathOptions:
     solver: NlpSolverOptions = field(default_factory=_default_solver)
     retry_solver: NlpSolverOptions | None = field(default_factory=_default_retry_solver)
     acceptable_violation: float = 1e-3
+    warm_multipliers: bool = True
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.step_s) and self.step_s > 0):
@@ -437,7 +440,7 @@ class ShortPathSolver:
         inputs = self.solver_inputs(time, q, v, reference, phases, dofs, parameters, home)
         z0, p, lbx, ubx, lbg, ubg, lam_x, lam_g = inputs.values()
         active = self.constraint_bounds(phases)[2]
-        attempts = [(self.options.solver, True)]
+        attempts = [(self.options.solver, self.options.warm_multipliers)]
         if self.options.retry_solver is not None:
             attempts.append((self.options.retry_solver, False))
         iterations, solve_ms = 0, 0.0
