@@ -76,6 +76,11 @@ class ShortPathOptions:
         retry_solver: backend of the retry after a failed solve (``None``: no retry).
         warm_multipliers: start each solve from the last solve's multipliers (the rows
             inactive now at zero); ``False`` starts from zero multipliers.
+        cull_margin: drop from the first attempt the inequality rows that the last path
+            satisfied, row for row, by more than this margin [constraint units, m for
+            distances] (far collision pairs); they are still checked on the result, and
+            a result that breaks one is solved again with every row. ``None``: no
+            culling.
         acceptable_violation: largest constraint violation [constraint units, m] of a
             usable path: the best iterate of the capped SQP within it is tracked rather
             than paying for the retry. The caps (6 SQP iterations of at most 30 QP
@@ -92,6 +97,7 @@ class ShortPathOptions:
     retry_solver: NlpSolverOptions | None = field(default_factory=_default_retry_solver)
     acceptable_violation: float = 1e-3
     warm_multipliers: bool = True
+    cull_margin: float | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.step_s) and self.step_s > 0):
@@ -104,6 +110,12 @@ class ShortPathOptions:
         if abs(steps - round(steps)) > 1e-9:
             raise InvalidOptionError(
                 f"horizon_s={self.horizon_s} must be a multiple of step_s={self.step_s}"
+            )
+        if self.cull_margin is not None and not (
+            math.isfinite(self.cull_margin) and self.cull_margin > 0
+        ):
+            raise InvalidOptionError(
+                f"cull_margin must be positive or None, got {self.cull_margin!r}"
             )
         for name in ("acceleration_weight", "home_weight"):
             value = getattr(self, name)
@@ -300,6 +312,7 @@ class ShortPathSolver:
         self._lam_x = np.zeros(z.numel())
         self._lam_g = np.zeros(g.numel())
         self._previous: ShortPathResult | None = None
+        self._last_rows: np.ndarray | None = None  # unscaled rows of the last path
         #: apply the solver's time budget (off: deterministic runs where compute is free)
         self.time_budgets = True
 
@@ -399,9 +412,18 @@ class ShortPathSolver:
         lam_g = np.where(active, self._lam_g, 0.0) if warm else np.zeros(lbg.size)
         return NlpInputs(z0, p, self.lbx, self.ubx, lbg, ubg, lam_x, lam_g)
 
+    def culled_rows(self, active: np.ndarray) -> np.ndarray:
+        """The active inequality rows the first attempt drops (``cull_margin``): those the
+        last path satisfied by more than the margin (none without a last path)."""
+        margin = self.options.cull_margin
+        if margin is None or self._last_rows is None:
+            return np.zeros(active.shape, dtype=bool)
+        return active & ~self._equality & (self._last_rows < -margin)
+
     def reset(self) -> None:
         """Forget the previous path (the next solve starts from the reference)."""
         self._previous = None
+        self._last_rows = None
         self._lam_x[:] = 0
         self._lam_g[:] = 0
 
@@ -440,18 +462,22 @@ class ShortPathSolver:
         inputs = self.solver_inputs(time, q, v, reference, phases, dofs, parameters, home)
         z0, p, lbx, ubx, lbg, ubg, lam_x, lam_g = inputs.values()
         active = self.constraint_bounds(phases)[2]
-        attempts = [(self.options.solver, self.options.warm_multipliers)]
+        first = (self.options.solver, self.options.warm_multipliers)
+        attempts = [(*first, ubg)]
+        culled = self.culled_rows(active)
+        if culled.any():
+            attempts = [(*first, np.where(culled, np.inf, ubg)), (*first, ubg)]
         if self.options.retry_solver is not None:
-            attempts.append((self.options.retry_solver, False))
+            attempts.append((self.options.retry_solver, False, ubg))
         iterations, solve_ms = 0, 0.0
-        for options, warm in attempts:
+        for options, warm, upper in attempts:
             result = self.solver(options).solve(
                 z0,
                 p,
                 lbx,
                 ubx,
                 lbg,
-                ubg,
+                upper,
                 lam_x if warm else None,
                 lam_g if warm else None,
                 # Iterates feasible within the acceptable violation compare by cost.
@@ -470,11 +496,13 @@ class ShortPathSolver:
                     self._lam_x, self._lam_g = result.lam_x, result.lam_g
                 else:
                     self._lam_x[:], self._lam_g[:] = 0, 0
+                self._last_rows = np.asarray(result.g, dtype=float).ravel() / self._scales
                 path = self._result(time, q, v, result, phases, iterations, solve_ms, reference)
                 path = dataclasses.replace(path, max_violation=violation, worst_constraint=worst)
                 self._previous = path
                 return path
         self._lam_x[:], self._lam_g[:] = 0, 0
+        self._last_rows = None
         return self._fallback(
             time, q, v, phases, result.status, iterations, solve_ms, violation, worst
         )

@@ -6,6 +6,10 @@ its opening; crossing the next gate's plane outside its opening (within three op
 widths of it) is a miss, and so is a gate skipped: passing through another gate than the
 next one (``gates_passed``, ``gate_misses`` in the JSON).
 
+A flight crashes when the vehicle's centre comes down to :attr:`QuadrotorWorld.CRASH_HEIGHT`
+above the floor or the vehicle turns upside down (body z axis below the horizon); a
+crashed flight is a failure whatever gates it passed (``crashed``, ``crash_time``).
+
 Interventions (``--interventions none|default|all`` or a list): ``displace_gate``, 0.5 s
 into the approach of the second gate: that gate moves 30 cm sideways and turns 0.3 rad.
 ``default`` and ``all`` are that one.
@@ -74,7 +78,15 @@ class GateCounter:
 
 
 class QuadrotorWorld:
-    """Gates, the interventions, and the vehicle (kinematic or MuJoCo)."""
+    """Gates, the interventions, and the vehicle (kinematic or MuJoCo).
+
+    Attributes:
+        CRASH_HEIGHT: height of the vehicle's centre [m] at which its frame hits the
+            floor.
+        crash: ``None``, or the first crash event (time and reason).
+    """
+
+    CRASH_HEIGHT = 0.05
 
     def __init__(self, scene, parameters, interventions, rng, kinematic: bool) -> None:
         self.scene = scene
@@ -88,6 +100,7 @@ class QuadrotorWorld:
         self._approach_started: float | None = None
         self._path = None
         self._camera = None
+        self.crash: dict | None = None
         if not kinematic:
             self.model = quadrotor_model(self.scene, self.gates)
             self.data = mujoco.MjData(self.model)
@@ -134,6 +147,7 @@ class QuadrotorWorld:
                 self.counter.update(path.position(t), self.gates, t)
             end = time + duration
             self._position, self._velocity = path.position(end), path.velocity(end)
+            self._check_crash(self._position, 1.0, end)
             return
         data = self.data
         for step in range(max(1, round(duration / self.model.opt.timestep))):
@@ -143,7 +157,17 @@ class QuadrotorWorld:
             )
             mujoco.mj_step(self.model, data)
             self.counter.update(data.qpos[:3].copy(), self.gates, t)
+            self._check_crash(data.qpos[:3], data.xmat[self.model.body("base_link").id][8], t)
         self._position, self._velocity = data.qpos[:3].copy(), data.qvel[:3].copy()
+
+    def _check_crash(self, position: np.ndarray, up: float, time: float) -> None:
+        """Record the first crash: ``up`` is the body z axis' vertical component."""
+        if self.crash is not None:
+            return
+        if position[2] < self.CRASH_HEIGHT:
+            self.crash = {"time": float(time), "kind": "crash", "reason": "floor"}
+        elif up < 0.0:
+            self.crash = {"time": float(time), "kind": "crash", "reason": "upside_down"}
 
     def render(self) -> np.ndarray:
         if self.kinematic:

@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from secmpc_casadi import cli
 from secmpc_casadi.cycle import SecMPC
 from secmpc_casadi.problems import quadrotor_gates
-from secmpc_casadi.sims.harness import Clock
+from secmpc_casadi.sims.harness import Clock, HoldPath
 from secmpc_casadi.sims.quadrotor_run import flight_summary, gates_options, run_gates
+from secmpc_casadi.sims.quadrotor_world import QuadrotorWorld
+from secmpc_casadi.sims.world import Command
 
 IDEAL = Clock(realtime=False)  # deterministic: compute time is free
 
@@ -42,9 +45,22 @@ def test_physical_flight_with_a_displaced_gate(mpc):
     )
     assert [item["kind"] for item in outcome.interventions] == ["displace_gate"]
     summary = flight_summary(outcome, world)
-    assert summary["gate_misses"] == 0
+    assert summary["gate_misses"] == 0 and summary["crashed"] is False
     assert summary["gates_passed"] >= 4
     assert summary["success"] is True
+
+
+@pytest.mark.parametrize("kinematic", [True, False])
+def test_a_flight_into_the_floor_is_a_crash(kinematic):
+    gates = {"gates": quadrotor_gates.gate_layout().ravel()}
+    world = QuadrotorWorld(
+        quadrotor_gates.GatesScene(), gates, (), np.random.default_rng(0), kinematic
+    )
+    world.apply(Command(HoldPath(np.array([0.0, -1.5, -1.0]))))  # a reference underground
+    for step in range(60):
+        world.step(0.05 * step, 0.05)
+    assert world.crash is not None and world.crash["reason"] == "floor"
+    assert 0.0 < world.crash["time"] < 3.0
 
 
 def test_cli_quadrotor_contract(tmp_path):
@@ -63,5 +79,7 @@ def test_cli_quadrotor_contract(tmp_path):
         "cycle_ms",
         "gates_passed",
         "gate_misses",
+        "crashed",
+        "crash_time",
     ):
         assert key in summary

@@ -113,6 +113,45 @@ def test_running_constraints_switch_with_the_phase_of_each_step(solver, problem)
     assert np.abs(bound.positions[1:][phases == 1][:, 1]).max() > band  # free before
 
 
+@pytest.fixture(scope="module")
+def culling_solver(problem):
+    return ShortPathSolver(problem, ShortPathOptions(cull_margin=0.3))
+
+
+def test_culling_drops_far_rows_and_keeps_the_path(culling_solver, solver, problem):
+    culling_solver.reset()
+    reference = _straight_reference()
+    far = np.array([0.5, 1.5, 0.0, 0.2])  # 1.3 m clear of the reference
+    first = _solve(culling_solver, problem, reference, far)
+    N = culling_solver.options.num_steps
+    active = culling_solver.constraint_bounds(np.ones(N, dtype=int))[2]
+    assert culling_solver.culled_rows(active).any()  # the last path was far from it
+    culled = _solve(culling_solver, problem, reference, far, time=0.1)
+    solver.reset()
+    _solve(solver, problem, reference, far)
+    full = _solve(solver, problem, reference, far, time=0.1)
+    assert not first.fallback and not culled.fallback
+    np.testing.assert_allclose(culled.positions, full.positions, atol=1e-6)
+
+
+def test_a_culled_row_broken_by_the_result_is_solved_again_with_every_row(culling_solver, problem):
+    culling_solver.reset()
+    reference = _straight_reference()
+    _solve(culling_solver, problem, reference, point_sequence.FAR_AWAY)
+    N = culling_solver.options.num_steps
+    active = culling_solver.constraint_bounds(np.ones(N, dtype=int))[2]
+    obstacle_rows = np.array(
+        [label.constraint == "avoid_obstacle" for label in culling_solver.labels]
+    )
+    assert culling_solver.culled_rows(active)[obstacle_rows & active].all()  # all were far
+    # The obstacle jumps onto the reference: the rows culled from the last path would
+    # let the path through it; the check on every row catches that.
+    path = _solve(culling_solver, problem, reference, OBSTACLE, time=0.1)
+    assert not path.fallback and path.max_violation <= 1e-3
+    distance = np.linalg.norm(path.positions - OBSTACLE[:3], axis=1)
+    assert distance.min() >= OBSTACLE[3] - 1e-3
+
+
 @pytest.mark.parametrize(
     ("options", "match"),
     [
@@ -120,6 +159,7 @@ def test_running_constraints_switch_with_the_phase_of_each_step(solver, problem)
         ({"step_s": 0.0}, "step_s must be positive"),
         ({"horizon_s": 0.05}, "horizon_s must be"),
         ({"acceleration_weight": -1.0}, "acceleration_weight"),
+        ({"cull_margin": 0.0}, "cull_margin must be positive"),
     ],
 )
 def test_bad_options(options, match):
