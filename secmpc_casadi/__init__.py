@@ -29,7 +29,7 @@ from secmpc_casadi.exceptions import (
 from secmpc_casadi.features import constancy, distances, frames, geometry, joint_limits
 from secmpc_casadi.kinematics import Kinematics, RootJoint
 from secmpc_casadi.nlp import SolverStatus
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
 from secmpc_casadi.robots import available_robots, example_robot_urdf
@@ -64,6 +64,7 @@ __all__ = [
     "Parameter",
     "Phase",
     "PhaseSequence",
+    "QpSolver",
     "Role",
     "RootJoint",
     "Scope",

@@ -60,15 +60,33 @@ def generate_source(function: ca.Function) -> str:
     return generator.dump()
 
 
-def compile_source(source: str, name: str) -> Path:
+def casadi_library_flags(library: str) -> tuple[str, ...]:
+    """Compiler flags that let generated code use a solver library shipped with the
+    CasADi wheel (e.g. ``"daqp"``): its headers, and its static archive linked into the
+    shared library, so the result depends on nothing at run time."""
+    root = Path(ca.__file__).parent
+    archive = root / f"lib{library}stat.a"
+    if not archive.exists():
+        raise CodegenError(
+            f"the CasADi wheel has no static {library} library ({archive}); choose "
+            "QpSolver.QRQP or the in-process backend SolverBackend.SQP"
+        )
+    return (f"-I{root / 'include'}", str(archive))
+
+
+def compile_source(source: str, name: str, link_flags: tuple[str, ...] = ()) -> Path:
     """Compile C source into a cached shared library and return its path.
 
     The write is atomic (compile to a temporary file, then rename), so concurrent
     processes building the same solver never load a half-written library.
+
+    Args:
+        link_flags: extra flags after the source (include paths and static archives,
+            see :func:`casadi_library_flags`); part of the cache key.
     """
     command = compiler()
     digest = hashlib.sha256(
-        "\n".join([source, command, *COMPILE_FLAGS, ca.__version__]).encode()
+        "\n".join([source, command, *COMPILE_FLAGS, *link_flags, ca.__version__]).encode()
     ).hexdigest()[:20]
     library = cache_dir() / f"{name}_{digest}.so"
     if library.exists():
@@ -78,7 +96,7 @@ def compile_source(source: str, name: str) -> Path:
         source_path.write_text(source)
         output = Path(folder) / library.name
         result = subprocess.run(
-            [command, *COMPILE_FLAGS, str(source_path), "-o", str(output), "-lm"],
+            [command, *COMPILE_FLAGS, str(source_path), "-o", str(output), *link_flags, "-lm"],
             capture_output=True,
             text=True,
         )

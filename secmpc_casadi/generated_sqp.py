@@ -169,8 +169,13 @@ def instrument(source: str, name: str) -> str:
         "step test",
         name,
     )
+    # A QP solver without memory (qrqp) is called directly; one with memory (daqp) is
+    # checked out, called into ``flag``, released, and ``ret = flag`` follows.
     qp_call = _find(
-        r"\n(\s*)ret = casadi_f\d+\(d->arg, d->res, d->iw, d->w, 0\);\n", source, "QP call", name
+        r"\n(\s*)ret = (?:casadi_f\d+\(d->arg, d->res, d->iw, d->w, 0\)|flag);\n",
+        source,
+        "QP call",
+        name,
     )
     loop_end = _find(r"\n  \}\n(  d->arg\[0\] = d_nlp\.z;\n)", source, "end of the loop", name)
     nx = int(_find(r"p_nlp\.nx = (\d+);", source, "nx", name).group(1))
@@ -200,4 +205,15 @@ def instrument(source: str, name: str) -> str:
     patched = source
     for position, text in sorted(insertions, key=lambda item: item[0], reverse=True):
         patched = patched[:position] + text + patched[position:]
-    return patched
+    return _qp_memory_of_the_solver(patched)
+
+
+def _qp_memory_of_the_solver(source: str) -> str:
+    """A QP solver with memory (daqp) is checked out from a static stack at every SQP
+    iteration, which two threads must not do at once: each call of the SQP uses the QP
+    memory slot of its own number instead (the QP sets its whole slot on every call)."""
+    checkout = re.compile(
+        r"\n(\s*)mid = (casadi_f\d+)_checkout\(\);\n\s*if \(mid<0\) return 1;\n"
+        r"(\s*flag = \2\(d->arg, d->res, d->iw, d->w, mid\);\n)\s*\2_release\(mid\);\n"
+    )
+    return checkout.sub(lambda m: f"\n{m.group(1)}mid = mem;\n{m.group(3)}", source)

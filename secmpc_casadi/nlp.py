@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 
 import secmpc_casadi.codegen as codegen
 import secmpc_casadi.generated_sqp as generated_sqp
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
 
 
 class SolverStatus(enum.Enum):
@@ -38,6 +38,9 @@ class SolverStatus(enum.Enum):
         STEP_TOO_SMALL: the SQP step vanished before the tolerance was met.
         INFEASIBLE: the solver detected local infeasibility.
         FAILED: any other failure (QP failure, NaN, evaluation error).
+        CONSTRAINT_VIOLATION: the caller's own check of the returned iterate found a
+            constraint broken beyond its acceptance tolerance (e.g. a hard limit of the
+            timing spline); whatever the solver said, the iterate is not usable.
     """
 
     SOLVED = "solved"
@@ -46,6 +49,7 @@ class SolverStatus(enum.Enum):
     STEP_TOO_SMALL = "step_too_small"
     INFEASIBLE = "infeasible"
     FAILED = "failed"
+    CONSTRAINT_VIOLATION = "constraint_violation"
 
 
 @dataclass(frozen=True)
@@ -102,9 +106,18 @@ def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[s
         if options.time_budget_s is not None:
             settings["ipopt.max_wall_time"] = options.time_budget_s
         return "ipopt", {**settings, **options.raw_options}
+    if options.qp_solver is QpSolver.DAQP:
+        qp_options = {"error_on_fail": False, "daqp": {"iter_limit": options.qp_max_iterations}}
+    else:
+        qp_options = {
+            "print_iter": False,
+            "print_header": False,
+            "error_on_fail": False,
+            "max_iter": options.qp_max_iterations,
+        }
     settings = {
         **quiet,
-        "qpsol": "qrqp",
+        "qpsol": options.qp_solver.value,
         "hessian_approximation": "exact",
         "max_iter": options.max_iterations,
         "tol_pr": options.tolerance,
@@ -112,12 +125,7 @@ def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[s
         "print_header": False,
         "print_iteration": False,
         "print_status": False,
-        "qpsol_options": {
-            "print_iter": False,
-            "print_header": False,
-            "error_on_fail": False,
-            "max_iter": options.qp_max_iterations,
-        },
+        "qpsol_options": qp_options,
     }
     if options.convexify:
         settings["convexify_strategy"] = "eigen-clip"
@@ -145,6 +153,9 @@ class NlpSolver:
         f: objective (SX scalar).
         g: constraints (SX column, may be empty).
         options: backend, iteration cap and tolerance.
+        hessian: the SQP backends' Lagrangian Hessian ``(x, p, lam_f, lam_g) ->
+            hess_gamma_x_x`` (e.g. a convexified one), instead of CasADi's exact one;
+            ignored by IPOPT.
     """
 
     def __init__(
@@ -155,19 +166,25 @@ class NlpSolver:
         f: ca.SX,
         g: ca.SX | None = None,
         options: NlpSolverOptions | None = None,
+        hessian: ca.Function | None = None,
     ):
         self.name = name
         self.options = options or NlpSolverOptions()
         g = ca.SX(0, 1) if g is None else g
         self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
         plugin, settings = _solver_options(self.options, isinstance(x, ca.MX))
-        if self.options.objective_hessian and plugin == "sqpmethod":
-            settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
+        if plugin == "sqpmethod":
+            if hessian is not None:
+                settings["hess_lag"] = hessian
+            elif self.options.objective_hessian:
+                settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
         self.function = ca.nlpsol(name, plugin, {"x": x, "p": p, "f": f, "g": g}, settings)
         self._compiled: codegen.CompiledFunction | None = None
         if self.options.backend is SolverBackend.SQP_GENERATED:
             source = generated_sqp.instrument(codegen.generate_source(self.function), name)
-            library = codegen.compile_source(source, name)
+            daqp = self.options.qp_solver is QpSolver.DAQP
+            flags = codegen.casadi_library_flags("daqp") if daqp else ()
+            library = codegen.compile_source(source, name, flags)
             self._compiled = codegen.CompiledFunction(library, self.function)
             self._read_stats = self._compiled.symbol("secmpc_stats")
             self._read_stats.argtypes = [ctypes.c_int, ctypes.c_void_p]

@@ -29,6 +29,22 @@ class SolverBackend(enum.Enum):
     IPOPT = "ipopt"
 
 
+class QpSolver(enum.Enum):
+    """The QP solver inside the SQP backends (``SQP_GENERATED``, ``SQP``).
+
+    Attributes:
+        QRQP: CasADi's sparse active-set ``qrqp``: self-contained generated code; the
+            default, fastest on the small warm-started QPs of the cycle.
+        DAQP: the dense dual active-set solver DAQP (shipped with the CasADi wheel; the
+            generated solver links its static library). Robust on the degenerate,
+            LP-like QPs of problems with many active inequality rows (the timing problem
+            with hard limits); needs a positive definite Hessian.
+    """
+
+    QRQP = "qrqp"
+    DAQP = "daqp"
+
+
 def _frozen_mapping(mapping: Mapping[str, Any] | None) -> Mapping[str, Any]:
     return MappingProxyType(dict(mapping or {}))
 
@@ -44,6 +60,7 @@ class NlpSolverOptions:
         tolerance: primal and dual infeasibility tolerance (∞-norm) of convergence.
         convexify: clip negative eigenvalues of the SQP Hessian (``eigen-clip``); needed
             when constraints make QPs non-convex and ``qrqp`` would fail on them.
+        qp_solver: the QP solver inside the SQP, see :class:`QpSolver`.
         qp_max_iterations: iteration cap of each QP inside the SQP; bounds the time a
             failing QP can cost.
         objective_hessian: SQP only: use the Hessian of the objective alone (constraint
@@ -62,6 +79,7 @@ class NlpSolverOptions:
     max_iterations: int = 50
     tolerance: float = 1e-8
     convexify: bool = False
+    qp_solver: QpSolver = QpSolver.QRQP
     qp_max_iterations: int = 1000
     objective_hessian: bool = False
     time_budget_s: float | None = None
@@ -75,6 +93,14 @@ class NlpSolverOptions:
                 valid = ", ".join(repr(b.value) for b in SolverBackend)
                 raise InvalidOptionError(
                     f"backend must be one of {valid}, got {self.backend!r}"
+                ) from None
+        if not isinstance(self.qp_solver, QpSolver):
+            try:
+                object.__setattr__(self, "qp_solver", QpSolver(self.qp_solver))
+            except ValueError:
+                valid = ", ".join(repr(q.value) for q in QpSolver)
+                raise InvalidOptionError(
+                    f"qp_solver must be one of {valid}, got {self.qp_solver!r}"
                 ) from None
         if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
             raise InvalidOptionError(
@@ -103,6 +129,7 @@ class NlpSolverOptions:
             self.max_iterations,
             self.tolerance,
             self.convexify,
+            self.qp_solver.value,
             self.qp_max_iterations,
             self.objective_hessian,
             self.time_budget_s,
