@@ -9,7 +9,7 @@ from secmpc_casadi import codegen
 from secmpc_casadi.exceptions import CodegenError, InvalidOptionError
 from secmpc_casadi.generated_sqp import instrument
 from secmpc_casadi.nlp import NlpSolver, SolverStatus, max_violation
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
 
 
 def toy(backend=SolverBackend.SQP_GENERATED, max_iterations=50, name="toy_nlp", **options):
@@ -144,3 +144,23 @@ def test_missing_compiler_is_a_clear_error(monkeypatch):
     monkeypatch.setenv("SECMPC_CC", "no-such-compiler-here")
     with pytest.raises(CodegenError, match="not found"):
         codegen.compiler()
+
+
+def test_daqp_generated_solver_matches_the_in_process_one():
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p")
+    f = ca.sumsqr(x - p) + x[0] ** 4
+    g = ca.vertcat(x[0] + x[1] + x[2], x[0] - x[2] ** 2)
+    arguments = (np.zeros(3), [2.0], -3 * np.ones(3), 3 * np.ones(3), [-np.inf, -1], [1.0, 0.5])
+    results = []
+    for backend in (SolverBackend.SQP_GENERATED, SolverBackend.SQP):
+        options = NlpSolverOptions(backend=backend, qp_solver=QpSolver.DAQP)
+        results.append(NlpSolver("toy_daqp", x, p, f, g, options).solve(*arguments))
+    generated, in_process = results
+    assert generated.status is SolverStatus.SOLVED and in_process.status is SolverStatus.SOLVED
+    np.testing.assert_allclose(generated.x, in_process.x, atol=1e-8)
+    assert generated.primal_infeasibility < 1e-8
+
+
+def test_unknown_qp_solvers_are_rejected():
+    with pytest.raises(InvalidOptionError, match="qp_solver must be one of 'qrqp', 'daqp'"):
+        NlpSolverOptions(qp_solver="osqp")
