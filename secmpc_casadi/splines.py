@@ -43,6 +43,30 @@ def cubic_piece_coefficients(x0, v0, x1, v1, tau):
     return a, b, v0, x0
 
 
+def cubic_piece_peaks(x0, v0, x1, v1, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact maxima of |ż|, |z̈| and |d³z/dt³| over each Hermite piece (numpy).
+
+    The velocity 3a t² + 2b t + c is extremal at the ends or at t* = −b/(3a); the
+    acceleration 6a t + 2b at the ends; the jerk 6a is constant.
+
+    Args:
+        x0, v0, x1, v1: boundary positions and velocities, shape (..., d).
+        tau: piece durations, shape (..., 1) or broadcastable [s].
+
+    Returns:
+        (velocity, acceleration, jerk) peaks, each of shape (..., d).
+    """
+    a, b, c, _ = cubic_piece_coefficients(x0, v0, x1, v1, tau)
+    tau = np.broadcast_to(tau, np.shape(a))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        stationary = np.where(a != 0, -b / (3 * a), -1.0)
+    inside = (stationary > 0) & (stationary < tau)
+    interior = np.where(inside, (3 * a * stationary + 2 * b) * stationary + c, 0.0)
+    velocity = np.maximum(np.maximum(np.abs(v0), np.abs(v1)), np.abs(interior))
+    acceleration = np.maximum(np.abs(2 * b), np.abs(6 * a * tau + 2 * b))
+    return velocity, acceleration, np.abs(6 * a)
+
+
 def cubic_piece_cost_features(x0, v0, x1, v1, tau):
     """Least-squares features (D̃, Ṽ) of ψ, so that ψ = |D̃|² + |Ṽ|².
 
@@ -206,6 +230,17 @@ class CubicSpline:
     def jerk(self, t: ArrayLike) -> np.ndarray:
         """d³ξ/dt³(t), constant on each piece."""
         return self.evaluate(t, 3)
+
+    def piece_peaks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact maxima of |ξ̇|, |ξ̈| and |d³ξ/dt³| on each piece, each of shape (K, d)
+        (see :func:`cubic_piece_peaks`)."""
+        return cubic_piece_peaks(
+            self.positions[:-1],
+            self.velocities[:-1],
+            self.positions[1:],
+            self.velocities[1:],
+            np.diff(self.times)[:, None],
+        )
 
     def control_cost(self) -> float:
         """∫ |ξ̈|² dt over the whole spline, Σ_k ψ_k."""

@@ -11,18 +11,29 @@ with x_0 = x, v_0 = ẋ, v_K = 0 and ψ the cubic piece cost of :mod:`secmpc_cas
 
 Options beyond the paper (off by default):
 
-- hard per-dof limits on |ξ̇|, |ξ̈| and |d³ξ/dt³| over the whole spline, enforced where
-  each cubic piece attains its extrema: the jerk is constant per piece, the acceleration
-  is linear (extrema at the knots) and the velocity is quadratic (extrema at the knots or
-  at the stationary point of the piece);
+- hard per-dof limits on |ξ̇|, |ξ̈| and |d³ξ/dt³| over the whole spline, as the rows of
+  :mod:`secmpc_casadi.timing_limits` (in the limits' units; the velocity rows a
+  sufficient condition on Bernstein control points). With limits, the SQP runs the QP
+  solver DAQP on a Hessian convexified block by block
+  (:mod:`secmpc_casadi.convexify`), a cold solve starts from a feasible timing, and
+  every result is checked on the spline itself: one that breaks a limit by more than
+  :data:`LIMIT_TOLERANCE` has status ``CONSTRAINT_VIOLATION`` and is not usable;
 - "tangent" velocities: v_k = s_k · t̂_k along the unit direction
-  t̂_k = (x_{k+1} − x_{k−1}) / |x_{k+1} − x_{k−1}|, only the magnitudes s_k optimized.
+  t̂_k = (x_{k+1} − x_{k−1}) / |x_{k+1} − x_{k−1}|, only the magnitudes s_k optimized;
+- m cubic pieces per waypoint interval (``pieces_per_interval``): the m − 1 knots
+  inside interval k have free positions and velocities and split τ_k evenly, each
+  piece lasting h_k = τ_k/m. Without limits this changes nothing (one cubic is the
+  optimum of ∫|ξ̈|² between two knots); with limits the spline can bend inside an
+  interval, closer to the bang-bang profiles of time-optimal motion.
 
 One solver is built per (K, d, options) with the start state, waypoints, costs and
 limit values as parameters, so one compiled solver serves every cycle. The K = 1
-problem has a single decision variable τ₁, on which CasADi's ``sqpmethod`` + ``qrqp``
-corrupts the heap (see ``docs/solvers.md``): it is solved in closed form instead, as the
-best positive root of a quartic (or with IPOPT when limits are on).
+problem without limits has a single decision variable τ₁, on which CasADi's
+``sqpmethod`` + ``qrqp`` corrupts the heap (see ``docs/solvers.md``): it is solved in
+closed form instead, as the best positive root of a quartic.
+
+Decision vector: τ (K), then the waypoint velocities (or speeds), knot-major, then for
+each interval the inner knots' positions and velocities, knot-major.
 """
 
 from __future__ import annotations
@@ -35,12 +46,25 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+import secmpc_casadi.timing_limits as timing_limits
+from secmpc_casadi.convexify import HessianBlock, convexified_hessian
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
-from secmpc_casadi.nlp import NlpSolver, SolverStatus
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
-from secmpc_casadi.splines import CubicSpline, cubic_piece_cost_function
+from secmpc_casadi.nlp import NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
+from secmpc_casadi.splines import (
+    CubicSpline,
+    cubic_piece_coefficients,
+    cubic_piece_cost_features,
+    cubic_piece_cost_function,
+)
 
 _TANGENT_EPSILON = 1e-9  # regularizes |x_{k+1} − x_{k−1}| for coinciding waypoints
+#: Largest excess over a hard limit [limit unit] that a usable result may have.
+LIMIT_TOLERANCE = 1e-6
+#: Pieces per interval allowed (more makes big, slowly compiled solvers).
+MAX_PIECES_PER_INTERVAL = 8
+_HESSIAN_MARGIN = 1e-8  # smallest eigenvalue of each convexified Hessian block
+_USABLE = (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT, SolverStatus.TIME_LIMIT)
 
 
 def _limit_tuple(name: str, value) -> tuple[float, ...] | None:
@@ -65,7 +89,9 @@ class TimingOptions:
         max_jerk: per-dof (or scalar) limit of |d³ξ/dt³| [unit/s³], or None.
         tangent_velocities: optimize only the magnitude of each waypoint velocity along
             the direction x_{k+1} − x_{k−1} (the reference implementation's tangent mode).
-        solver: backend, iteration cap and tolerance.
+        pieces_per_interval: m ≥ 1 cubic pieces per waypoint interval, see the module.
+        solver: backend, iteration cap and tolerance (with limits, the SQP backends use
+            the QP solver DAQP whatever ``solver.qp_solver`` says).
     """
 
     time_cost: float = 1.0
@@ -75,10 +101,17 @@ class TimingOptions:
     max_acceleration: tuple[float, ...] | float | None = None
     max_jerk: tuple[float, ...] | float | None = None
     tangent_velocities: bool = False
+    pieces_per_interval: int = 1
     solver: NlpSolverOptions = field(default_factory=NlpSolverOptions)
 
     def __post_init__(self) -> None:
         _check_costs(self.time_cost, self.ctrl_cost, self.tau_min)
+        m = self.pieces_per_interval
+        if not isinstance(m, int | np.integer) or not 1 <= m <= MAX_PIECES_PER_INTERVAL:
+            raise InvalidOptionError(
+                f"pieces_per_interval must be an integer in 1..{MAX_PIECES_PER_INTERVAL}, got {m!r}"
+            )
+        object.__setattr__(self, "pieces_per_interval", int(m))
         for name in ("max_velocity", "max_acceleration", "max_jerk"):
             object.__setattr__(self, name, _limit_tuple(name, getattr(self, name)))
 
@@ -89,6 +122,14 @@ class TimingOptions:
             limit is not None for limit in (self.max_velocity, self.max_acceleration, self.max_jerk)
         )
 
+    def limits(self, dimension: int) -> dict[str, np.ndarray]:
+        """The limits that are on, name → per-dof values of shape (d,)."""
+        return {
+            name: np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (dimension,))
+            for name in timing_limits.LIMIT_ORDERS
+            if getattr(self, name) is not None
+        }
+
     def structure_key(self) -> tuple:
         """What changes the NLP's structure (not the parameter values)."""
         return (
@@ -96,6 +137,7 @@ class TimingOptions:
             self.max_acceleration is not None,
             self.max_jerk is not None,
             self.tangent_velocities,
+            self.pieces_per_interval,
             self.solver.cache_key(),
         )
 
@@ -122,12 +164,18 @@ class TimingResult:
         tau: delta timings τ_{1:K} [s], shape (K,).
         vels: waypoint velocities v_{1:K−1}, shape (K−1, d); v_K = 0.
         cost: time_cost · Σ τ + ctrl_cost · Σ ψ.
-        status: solver status of this solve.
+        status: solver status of this solve; ``CONSTRAINT_VIOLATION`` when the spline
+            breaks a hard limit by more than :data:`LIMIT_TOLERANCE` (whatever the
+            solver said).
         iterations: solver iterations (0 for the closed-form K = 1 case), over all attempts.
         solve_ms: in-process solver time [ms], over all attempts.
         decision: raw NLP decision vector, and its multipliers, for warm starts.
-        retries: 0 normally; 1 or 2 when the first solve failed and :meth:`TimingProblem.solve`
-            retried from a cold start and then with IPOPT (status is the last attempt's).
+        retries: 0 normally; the number of further attempts when the first solve was
+            not usable (a cold start, then IPOPT; see :meth:`TimingProblem.solve`).
+        limit_violation: the largest excess of the spline over a hard limit [limit
+            unit], from the exact maxima of its pieces (0 without limits).
+        inner_positions, inner_velocities: the knots inside each interval, shape
+            (K, m − 1, d) (``None`` with one piece per interval).
     """
 
     x0: np.ndarray
@@ -143,6 +191,9 @@ class TimingResult:
     lam_x: np.ndarray = field(repr=False)
     lam_g: np.ndarray = field(repr=False)
     retries: int = 0
+    limit_violation: float = 0.0
+    inner_positions: np.ndarray | None = field(default=None, repr=False)
+    inner_velocities: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def num_waypoints(self) -> int:
@@ -150,9 +201,25 @@ class TimingResult:
         return len(self.tau)
 
     @property
+    def pieces_per_interval(self) -> int:
+        """m."""
+        return 1 if self.inner_positions is None else self.inner_positions.shape[1] + 1
+
+    @property
     def ok(self) -> bool:
-        """True when the solver converged."""
+        """True when the solver converged (and the spline keeps the limits)."""
         return self.status is SolverStatus.SOLVED
+
+    @property
+    def usable(self) -> bool:
+        """May a controller act on it: converged or capped (``SOLVED``,
+        ``ITERATION_LIMIT``, ``TIME_LIMIT``), finite, and within every hard limit up to
+        :data:`LIMIT_TOLERANCE`. A capped result is usable but says so in ``status``."""
+        return (
+            self.status in _USABLE
+            and self.limit_violation <= LIMIT_TOLERANCE
+            and bool(np.all(np.isfinite(self.decision)))
+        )
 
     def knot_velocities(self) -> np.ndarray:
         """v_{1:K} including the final zero velocity, shape (K, d)."""
@@ -160,21 +227,41 @@ class TimingResult:
 
     def spline(self, start_time: float = 0.0) -> CubicSpline:
         """The piece-wise cubic reference ξ* of this solution, starting at ``start_time``."""
-        return CubicSpline.from_timing(
-            self.x0, self.v0, self.waypoints, self.tau, self.vels, start_time
+        if self.inner_positions is None:
+            return CubicSpline.from_timing(
+                self.x0, self.v0, self.waypoints, self.tau, self.vels, start_time
+            )
+        m, d = self.pieces_per_interval, self.waypoints.shape[1]
+        positions = np.concatenate([self.inner_positions, self.waypoints[:, None, :]], axis=1)
+        ends = self.knot_velocities()[:, None, :]
+        velocities = np.concatenate([self.inner_velocities, ends], axis=1)
+        durations = np.repeat(np.asarray(self.tau, dtype=float) / m, m)
+        times = start_time + np.concatenate([[0.0], np.cumsum(durations)])
+        return CubicSpline(
+            times,
+            np.vstack([np.reshape(self.x0, (1, d)), positions.reshape(-1, d)]),
+            np.vstack([np.reshape(self.v0, (1, d)), velocities.reshape(-1, d)]),
         )
 
     def drop_first_piece(self) -> TimingResult:
-        """This solution without its first piece: the warm start after passing x_1.
+        """This solution without its first interval: the warm start after passing x_1.
 
         Requires K ≥ 2. The new start state is (x_1, v_1).
         """
         if self.num_waypoints < 2:
             raise InvalidInputError("cannot drop the only piece of a one-waypoint solution")
-        K = self.num_waypoints
-        per_knot = (len(self.decision) - K) // (K - 1)
-        rows_per_piece = len(self.lam_g) // K
-        keep_x = np.r_[1:K, K + per_knot : len(self.decision)]
+        K, d, m = self.num_waypoints, self.waypoints.shape[1], self.pieces_per_interval
+        inner = 2 * (m - 1) * d  # decisions of one interval's inner knots
+        per_knot = (len(self.decision) - K - K * inner) // (K - 1)
+        rows_per_interval = len(self.lam_g) // K
+        knots_end = K + (K - 1) * per_knot
+        keep_x = np.r_[1:K, K + per_knot : knots_end, knots_end + inner : len(self.decision)]
+        inner_kept = {}
+        if self.inner_positions is not None:
+            inner_kept = {
+                "inner_positions": self.inner_positions[1:].copy(),
+                "inner_velocities": self.inner_velocities[1:].copy(),
+            }
         return replace(
             self,
             x0=self.waypoints[0].copy(),
@@ -184,7 +271,8 @@ class TimingResult:
             vels=self.vels[1:].copy(),
             decision=self.decision[keep_x],
             lam_x=self.lam_x[keep_x],
-            lam_g=self.lam_g[rows_per_piece:],
+            lam_g=self.lam_g[rows_per_interval:],
+            **inner_kept,
         )
 
 
@@ -194,7 +282,7 @@ class TimingProblem:
     Args:
         num_waypoints: K ≥ 1.
         dimension: d ≥ 1.
-        options: costs, limits, tangent mode and solver settings.
+        options: costs, limits, tangent mode, pieces per interval and solver settings.
     """
 
     def __init__(self, num_waypoints: int, dimension: int, options: TimingOptions | None = None):
@@ -205,76 +293,218 @@ class TimingProblem:
         self.num_waypoints = int(num_waypoints)
         self.dimension = int(dimension)
         self.options = options or TimingOptions()
-        self._closed_form = self.num_waypoints == 1 and not self.options.has_limits
+        for name in timing_limits.LIMIT_ORDERS:
+            value = getattr(self.options, name)
+            if value is not None and len(value) not in (1, self.dimension):
+                raise InvalidInputError(
+                    f"{name} has {len(value)} entries; give 1 or d={self.dimension}: {value}"
+                )
+        self.limits = self.options.limits(self.dimension)
+        self.pieces_per_interval = self.options.pieces_per_interval
+        self._segments = timing_limits.velocity_segments(self.pieces_per_interval)
+        self._closed_form = self.num_waypoints == 1 and not self.limits
         self._nlp: NlpSolver | None = None
+        self._ipopt: NlpSolver | None = None
+        self._per_knot = 1 if self.options.tangent_velocities else self.dimension
+        self._seed: TimingProblem | None = None
+        if self.limits and self.pieces_per_interval > 1:
+            # Cold solves start from the one-cubic optimum: a feasible point of this
+            # problem (the same velocity segments) that is already near-optimal.
+            single = replace(self.options, pieces_per_interval=1)
+            self._seed = TimingProblem(self.num_waypoints, self.dimension, single)
         if not self._closed_form:
             self._build()
 
     # -- construction ---------------------------------------------------------------
     def _build(self) -> None:
-        K, d, options = self.num_waypoints, self.dimension, self.options
-        per_knot = 1 if options.tangent_velocities else d
+        K, d, m, options = (
+            self.num_waypoints,
+            self.dimension,
+            self.pieces_per_interval,
+            self.options,
+        )
+        tangent = options.tangent_velocities
         tau = ca.SX.sym("tau", K)
-        velocity_parameters = ca.SX.sym("s" if options.tangent_velocities else "v", per_knot, K - 1)
+        knot_decisions = ca.SX.sym("s" if tangent else "v", self._per_knot, K - 1)
+        inner_positions = [ca.SX.sym(f"xi{k}", d, m - 1) for k in range(K)]
+        inner_velocities = [ca.SX.sym(f"vi{k}", d, m - 1) for k in range(K)]
         x0, v0 = ca.SX.sym("x0", d), ca.SX.sym("v0", d)
         waypoints = ca.SX.sym("waypoints", d, K)
         time_cost, ctrl_cost = ca.SX.sym("time_cost"), ca.SX.sym("ctrl_cost")
-        limit_symbols = {
-            name: ca.SX.sym(name, d)
-            for name in ("max_velocity", "max_acceleration", "max_jerk")
-            if getattr(options, name) is not None
-        }
+        limit_symbols = {name: ca.SX.sym(name, d) for name in self.limits}
         positions = ca.horzcat(x0, waypoints)
-        if options.tangent_velocities:
+        if tangent:
             tangents = [_unit(positions[:, k + 1] - positions[:, k - 1]) for k in range(1, K)]
-            knot_velocities = [velocity_parameters[0, k - 1] * tangents[k - 1] for k in range(1, K)]
+            knot_velocities = [knot_decisions[0, k - 1] * tangents[k - 1] for k in range(1, K)]
         else:
-            knot_velocities = [velocity_parameters[:, k - 1] for k in range(1, K)]
+            knot_velocities = [knot_decisions[:, k] for k in range(K - 1)]
         velocities = [v0, *knot_velocities, ca.SX.zeros(d)]
-
-        piece_cost = cubic_piece_cost_function(d)
-        objective = time_cost * ca.sum1(tau)
-        constraints = []
-        for k in range(K):
-            piece = (positions[:, k], velocities[k], positions[:, k + 1], velocities[k + 1], tau[k])
-            objective += ctrl_cost * piece_cost(*piece)
-            constraints += _limit_constraints(*piece, limit_symbols)
-        decision = ca.vertcat(tau, ca.vec(velocity_parameters))
+        decision = ca.vertcat(
+            tau,
+            ca.vec(knot_decisions),
+            *(
+                ca.vertcat(ca.vec(xi), ca.vec(vi))
+                for xi, vi in zip(inner_positions, inner_velocities, strict=True)
+            ),
+        )
         parameters = ca.vertcat(
             x0, v0, ca.vec(waypoints), time_cost, ctrl_cost, *limit_symbols.values()
         )
+        piece_cost = cubic_piece_cost_function(d)
+        objective = time_cost * ca.sum1(tau)
+        constraints = []
+        pieces = []  # (interval, start x, start v, end x, end v) of every piece
+        for k in range(K):
+            xs = [
+                positions[:, k],
+                *(inner_positions[k][:, j] for j in range(m - 1)),
+                positions[:, k + 1],
+            ]
+            vs = [
+                velocities[k],
+                *(inner_velocities[k][:, j] for j in range(m - 1)),
+                velocities[k + 1],
+            ]
+            for j in range(m):
+                piece = (xs[j], vs[j], xs[j + 1], vs[j + 1], tau[k] / m)
+                objective += ctrl_cost * piece_cost(*piece)
+                bounds = limit_symbols
+                if k == 0 and j == 0 and "max_velocity" in bounds:
+                    # A measured v₀ above the limit: the first piece may not do better.
+                    allowed = ca.fmax(bounds["max_velocity"], ca.fabs(v0))
+                    bounds = {**bounds, "max_velocity": allowed}
+                constraints += timing_limits.limit_rows(*piece, bounds, self._segments)
+                pieces.append((k, *piece[:4]))
         g = ca.vertcat(*constraints) if constraints else None
-        solver_options = options.solver
-        if limit_symbols:  # limit rows make QPs non-convex: convexify, bound failing QPs
-            solver_options = replace(
-                solver_options,
-                convexify=True,
-                qp_max_iterations=min(solver_options.qp_max_iterations, 100),
-            )
-        if K == 1:
-            # qrqp corrupts the heap on one-variable problems: never use it here.
+        solver_options, hessian = options.solver, None
+        if limit_symbols and m > 1:
+            # Measured: the SQP with DAQP needs ~10 ms per iteration here (DAQP's dense
+            # setup is rows × n²) and does not converge in 50; IPOPT does in ~20.
             solver_options = replace(solver_options, backend=SolverBackend.IPOPT)
-        name = f"timing_K{K}_d{d}" + ("_tangent" if options.tangent_velocities else "")
+        if limit_symbols and solver_options.backend is not SolverBackend.IPOPT:
+            # CasADi's eigen-clip fails on this connected Hessian beyond ~20 variables and
+            # qrqp stalls on its degenerate QPs: DAQP on a block-convexified Hessian.
+            solver_options = replace(solver_options, qp_solver=QpSolver.DAQP, convexify=False)
+            hessian = self._convexified_hessian(
+                decision, parameters, tau, ctrl_cost, limit_symbols, pieces, len(constraints)
+            )
+        name = f"timing_K{K}_d{d}" + ("_tangent" if tangent else "")
         if limit_symbols:
             name += "_" + "".join(key.split("_")[1][0] for key in limit_symbols)
-        self._per_knot = per_knot
+        if m > 1:
+            name += f"_m{m}"
         self._symbols = (decision, parameters, objective, g)
-        self._ipopt: NlpSolver | None = None
-        self._nlp = NlpSolver(name, decision, parameters, objective, g, solver_options)
+        self._nlp = NlpSolver(name, decision, parameters, objective, g, solver_options, hessian)
+
+    def _convexified_hessian(
+        self, decision, parameters, tau, ctrl_cost, limit_symbols, pieces, num_rows
+    ) -> ca.Function:
+        """hess_lag from one block per (piece, dof): ctrl_cost ψ_i + Σ λ_r g_r over
+        (h, Δ_i, v_a,i, v_b,i), the parts that are decisions."""
+        d, m = self.dimension, self.pieces_per_interval
+        lam_f = ca.SX.sym("lam_f")
+        lam_g = ca.SX.sym("lam_g", num_rows * d)
+        local = {name: ca.SX.sym(name) for name in ("h", "delta", "va", "vb")}
+        limits_i = {name: ca.SX.sym(name) for name in limit_symbols}
+        rows_per_piece = num_rows // len(pieces)
+        lam_local = ca.SX.sym("lam", rows_per_piece)
+        h, delta, va, vb = local.values()
+        zero = ca.SX(0)
+        features = cubic_piece_cost_features(zero, va, delta, vb, h)
+        rows = timing_limits.limit_rows(zero, va, delta, vb, h, limits_i, self._segments)
+        term = lam_f * ctrl_cost * (features[0] ** 2 + features[1] ** 2) + ca.dot(
+            lam_local, ca.vertcat(*rows)
+        )
+        blocks = []
+        for index, (k, xa, va_x, xb, vb_x) in enumerate(pieces):
+            for i in range(d):
+                values = {"h": tau[k] / m, "delta": xb[i] - xa[i], "va": va_x[i], "vb": vb_x[i]}
+                row_index = [(index * rows_per_piece + r) * d + i for r in range(rows_per_piece)]
+                moving = [n for n, v in values.items() if ca.depends_on(v, decision)]
+                frozen = [n for n in values if n not in moving]
+                expression = ca.substitute(
+                    [term],
+                    [lam_local, *limits_i.values(), *(local[n] for n in frozen)],
+                    [
+                        lam_g[row_index],
+                        *(limit_symbols[n][i] for n in limits_i),
+                        *(values[n] for n in frozen),
+                    ],
+                )[0]
+                blocks.append(
+                    HessianBlock(
+                        expression,
+                        ca.vertcat(*(local[n] for n in moving)),
+                        ca.vertcat(*(values[n] for n in moving)),
+                    )
+                )
+        return convexified_hessian(
+            self._nlp_name_hint() + "_hessian",
+            decision,
+            parameters,
+            lam_f,
+            lam_g,
+            blocks,
+            _HESSIAN_MARGIN,
+        )
+
+    def _nlp_name_hint(self) -> str:
+        return f"timing_K{self.num_waypoints}_d{self.dimension}_m{self.pieces_per_interval}"
 
     @property
     def num_constraints(self) -> int:
         """Rows of the limit constraints g (0 without limits)."""
         return 0 if self._nlp is None else self._nlp.ng
 
-    def decision_vector(self, tau: ArrayLike, vels: ArrayLike) -> np.ndarray:
-        """The NLP decision vector of (τ, v_{1:K−1}); in tangent mode v_k is projected."""
-        K, d = self.num_waypoints, self.dimension
+    def inner_knots(
+        self, x0: ArrayLike, v0: ArrayLike, waypoints: ArrayLike, tau: ArrayLike, vels: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
+        """The knots inside each interval of the one-cubic-per-interval spline of (τ, v),
+        shape (K, m − 1, d) each (``(None, None)`` for m = 1)."""
+        m = self.pieces_per_interval
+        if m == 1:
+            return None, None
+        d = self.dimension
+        positions = np.vstack([np.reshape(x0, (1, d)), np.reshape(waypoints, (-1, d))])
+        velocities = np.vstack(
+            [np.reshape(v0, (1, d)), np.reshape(vels, (-1, d)), np.zeros((1, d))]
+        )
+        tau = np.asarray(tau, dtype=float)[:, None, None]
+        a, b, c, e = (
+            coefficient[:, None, :]
+            for coefficient in cubic_piece_coefficients(
+                positions[:-1], velocities[:-1], positions[1:], velocities[1:], tau[:, 0]
+            )
+        )
+        t = tau * (np.arange(1, m) / m)[None, :, None]
+        return ((a * t + b) * t + c) * t + e, (3 * a * t + 2 * b) * t + c
+
+    def decision_vector(
+        self,
+        tau: ArrayLike,
+        vels: ArrayLike,
+        inner_positions: ArrayLike | None = None,
+        inner_velocities: ArrayLike | None = None,
+    ) -> np.ndarray:
+        """The NLP decision vector of (τ, v_{1:K−1}) and, for m > 1, the inner knots
+        (K, m − 1, d); in tangent mode v_k is projected."""
+        K, d, m = self.num_waypoints, self.dimension, self.pieces_per_interval
         tau = checked_array("tau", tau, (K,))
         vels = checked_array("vels", vels, (K - 1, d))
-        if self.options.tangent_velocities:
-            return np.concatenate([tau, np.linalg.norm(vels, axis=1)])
-        return np.concatenate([tau, vels.ravel()])
+        knots = np.linalg.norm(vels, axis=1) if self.options.tangent_velocities else vels.ravel()
+        parts = [tau, knots]
+        if m > 1:
+            if inner_positions is None or inner_velocities is None:
+                raise InvalidInputError(
+                    f"with {m} pieces per interval the inner knots are part of the decision"
+                )
+            inner_positions = checked_array("inner_positions", inner_positions, (K, m - 1, d))
+            inner_velocities = checked_array("inner_velocities", inner_velocities, (K, m - 1, d))
+            parts += [
+                np.concatenate([inner_positions[k].ravel(), inner_velocities[k].ravel()])
+                for k in range(K)
+            ]
+        return np.concatenate(parts)
 
     def guess(
         self,
@@ -287,10 +517,12 @@ class TimingProblem:
         lam_g: np.ndarray | None = None,
     ) -> TimingResult:
         """An explicit (τ, v_{1:K−1}) as a TimingResult, for ``solve(warm_start=...)`` or
-        as a kept reference (cost NaN, 0 iterations); multipliers default to zero."""
+        as a kept reference (cost NaN, 0 iterations); multipliers default to zero. With
+        m > 1 pieces per interval, the inner knots lie on the interval's single cubic."""
         tau = np.asarray(tau, dtype=float)
         vels = np.asarray(vels, dtype=float).reshape(self.num_waypoints - 1, self.dimension)
-        decision = self.decision_vector(tau, vels)
+        inner = self.inner_knots(x0, v0, waypoints, tau, vels)
+        decision = self.decision_vector(tau, vels, *inner)
         return TimingResult(
             np.asarray(x0, dtype=float),
             np.asarray(v0, dtype=float),
@@ -304,6 +536,8 @@ class TimingProblem:
             decision,
             np.zeros(len(decision)) if lam_x is None else lam_x,
             np.zeros(self.num_constraints) if lam_g is None else lam_g,
+            inner_positions=inner[0],
+            inner_velocities=inner[1],
         )
 
     # -- solving --------------------------------------------------------------------
@@ -322,8 +556,11 @@ class TimingProblem:
     ) -> TimingResult:
         """Solve for τ and v_{1:K−1}, warm-started from a previous result if given.
 
-        A warm solve that fails is retried from a cold start (same solver), then, with
-        ``robust_retry``, with IPOPT, which has no hard time bound.
+        A warm solve that is not usable is retried from a cold start (same solver),
+        then, with ``robust_retry``, with IPOPT, which has no hard time bound. A cold
+        start with hard limits is a feasible timing (:mod:`secmpc_casadi.timing_limits`).
+        The result is the last usable attempt, or the last attempt with its honest
+        status when none is.
 
         Args:
             x0, v0: start state x, ẋ, shape (d,).
@@ -347,52 +584,74 @@ class TimingProblem:
                 f"warm start has K={warm_start.num_waypoints}, this problem K={K}"
             )
         if self._closed_form:
-            return _solve_single_piece(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
+            result = _solve_single_piece(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
+            inner = self.inner_knots(x0, v0, waypoints, result.tau, result.vels)
+            if inner[0] is None:
+                return result
+            decision = self.decision_vector(result.tau, result.vels, *inner)
+            return replace(
+                result,
+                decision=decision,
+                lam_x=np.zeros(len(decision)),
+                inner_positions=inner[0],
+                inner_velocities=inner[1],
+            )
+        costs = (time_cost, ctrl_cost, tau_min)
+        parameters = np.concatenate(
+            [x0, v0, waypoints.ravel(), [time_cost, ctrl_cost], *self.limits.values()]
+        )
+        bounds = self._bounds(x0, waypoints, tau_min)
+        cold = None
         if warm_start is not None:
-            initial, lam_x, lam_g = warm_start.decision, warm_start.lam_x, warm_start.lam_g
-            initial = initial.copy()
+            initial, lam_x, lam_g = warm_start.decision.copy(), warm_start.lam_x, warm_start.lam_g
             initial[:K] = np.maximum(initial[:K], tau_min)
         else:
-            initial, lam_x, lam_g = (
-                self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min),
-                None,
-                None,
+            cold = self._cold_start(x0, v0, waypoints, *costs)
+            initial, lam_x, lam_g = cold, None, None
+        seed_attempts = []
+        if self._seed is not None and warm_start is None:
+            seed = self._seed.solve(
+                x0,
+                v0,
+                waypoints,
+                time_cost=time_cost,
+                ctrl_cost=ctrl_cost,
+                tau_min=tau_min,
+                robust_retry=robust_retry,
+                robust_only=robust_only,
             )
-        limits = [
-            np.broadcast_to(np.asarray(getattr(self.options, name)), (d,))
-            for name in ("max_velocity", "max_acceleration", "max_jerk")
-            if getattr(self.options, name) is not None
-        ]
-        parameters = np.concatenate([x0, v0, waypoints.ravel(), [time_cost, ctrl_cost], *limits])
-        lbx = np.full(self._nlp.nx, -np.inf)
-        ubx = np.full(self._nlp.nx, np.inf)
-        lbx[:K] = tau_min
-        if self.options.max_velocity is not None:
-            bound = np.tile(limits[0], K - 1)
-            if self.options.tangent_velocities:  # |s_k t̂_k,i| ≤ V_i  ⟺  |s_k| ≤ min_i V_i/|t̂_k,i|
-                tangents = np.abs(_unit_tangents(x0, waypoints))
-                bound = np.min(limits[0] / np.maximum(tangents, 1e-12), axis=1)
-            lbx[K:], ubx[K:] = -bound, bound
-        ng = self._nlp.ng
-        bounds = (lbx, ubx, np.full(ng, -np.inf), np.zeros(ng))
-        first = self._robust_nlp() if robust_only else self._nlp
-        result = first.solve(initial, parameters, *bounds, lam_x, lam_g)
-        retries, solve_ms, iterations = 0, result.solve_ms, result.iterations
-        if not robust_only and not _usable(result, K, tau_min) and warm_start is not None:
+            seed_attempts.append(seed)
+            if seed.usable:
+                initial = self.guess(x0, v0, waypoints, seed.tau, seed.vels).decision
+        problem = (x0, v0, waypoints, parameters, bounds, tau_min)
+        if robust_only:
+            attempts = [self._attempt(self._robust_nlp(), problem, initial, lam_x, lam_g)]
+            return _pick(attempts, K, tau_min, seed_attempts)
+        attempts = [self._attempt(self._nlp, problem, initial, lam_x, lam_g)]
+        if not _acceptable(attempts[-1], K, tau_min) and warm_start is not None:
             # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
-            retries += 1
-            cold = self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
-            result = self._nlp.solve(cold, parameters, *bounds)
-            solve_ms, iterations = solve_ms + result.solve_ms, iterations + result.iterations
+            cold = self._cold_start(x0, v0, waypoints, *costs)
+            attempts.append(self._attempt(self._nlp, problem, cold, None, None))
         robust = self._nlp.options.backend is not SolverBackend.IPOPT and robust_retry
-        if not robust_only and robust and not _usable(result, K, tau_min):
-            retries += 1
-            result = self._robust_nlp().solve(initial, parameters, *bounds, lam_x, lam_g)
-            solve_ms, iterations = solve_ms + result.solve_ms, iterations + result.iterations
+        if robust and not _acceptable(attempts[-1], K, tau_min):
+            start = cold if self.limits and cold is not None else initial
+            multipliers = (None, None) if start is cold else (lam_x, lam_g)
+            attempts.append(self._attempt(self._robust_nlp(), problem, start, *multipliers))
+        return _pick(attempts, K, tau_min, seed_attempts)
+
+    def _attempt(self, nlp: NlpSolver, problem, initial, lam_x, lam_g) -> TimingResult:
+        """One solver call and its verdict."""
+        x0, v0, waypoints, parameters, bounds, _ = problem
+        result = nlp.solve(initial, parameters, *bounds, lam_x, lam_g)
+        return self._result(result, x0, v0, waypoints)
+
+    def _result(self, result: NlpResult, x0, v0, waypoints) -> TimingResult:
+        K = self.num_waypoints
         decision = result.x
         tau = decision[:K].copy()
         vels = self._velocities(decision, x0, waypoints)
-        return TimingResult(
+        inner_positions, inner_velocities = self._inner(decision)
+        solution = TimingResult(
             x0,
             v0,
             waypoints,
@@ -400,13 +659,46 @@ class TimingProblem:
             vels,
             result.f,
             result.status,
-            iterations,
-            solve_ms,
+            result.iterations,
+            result.solve_ms,
             decision,
             result.lam_x,
             result.lam_g,
-            retries,
+            inner_positions=inner_positions,
+            inner_velocities=inner_velocities,
         )
+        if not self.limits:
+            return solution
+        finite = np.all(np.isfinite(decision)) and np.all(tau > 0)
+        violation = (
+            timing_limits.limit_violation(solution.spline(), self.limits) if finite else math.inf
+        )
+        status = result.status
+        if violation > LIMIT_TOLERANCE and status in _USABLE:
+            status = SolverStatus.CONSTRAINT_VIOLATION
+        return replace(solution, limit_violation=violation, status=status)
+
+    def _bounds(self, x0, waypoints, tau_min) -> tuple:
+        K, m, d = self.num_waypoints, self.pieces_per_interval, self.dimension
+        nx = self._nlp.nx
+        lbx, ubx = np.full(nx, -np.inf), np.full(nx, np.inf)
+        lbx[:K] = tau_min
+        velocity = self.limits.get("max_velocity")
+        if velocity is not None:
+            knots_end = K + (K - 1) * self._per_knot
+            bound = np.tile(velocity, K - 1)
+            if self.options.tangent_velocities:  # |s_k t̂_k,i| ≤ V_i ⟺ |s_k| ≤ min_i V_i/|t̂_k,i|
+                tangents = np.abs(_unit_tangents(x0, waypoints))
+                bound = np.min(velocity / np.maximum(tangents, 1e-12), axis=1)
+            lbx[K:knots_end], ubx[K:knots_end] = -bound, bound
+            if m > 1:  # the inner knots' velocities, after their positions in each interval
+                inner = np.arange(knots_end, nx).reshape(K, 2, m - 1, d)[:, 1].ravel()
+                lbx[inner], ubx[inner] = (
+                    -np.tile(velocity, K * (m - 1)),
+                    np.tile(velocity, K * (m - 1)),
+                )
+        ng = self._nlp.ng
+        return lbx, ubx, np.full(ng, -np.inf), np.zeros(ng)
 
     def prepare_robust(self) -> None:
         """Build the IPOPT solver now (before a background thread may need it)."""
@@ -422,25 +714,47 @@ class TimingProblem:
 
     def _velocities(self, decision: np.ndarray, x0: np.ndarray, waypoints: np.ndarray):
         K = self.num_waypoints
-        parameters = decision[K:].reshape(K - 1, self._per_knot)
+        knots = decision[K : K + (K - 1) * self._per_knot].reshape(K - 1, self._per_knot)
         if not self.options.tangent_velocities:
-            return parameters.copy()
-        return parameters * _unit_tangents(x0, waypoints)
+            return knots.copy()
+        return knots * _unit_tangents(x0, waypoints)
+
+    def _inner(self, decision: np.ndarray) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
+        K, m, d = self.num_waypoints, self.pieces_per_interval, self.dimension
+        if m == 1:
+            return None, None
+        inner = decision[K + (K - 1) * self._per_knot :].reshape(K, 2, m - 1, d)
+        return inner[:, 0].copy(), inner[:, 1].copy()
 
     def _cold_start(self, x0, v0, waypoints, time_cost, ctrl_cost, tau_min) -> np.ndarray:
         """τ_k from the rest-to-rest optimum of each piece, τ = (36 α |Δ|² / c)^{1/4},
-        and central-difference velocities v_k = (x_{k+1} − x_{k−1}) / (τ_k + τ_{k+1})."""
+        and central-difference velocities v_k = (x_{k+1} − x_{k−1}) / (τ_k + τ_{k+1}).
+
+        With hard limits the knot velocities are clipped to half the velocity limit and
+        each τ_k lengthened until its interval keeps every limit row (a feasible start).
+        """
         positions = np.vstack([x0, waypoints])
         distances = np.sum(np.diff(positions, axis=0) ** 2, axis=1)
         tau = np.maximum((36.0 * ctrl_cost * distances / time_cost) ** 0.25, 10 * tau_min)
         velocities = central_velocities(x0, waypoints, tau)
         if self.options.tangent_velocities:
-            speeds = np.sum(velocities * _unit_tangents(x0, waypoints), axis=1)
-            return np.concatenate([tau, speeds])
-        if self.options.max_velocity is not None:
-            bound = np.asarray(self.options.max_velocity)
-            velocities = np.clip(velocities, -0.9 * bound, 0.9 * bound)
-        return np.concatenate([tau, velocities.ravel()])
+            tangents = _unit_tangents(x0, waypoints)
+            speeds = np.sum(velocities * tangents, axis=1)
+            if "max_velocity" in self.limits:
+                bound = np.min(
+                    self.limits["max_velocity"] / np.maximum(np.abs(tangents), 1e-12), axis=1
+                )
+                speeds = np.clip(speeds, -0.5 * bound, 0.5 * bound)
+            velocities = speeds[:, None] * tangents
+        else:
+            velocities = timing_limits.guess_velocities(velocities, self.limits)
+        if self.limits:
+            knots = np.vstack([v0, velocities, np.zeros_like(v0)])
+            segments = self._segments * self.pieces_per_interval  # the same rows, unsplit
+            limits = timing_limits.first_piece_allowance(self.limits, v0, self.num_waypoints)
+            tau = timing_limits.feasible_durations(positions, knots, tau, limits, segments)
+        inner = self.inner_knots(x0, v0, waypoints, tau, velocities)
+        return self.decision_vector(tau, velocities, *inner)
 
 
 def central_velocities(x0: np.ndarray, waypoints: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -449,12 +763,32 @@ def central_velocities(x0: np.ndarray, waypoints: np.ndarray, tau: np.ndarray) -
     return (positions[2:] - positions[:-2]) / (tau[:-1] + tau[1:])[:, None]
 
 
-def _usable(result, num_waypoints: int, tau_min: float) -> bool:
-    """A solve whose iterate can be used: converged or capped, finite, τ ≥ τ_min."""
+def _acceptable(result: TimingResult, num_waypoints: int, tau_min: float) -> bool:
+    """An attempt that needs no retry: converged or capped at the iteration cap, finite,
+    τ ≥ τ_min, and within the hard limits."""
     return (
         result.status in (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT)
-        and bool(np.all(np.isfinite(result.x)))
-        and bool(np.all(result.x[:num_waypoints] >= tau_min - 1e-9))
+        and result.usable
+        and bool(np.all(result.decision[:num_waypoints] >= tau_min - 1e-9))
+    )
+
+
+def _pick(
+    attempts: list[TimingResult], num_waypoints: int, tau_min: float, seeds: list = ()
+) -> TimingResult:
+    """The last acceptable attempt, else the last usable one, else the last; with the
+    iterations and time of all of them (and of the seed solves that started them)."""
+    chosen = attempts[-1]
+    for check in (lambda r: _acceptable(r, num_waypoints, tau_min), lambda r: r.usable):
+        candidates = [r for r in attempts if check(r)]
+        if candidates:
+            chosen = candidates[-1]
+            break
+    return replace(
+        chosen,
+        iterations=sum(r.iterations for r in [*seeds, *attempts]),
+        solve_ms=sum(r.solve_ms for r in [*seeds, *attempts]),
+        retries=len(attempts) - 1,
     )
 
 
@@ -467,45 +801,6 @@ def _unit_tangents(x0: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
 
 def _unit(vector: ca.SX) -> ca.SX:
     return vector / ca.sqrt(ca.sumsqr(vector) + _TANGENT_EPSILON**2)
-
-
-def _limit_constraints(x0, v0, x1, v1, tau, limits: dict) -> list:
-    """Rows g ≤ 0 enforcing the limits at each extremum of one cubic piece.
-
-    Jerk 6a is constant; acceleration 2b + 6a t is extremal at t ∈ {0, τ}; both are
-    multiplied by a power of τ to stay polynomial. Velocity is quadratic in t: in
-    Bernstein form over s = t/τ its control points are (v0, P1, v1) with
-    P1 = 3 (x1 − x0)/τ − v0 − v1, its stationary point is s* = (v0 − P1)/(v0 − 2 P1 + v1),
-    and the row is active only when s* lies inside (0, 1); the knot velocities are
-    limited separately (bounds on v_{1:K−1}; v_0 is measured, not decided).
-    """
-    rows = []
-    delta = x1 - x0
-    if "max_jerk" in limits:
-        jerk_times_tau3 = 6.0 * (-2.0 * delta + tau * (v0 + v1))
-        bound = limits["max_jerk"] * tau**3
-        rows += [jerk_times_tau3 - bound, -jerk_times_tau3 - bound]
-    if "max_acceleration" in limits:
-        start_times_tau2 = 2.0 * (3.0 * delta - tau * (v1 + 2.0 * v0))
-        end_times_tau2 = -6.0 * delta + tau * (4.0 * v1 + 2.0 * v0)
-        bound = limits["max_acceleration"] * tau**2
-        rows += [
-            start_times_tau2 - bound,
-            -start_times_tau2 - bound,
-            end_times_tau2 - bound,
-            -end_times_tau2 - bound,
-        ]
-    if "max_velocity" in limits:
-        control = 3.0 * delta / tau - v0 - v1
-        curvature = v0 - 2.0 * control + v1
-        safe = ca.if_else(ca.fabs(curvature) > 1e-12, curvature, 1.0)
-        s = (v0 - control) / safe
-        inside = ca.logic_and(ca.fabs(curvature) > 1e-12, ca.logic_and(s > 0, s < 1))
-        extremum = (1 - s) ** 2 * v0 + 2 * s * (1 - s) * control + s**2 * v1
-        extremum = ca.if_else(inside, extremum, 0.0)
-        bound = limits["max_velocity"]
-        rows += [extremum - bound, -extremum - bound]
-    return rows
 
 
 def checked_array(name: str, value: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:

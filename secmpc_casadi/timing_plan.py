@@ -250,10 +250,8 @@ class TimingPlan:
                 solution = warm if warm is not None else _hold(x, v, waypoints, self.tau_init_s)
         if cutoff and self.cutoff_reference is CutoffReference.KEEP and self._spline is not None:
             spline = self._spline
-        else:
-            spline = CubicSpline.from_timing(
-                x, v, solution.waypoints, solution.tau, solution.vels, start_time=time
-            )
+        else:  # from (x, v): every solution here was solved or built from them
+            spline = solution.spline(start_time=time)
         self._solution, self._spline = solution, spline
         self._tau, self._vels = solution.tau.copy(), solution.vels.copy()
         return TimingPlanReport(
@@ -326,13 +324,9 @@ class TimingPlan:
 
 
 def usable(solution: TimingResult) -> bool:
-    """A timing solution the cycle may act on: converged (or capped), and finite."""
-    converged = solution.status in (
-        SolverStatus.SOLVED,
-        SolverStatus.ITERATION_LIMIT,
-        SolverStatus.TIME_LIMIT,
-    )
-    return converged and bool(np.all(np.isfinite(solution.decision)))
+    """A timing solution the cycle may act on: converged (or capped), finite, and within
+    the hard limits (:attr:`TimingResult.usable`)."""
+    return solution.usable
 
 
 def _hold(x, v, waypoints, tau_init_s: float) -> TimingResult:

@@ -252,3 +252,140 @@ def test_options_are_frozen_and_hashable():
     with pytest.raises(dataclasses.FrozenInstanceError):
         options.tau_min = 1.0  # type: ignore[misc]
     assert hash(options.structure_key())
+
+
+# -- hard limits: honest verdicts ------------------------------------------------------
+HARD_LIMITS = {"max_velocity": 1.0, "max_acceleration": 2.0}
+
+
+def dense_excess(result, limits, samples=20001) -> float:
+    """Largest excess over a limit on the densely sampled spline (the first piece may
+    keep a measured start velocity above the velocity limit)."""
+    spline = result.spline()
+    t = np.linspace(0.0, spline.duration, samples)
+    d = result.waypoints.shape[1]
+    excess = 0.0
+    for name, order in (("max_velocity", 1), ("max_acceleration", 2), ("max_jerk", 3)):
+        if name in limits:
+            bound = np.broadcast_to(limits[name], (d,))
+            if order == 1:
+                first = t <= spline.times[1]
+                values = np.abs(spline.evaluate(t, 1))
+                excess = max(
+                    excess,
+                    float(np.max(values[first] - np.maximum(bound, np.abs(result.v0)))),
+                    float(np.max(values[~first] - bound, initial=0.0)),
+                )
+            else:
+                excess = max(excess, float(np.max(np.abs(spline.evaluate(t, order)) - bound)))
+    return excess
+
+
+@pytest.mark.parametrize("ctrl_cost", [1e-4, 0.01])
+def test_cold_solves_with_hard_limits_converge_and_keep_them(ctrl_cost):
+    # Issue 12: 7 dofs, K = 5 waypoints in [−1, 1]⁷, |v| ≤ 1, |a| ≤ 2, cold solves. They
+    # ended at the iteration cap, returned as usable, some breaking the velocity limit.
+    options = TimingOptions(ctrl_cost=ctrl_cost, **HARD_LIMITS)
+    reference = dataclasses.replace(options, solver=NlpSolverOptions(backend="ipopt"))
+    rng = np.random.default_rng(SEED)
+    for _ in range(5):
+        waypoints = rng.uniform(-1.0, 1.0, (5, 7))
+        result = problem(5, 7, options).solve(np.zeros(7), np.zeros(7), waypoints)
+        assert result.status is SolverStatus.SOLVED and result.retries == 0, result
+        assert result.usable and result.limit_violation <= 1e-6
+        assert dense_excess(result, HARD_LIMITS) <= 1e-6
+        ipopt = problem(5, 7, reference).solve(np.zeros(7), np.zeros(7), waypoints)
+        assert ipopt.status is SolverStatus.SOLVED
+        assert result.cost <= ipopt.cost * (1 + 1e-6)  # no stray local optimum
+
+
+def test_every_usable_result_keeps_the_limits_and_the_others_say_why():
+    rng = np.random.default_rng(SEED)
+    limits = {"max_velocity": 0.8, "max_acceleration": 1.5, "max_jerk": 6.0}
+    verdicts = set()
+    for cap in (1, 2, 50):
+        solver = NlpSolverOptions(max_iterations=cap)
+        options = TimingOptions(ctrl_cost=1e-3, solver=solver, **limits)
+        timing = problem(3, 2, options)
+        for _ in range(4):
+            x0, _, waypoints = random_timing_problem(rng, 3, 2)
+            v0 = rng.uniform(-0.5, 0.5, 2)
+            tau, vels = rng.uniform(0.05, 2.0, 3), rng.uniform(-2.0, 2.0, (2, 2))
+            warm = timing.guess(x0, v0, waypoints, tau, vels)  # often far outside the limits
+            for start in (None, warm):
+                result = timing.solve(x0, v0, waypoints, warm_start=start, robust_retry=False)
+                verdicts.add(result.status)
+                excess = dense_excess(result, limits)
+                if result.usable:
+                    assert excess <= 1e-6, result
+                else:
+                    assert result.status not in (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT)
+                if excess > 1e-6:
+                    assert result.status is SolverStatus.CONSTRAINT_VIOLATION
+    assert SolverStatus.ITERATION_LIMIT in verdicts  # capped results say so
+
+
+def test_a_capped_solve_that_breaks_a_limit_is_reported_not_usable():
+    solver = NlpSolverOptions(max_iterations=1)
+    options = TimingOptions(ctrl_cost=1e-3, solver=solver, **HARD_LIMITS)
+    rng = np.random.default_rng(SEED)
+    x0, v0, waypoints = random_timing_problem(rng, 3, 2)
+    timing = problem(3, 2, options)
+    fast = timing.guess(x0, np.zeros(2), waypoints, [0.05] * 3, np.zeros((2, 2)))
+    result = timing.solve(x0, np.zeros(2), waypoints, warm_start=fast, robust_only=True)
+    assert result.status is SolverStatus.CONSTRAINT_VIOLATION
+    assert not result.usable
+    assert result.limit_violation == pytest.approx(dense_excess(result, HARD_LIMITS), rel=1e-3)
+
+
+def test_a_start_above_the_velocity_limit_is_kept_on_the_first_piece_only():
+    options = TimingOptions(ctrl_cost=1e-3, **HARD_LIMITS)
+    waypoints = np.array([[1.0, 0.5], [0.0, 1.0], [-1.0, 0.0]])
+    result = problem(3, 2, options).solve(np.zeros(2), np.array([3.0, 0.0]), waypoints)
+    assert result.status is SolverStatus.SOLVED and result.usable
+    assert dense_excess(result, HARD_LIMITS) <= 1e-6
+    spline = result.spline()
+    later = np.linspace(spline.times[1], spline.duration, 2001)
+    assert np.max(np.abs(spline.velocity(later))) <= 1.0 + 1e-6
+
+
+# -- several cubic pieces per interval --------------------------------------------------
+def test_more_pieces_without_limits_change_nothing():
+    rng = np.random.default_rng(SEED)
+    x0, v0, waypoints = random_timing_problem(rng, 3, 2)
+    one = problem(3, 2).solve(x0, v0, waypoints)
+    two = problem(3, 2, TimingOptions(pieces_per_interval=2)).solve(x0, v0, waypoints)
+    assert two.status is SolverStatus.SOLVED and two.pieces_per_interval == 2
+    assert two.cost == pytest.approx(one.cost, rel=1e-8)
+    np.testing.assert_allclose(two.tau, one.tau, rtol=1e-6)
+    t = np.linspace(0.0, one.spline().duration, 501)
+    np.testing.assert_allclose(two.spline().position(t), one.spline().position(t), atol=1e-6)
+
+
+def test_more_pieces_with_limits_are_never_slower_and_keep_the_limits():
+    rng = np.random.default_rng(SEED)
+    single = TimingOptions(ctrl_cost=1e-4, **HARD_LIMITS)
+    double = dataclasses.replace(single, pieces_per_interval=2)
+    for _ in range(3):
+        x0, _, waypoints = random_timing_problem(rng, 3, 2)
+        one = problem(3, 2, single).solve(x0, np.zeros(2), waypoints)
+        two = problem(3, 2, double).solve(x0, np.zeros(2), waypoints)
+        assert two.status is SolverStatus.SOLVED and two.usable
+        assert two.inner_positions.shape == (3, 1, 2)
+        assert dense_excess(two, HARD_LIMITS) <= 1e-6
+        assert two.cost <= one.cost + 1e-9  # it starts from the one-piece optimum
+    rest = problem(2, 2, double).solve(
+        waypoints[0], two.vels[0], waypoints[1:], warm_start=two.drop_first_piece()
+    )
+    np.testing.assert_allclose(rest.tau, two.tau[1:], rtol=1e-4)
+
+
+@pytest.mark.parametrize("pieces", [0, 9, 1.5])
+def test_bad_pieces_per_interval_are_rejected(pieces):
+    with pytest.raises(InvalidOptionError, match="pieces_per_interval"):
+        TimingOptions(pieces_per_interval=pieces)
+
+
+def test_limits_of_the_wrong_length_are_rejected():
+    with pytest.raises(InvalidInputError, match="max_velocity has 2 entries"):
+        TimingProblem(2, 3, TimingOptions(max_velocity=(1.0, 2.0)))

@@ -1,0 +1,170 @@
+r"""Hard limits of the timing spline: the NLP's rows, the check of a result, and a
+feasible initial timing.
+
+On a cubic piece of duration h between knots (x₀, v₀) and (x₁, v₁), Δ = x₁ − x₀,
+written in the limits' own units (so a row's tolerance is a tolerance on the limit):
+
+- jerk, constant: j = 6 (−2Δ + h (v₀ + v₁)) / h³;
+- acceleration, linear in t, extremal at the ends:
+  a(0) = 2 (3Δ − h (v₁ + 2v₀)) / h²,  a(h) = (−6Δ + h (4v₁ + 2v₀)) / h²;
+- velocity, quadratic in s = t/h with Bernstein control points
+  (v₀, c₁, v₁), c₁ = 3Δ/h − v₀ − v₁. The piece is split into N segments and the limit
+  is put on the interior control points of each segment (de Casteljau): by the convex
+  hull property the velocity never exceeds them, so the rows are *sufficient*, smooth
+  and, for a fixed h, linear in the knots. They are conservative by at most
+  |j| h² / (8 N²) (a segment's middle control point lies |q''| L²/8 off the curve).
+  The knot velocities themselves are bounds of the decisions (v₀ is measured).
+
+A result is checked on the spline itself, not on these rows: the exact maxima of
+each piece (:func:`~secmpc_casadi.splines.cubic_piece_peaks`) against the limits. The
+first piece may start above the velocity limit (a measured v₀): there the bound of
+the rows and of the check is max(V, |v₀|).
+
+A feasible start: knot velocities clipped to a fraction of the velocity limit, then
+each piece lengthened (doubling, then bisection on the same rows) until its rows hold.
+With fixed knot velocities every row tends to a value inside the limits as h → ∞
+(acceleration and jerk → 0, velocity → a blend of v₀ and v₁), so such a duration
+exists whenever |v₀| is not above the limit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from secmpc_casadi.splines import CubicSpline
+
+#: Names of the limits, as in :class:`~secmpc_casadi.timing.TimingOptions`, with the
+#: derivative order each bounds.
+LIMIT_ORDERS = {"max_velocity": 1, "max_acceleration": 2, "max_jerk": 3}
+#: Velocity segments per interval: N·m ≥ this, m the pieces per interval.
+SEGMENTS_PER_INTERVAL = 4
+_GUESS_VELOCITY_FRACTION = 0.5  # knot velocities of the feasible start, of the limit
+_DOUBLINGS = 40
+_BISECTIONS = 8
+
+
+def velocity_segments(pieces_per_interval: int) -> int:
+    """N, the velocity segments of each piece: ⌈4 / m⌉."""
+    return max(1, math.ceil(SEGMENTS_PER_INTERVAL / pieces_per_interval))
+
+
+def limited_quantities(x0, v0, x1, v1, h, segments: int) -> dict[str, list]:
+    """The quantities each limit bounds on one piece, for numpy arrays and CasADi alike.
+
+    Returns:
+        ``{"max_jerk": [j], "max_acceleration": [a(0), a(h)], "max_velocity": [the
+        interior control points of the N segments]}``, each entry shaped like x0.
+    """
+    delta = x1 - x0
+    jerk = 6.0 * (-2.0 * delta + h * (v0 + v1)) / h**3
+    start = 2.0 * (3.0 * delta - h * (v1 + 2.0 * v0)) / h**2
+    end = (-6.0 * delta + h * (4.0 * v1 + 2.0 * v0)) / h**2
+    control = 3.0 * delta / h - v0 - v1
+    points = []
+    for i in range(segments):
+        s = i / segments
+        value = (1 - s) ** 2 * v0 + 2 * s * (1 - s) * control + s**2 * v1
+        slope = 2.0 * ((1 - s) * (control - v0) + s * (v1 - control))
+        if i > 0:
+            points.append(value)  # a knot between two segments
+        points.append(value + slope / (2 * segments))  # the segment's middle control point
+    return {"max_jerk": [jerk], "max_acceleration": [start, end], "max_velocity": points}
+
+
+def limit_rows(x0, v0, x1, v1, h, limits: dict, segments: int) -> list:
+    """Rows g ≤ 0 of one piece: ±quantity − limit for each limit in ``limits``
+    (name → per-dof SX limit), each row a d-vector (one entry per dof)."""
+    quantities = limited_quantities(x0, v0, x1, v1, h, segments)
+    rows = []
+    for name in ("max_jerk", "max_acceleration", "max_velocity"):
+        if name in limits:
+            for value in quantities[name]:
+                rows += [value - limits[name], -value - limits[name]]
+    return rows
+
+
+def limit_violation(spline: CubicSpline, limits: dict[str, np.ndarray]) -> float:
+    """Largest excess of the spline over a limit [the limit's unit], 0 if none: the
+    exact maxima of every piece; the first piece's velocity bound is max(V, |v₀|)."""
+    if not limits:
+        return 0.0
+    peaks = dict(zip(LIMIT_ORDERS, spline.piece_peaks(), strict=True))
+    worst = 0.0
+    for name, bound in limits.items():
+        bound = np.broadcast_to(bound, (len(spline.times) - 1, spline.dimension)).copy()
+        if name == "max_velocity":
+            bound[0] = np.maximum(bound[0], np.abs(spline.velocities[0]))
+        worst = max(worst, float(np.max(peaks[name] - bound)))
+    return worst if math.isfinite(worst) else math.inf
+
+
+def feasible_durations(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    durations: np.ndarray,
+    limits: dict[str, np.ndarray],
+    segments: int,
+) -> np.ndarray:
+    """Durations ≥ ``durations`` under which every piece's rows hold, knots fixed.
+
+    Args:
+        positions, velocities: the knots, shape (K+1, d).
+        durations: the starting durations, shape (K,) [s].
+        limits: name → limit, per dof (d,) or per piece and dof (K, d).
+        segments: the velocity segments N of the rows to satisfy.
+
+    Returns:
+        Per piece, a duration within 2^−8 of the shortest feasible one above the start
+        (where doubling finds one; else the start times 2^40, which the solver then
+        takes from there).
+    """
+    pieces = (positions[:-1], velocities[:-1], positions[1:], velocities[1:])
+
+    def feasible(h: np.ndarray) -> np.ndarray:
+        quantities = limited_quantities(*pieces, h[:, None], segments)
+        ok = np.ones(len(h), dtype=bool)
+        for name, bound in limits.items():
+            for value in quantities[name]:
+                ok &= np.all(np.abs(value) <= np.broadcast_to(bound, value.shape), axis=1)
+        return ok
+
+    high = np.asarray(durations, dtype=float).copy()
+    if not limits:
+        return high
+    ok = feasible(high)
+    for _ in range(_DOUBLINGS):
+        if ok.all():
+            break
+        high = np.where(ok, high, 2.0 * high)
+        ok = feasible(high)
+    low = np.where(high > durations, high / 2.0, high)  # infeasible where doubled
+    for _ in range(_BISECTIONS):
+        middle = 0.5 * (low + high)
+        good = feasible(middle)
+        high, low = np.where(good, middle, high), np.where(good, low, middle)
+    return high
+
+
+def first_piece_allowance(limits: dict[str, np.ndarray], v0: np.ndarray, pieces: int) -> dict:
+    """``limits`` per piece and dof (pieces, d), the first piece's velocity bound raised
+    to |v₀| where the measured start is above it (as in the NLP's rows)."""
+    per_piece = {name: np.tile(bound, (pieces, 1)) for name, bound in limits.items()}
+    if "max_velocity" in per_piece:
+        per_piece["max_velocity"][0] = np.maximum(per_piece["max_velocity"][0], np.abs(v0))
+    return per_piece
+
+
+def guess_velocities(velocities: np.ndarray, limits: dict[str, np.ndarray]) -> np.ndarray:
+    """Knot velocities clipped to a fraction of the velocity limit (a feasible start's)."""
+    if "max_velocity" not in limits:
+        return velocities
+    bound = _GUESS_VELOCITY_FRACTION * np.asarray(limits["max_velocity"])
+    return np.clip(velocities, -bound, bound)
+
+
+def symbolic_limits(limits: dict[str, np.ndarray], dimension: int) -> dict[str, ca.SX]:
+    """One SX parameter vector per limit in ``limits``, in the order of LIMIT_ORDERS."""
+    return {name: ca.SX.sym(name, dimension) for name in LIMIT_ORDERS if name in limits}
