@@ -19,6 +19,7 @@ BENCHMARKS: dict[str, str] = {
     "timing": "secmpc_casadi.benchmarks.timing_speed",
     "scenarios": "secmpc_casadi.benchmarks.scenarios",
     "cycle": "secmpc_casadi.benchmarks.cycle",
+    "peers": "secmpc_casadi.benchmarks.peers",
 }
 
 

@@ -778,6 +778,8 @@ def _pick(
 ) -> TimingResult:
     """The last acceptable attempt, else the last usable one, else the last; with the
     iterations and time of all of them (and of the seed solves that started them)."""
+    if len(attempts) == 1 and not seeds:
+        return attempts[0]
     chosen = attempts[-1]
     for check in (lambda r: _acceptable(r, num_waypoints, tau_min), lambda r: r.usable):
         candidates = [r for r in attempts if check(r)]
