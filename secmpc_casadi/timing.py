@@ -385,19 +385,20 @@ class TimingProblem:
             # CasADi's eigen-clip fails on this connected Hessian beyond ~20 variables and
             # qrqp stalls on its degenerate QPs: DAQP on a block-convexified Hessian.
             solver_options = replace(solver_options, qp_solver=QpSolver.DAQP, convexify=False)
-            hessian = self._convexified_hessian(
-                decision, parameters, tau, ctrl_cost, limit_symbols, pieces, len(constraints)
-            )
         name = f"timing_K{K}_d{d}" + ("_tangent" if tangent else "")
         if limit_symbols:
             name += "_" + "".join(key.split("_")[1][0] for key in limit_symbols)
         if m > 1:
             name += f"_m{m}"
+        if limit_symbols and solver_options.backend is not SolverBackend.IPOPT:
+            hessian = self._convexified_hessian(
+                name, decision, parameters, tau, ctrl_cost, limit_symbols, pieces, len(constraints)
+            )
         self._symbols = (decision, parameters, objective, g)
         self._nlp = NlpSolver(name, decision, parameters, objective, g, solver_options, hessian)
 
     def _convexified_hessian(
-        self, decision, parameters, tau, ctrl_cost, limit_symbols, pieces, num_rows
+        self, name, decision, parameters, tau, ctrl_cost, limit_symbols, pieces, num_rows
     ) -> ca.Function:
         """hess_lag from one block per (piece, dof): ctrl_cost ψ_i + Σ λ_r g_r over
         (h, Δ_i, v_a,i, v_b,i), the parts that are decisions."""
@@ -439,7 +440,7 @@ class TimingProblem:
                     )
                 )
         return convexified_hessian(
-            self._nlp_name_hint() + "_hessian",
+            name + "_hessian",
             decision,
             parameters,
             lam_f,
@@ -447,9 +448,6 @@ class TimingProblem:
             blocks,
             _HESSIAN_MARGIN,
         )
-
-    def _nlp_name_hint(self) -> str:
-        return f"timing_K{self.num_waypoints}_d{self.dimension}_m{self.pieces_per_interval}"
 
     @property
     def num_constraints(self) -> int:

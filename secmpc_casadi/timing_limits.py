@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 
-import casadi as ca
 import numpy as np
 
 from secmpc_casadi.splines import CubicSpline
@@ -163,8 +162,3 @@ def guess_velocities(velocities: np.ndarray, limits: dict[str, np.ndarray]) -> n
         return velocities
     bound = _GUESS_VELOCITY_FRACTION * np.asarray(limits["max_velocity"])
     return np.clip(velocities, -bound, bound)
-
-
-def symbolic_limits(limits: dict[str, np.ndarray], dimension: int) -> dict[str, ca.SX]:
-    """One SX parameter vector per limit in ``limits``, in the order of LIMIT_ORDERS."""
-    return {name: ca.SX.sym(name, dimension) for name in LIMIT_ORDERS if name in limits}
