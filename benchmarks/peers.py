@@ -33,21 +33,24 @@ import contextlib
 import dataclasses
 import importlib
 import importlib.metadata
+import io
 import logging
-import os
-import platform
+import sys
 import time
 from collections.abc import Callable
 
-import casadi as ca
 import numpy as np
 
-from secmpc_casadi.benchmarks.timing_speed import calibration_ms
+from secmpc_casadi.benchmarks import report
+from secmpc_casadi.benchmarks.timing_speed import measure_calibration
 from secmpc_casadi.nlp import NlpSolver
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult
 
 DESCRIPTION = "timing vs TOPP-RA and ruckig, every sub-problem vs plain CasADi + IPOPT (ratios)"
+QUICK = "3 problems, m ∈ {1, 2}, point_sequence only, 60 calls replayed"
+#: The result carries ``calibration_ms``, which the runner copies into the environment.
+MEASURES_TIME = True
 
 NUM_WAYPOINTS, DIMENSION = 5, 7
 DENSE_SAMPLES = 20001
@@ -82,40 +85,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--replays", type=int, default=4, help="timing replays per setting")
     parser.add_argument("--steps", type=int, default=30, help="warm solves per timing replay")
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="CI size: 3 problems, m ∈ {1, 2}, point_sequence only, 60 calls replayed",
-    )
 
 
 # -- environment and peers ---------------------------------------------------------------
-def environment() -> dict:
-    """The machine and the versions every figure of this run was measured with."""
-    cpu = platform.processor() or platform.machine()
-    with contextlib.suppress(OSError):
-        with open("/proc/cpuinfo") as info:
-            names = [
-                line.split(":", 1)[1].strip() for line in info if line.startswith("model name")
-            ]
-            cpu = names[0] if names else cpu
-    versions = {
-        "python": platform.python_version(),
-        "casadi": ca.__version__,
-        "numpy": np.__version__,
-    }
-    for distribution in ("mujoco", "pin", *PEERS):
+def peer_versions() -> dict[str, str | None]:
+    """The installed version of each peer (``None``: not installed)."""
+    versions = {}
+    for distribution in PEERS:
         try:
             versions[distribution] = importlib.metadata.version(distribution)
         except importlib.metadata.PackageNotFoundError:
             versions[distribution] = None
-    load = os.getloadavg() if hasattr(os, "getloadavg") else None
-    return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "load_average": list(load) if load else None,
-        "versions": versions,
-    }
+    return versions
+
+
+class _Tee(io.TextIOBase):
+    """Writes to ``stream`` and keeps a copy (the printed tables go on the results page)."""
+
+    def __init__(self, stream) -> None:
+        self.stream = stream
+        self.copy = io.StringIO()
+
+    def write(self, text: str) -> int:
+        self.copy.write(text)
+        return self.stream.write(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
+def _tables(printed: str) -> str:
+    """The markdown headings and tables of the printed text."""
+    lines = [line for line in printed.splitlines() if line.startswith(("###", "|"))]
+    blocks, previous = [], ""
+    for line in lines:
+        if line.startswith("###") and previous:
+            blocks.append("")
+        blocks.append(line)
+        if line.startswith("###"):
+            blocks.append("")
+        previous = line
+    return "\n".join(blocks)
 
 
 def peer_modules() -> dict[str, object | None]:
@@ -616,19 +626,28 @@ def compare_ipopt(args) -> dict:
 
 
 def run(args: argparse.Namespace) -> dict:
-    """Run the three comparisons; print markdown tables; return the JSON document."""
+    """Run the three comparisons; print markdown tables; return the JSON document (with
+    the tables as ``markdown``)."""
+    tee = _Tee(sys.stdout)
+    with contextlib.redirect_stdout(tee):
+        document = _run(args)
+    document["markdown"] = _tables(tee.copy.getvalue())
+    return document
+
+
+def _run(args: argparse.Namespace) -> dict:
     if args.quick:
         args.problems = min(args.problems, 3)
         args.pieces = [m for m in args.pieces if m <= 2] or [1]
         args.tasks = ["point_sequence"]
         args.replays, args.steps, args.max_calls = 1, 10, 60
-    env = environment()
+    env = report.environment()
     print(
-        f"machine: {env['cpu']}, {env['cores']} cores, load {env['load_average']}; every "
-        "ratio below was measured in this run"
+        f"machine: {env['cpu_model']}, {env['cores']} cores, load {env['load_average_1min']}; "
+        "every ratio below was measured in this run"
     )
     peers = peer_modules()
-    calibration = calibration_ms(replays=1)
+    calibration = measure_calibration(args.quick)
     print(f"calibration: warm timing solve K=5 d=7 median {calibration:.3f} ms")
     problems = timing_problems(args.seed, args.problems)
     print(
@@ -640,8 +659,8 @@ def run(args: argparse.Namespace) -> dict:
     print("\nsolver comparisons against IPOPT")
     ipopt = compare_ipopt(args)
     return {
-        "environment": env,
         "calibration_ms": calibration,
+        "peer_versions": peer_versions(),
         "settings": {
             "seed": args.seed,
             "problems": args.problems,

@@ -25,13 +25,26 @@ from secmpc_casadi.exceptions import (
     InvalidOptionError,
     SecMPCError,
     UnsupportedJointError,
+    UntrustedLibraryError,
 )
+from secmpc_casadi.export import ExportManifest, export_c
 from secmpc_casadi.features import constancy, distances, frames, geometry, joint_limits
 from secmpc_casadi.kinematics import Kinematics, RootJoint
 from secmpc_casadi.nlp import SolverStatus
-from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
+from secmpc_casadi.options import (
+    NlpSolverOptions,
+    OptimizationLevel,
+    QpSolver,
+    SolverBackend,
+)
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
-from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+from secmpc_casadi.problem import (
+    GripperAction,
+    ManipulationDof,
+    Parameter,
+    Phase,
+    SequenceProblem,
+)
 from secmpc_casadi.robots import available_robots, example_robot_urdf
 from secmpc_casadi.short_path import ShortPathOptions, ShortPathResult, ShortPathSolver
 from secmpc_casadi.splines import CubicSpline
@@ -39,6 +52,7 @@ from secmpc_casadi.symbols import Role, Symbols
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult
 from secmpc_casadi.timing_mpc import TimingEvent, TimingMPC, TimingMPCOptions, TimingMPCReport
 from secmpc_casadi.timing_plan import BacktrackTiming, CutoffReference, TimingPlan
+from secmpc_casadi.vector_layout import VectorBlock, VectorLayout
 from secmpc_casadi.waypoints import WaypointsOptions, WaypointsResult, WaypointsSolver
 
 __version__ = "0.1.0"
@@ -55,12 +69,15 @@ __all__ = [
     "CycleLog",
     "CycleReport",
     "CycleStatus",
+    "GripperAction",
+    "ExportManifest",
     "InvalidFrameError",
     "InvalidInputError",
     "InvalidOptionError",
     "Kinematics",
     "ManipulationDof",
     "NlpSolverOptions",
+    "OptimizationLevel",
     "Parameter",
     "Phase",
     "PhaseSequence",
@@ -90,6 +107,9 @@ __all__ = [
     "TimingResult",
     "Transition",
     "UnsupportedJointError",
+    "UntrustedLibraryError",
+    "VectorBlock",
+    "VectorLayout",
     "WaypointsOptions",
     "WaypointsResult",
     "WaypointsSolver",
@@ -99,6 +119,7 @@ __all__ = [
     "distances",
     "equality",
     "example_robot_urdf",
+    "export_c",
     "frames",
     "geometry",
     "inequality",

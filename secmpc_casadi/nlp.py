@@ -9,14 +9,32 @@ the in-process solve time. Every sub-problem (timing, waypoints, short path) use
 The generated SQP solver is instrumented (:mod:`secmpc_casadi.generated_sqp`): each call
 reports its statistics, stops at a wall-clock time budget or a runtime iteration cap,
 and returns the best iterate it saw.
+
+Building a generated solver has two steps: generating its C source (in-process, at
+construction) and compiling it (an external compiler). A solver constructed alone
+compiles at once. Inside :func:`parallel_builds`, solvers only generate their source,
+and the block compiles all the missing libraries in parallel when it ends, which is
+how the sub-problems' ``prepare`` methods build many solvers at once::
+
+    with parallel_builds():
+        solvers = [NlpSolver(...), NlpSolver(...)]  # sources generated
+    # here every library is compiled (in parallel) and loaded
+
+:func:`deferred_builds` only collects the solvers and leaves them unbuilt (build them
+later with :func:`build_all`); an unbuilt solver builds itself on its first solve.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import ctypes
 import enum
+import logging
 import math
+import threading
 import time
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import casadi as ca
@@ -25,7 +43,10 @@ from numpy.typing import ArrayLike
 
 import secmpc_casadi.codegen as codegen
 import secmpc_casadi.generated_sqp as generated_sqp
+from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
+
+logger = logging.getLogger(__name__)
 
 
 class SolverStatus(enum.Enum):
@@ -88,6 +109,38 @@ class NlpResult:
         return self.status is SolverStatus.SOLVED
 
 
+@dataclass(frozen=True)
+class NlpInputs:
+    """The inputs of one solver call, in the order of the CasADi (and C) function's
+    arguments ``x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0``.
+
+    Attributes:
+        x0: initial guess of z.
+        p: packed parameters.
+        lbx, ubx: bounds of z (±inf: none).
+        lbg, ubg: bounds of g (equal for an equality row).
+        lam_x0, lam_g0: initial multipliers of the bounds and of g (zeros: none).
+    """
+
+    x0: np.ndarray
+    p: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    lam_x0: np.ndarray
+    lam_g0: np.ndarray
+
+    #: Argument names of the solver function, in order.
+    NAMES = ("x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_x0", "lam_g0")
+    #: Output names of the solver function, in order.
+    OUTPUTS = ("x", "f", "g", "lam_x", "lam_g", "lam_p")
+
+    def values(self) -> tuple[np.ndarray, ...]:
+        """The arrays in argument order."""
+        return tuple(np.asarray(getattr(self, name), dtype=float) for name in self.NAMES)
+
+
 def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[str, dict]:
     # In-process solvers evaluate the NLP in CasADi's virtual machine, where an MX graph
     # of Function calls is much slower than its SX expansion (IPOPT retries of the
@@ -132,6 +185,75 @@ def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[s
     return "sqpmethod", {**settings, **options.raw_options}
 
 
+#: ∞-norm of the SQP step at or below which a generated solve that neither converged nor
+#: hit a limit counts as :attr:`SolverStatus.STEP_TOO_SMALL`.
+STEP_TOLERANCE = 1e-10
+
+
+def compiled_status(
+    code: int, stats: ArrayLike, x: ArrayLike, f: float, tolerance: float, cap: int
+) -> SolverStatus:
+    """The status of one generated-SQP call, from its C return code and statistics.
+
+    Args:
+        code: the return code of the generated function (0: no evaluation error).
+        stats: the :data:`~secmpc_casadi.generated_sqp.STATS_FIELDS` of the call.
+        x, f: the returned iterate and its objective.
+        tolerance: the solver's primal and dual tolerance.
+        cap: the iteration cap of the call.
+
+    The rules, in order: a nonzero code or a non-finite x or f is FAILED; primal and
+    dual infeasibility below the tolerance is SOLVED; a spent time budget is TIME_LIMIT;
+    ``cap`` iterations is ITERATION_LIMIT; a step of at most :data:`STEP_TOLERANCE` is
+    STEP_TOO_SMALL; anything else is FAILED. The C export documents the same rules.
+    """
+    stats = dict(zip(generated_sqp.STATS_FIELDS, np.asarray(stats, dtype=float), strict=True))
+    if code != 0 or not np.all(np.isfinite(x)) or not math.isfinite(f):
+        return SolverStatus.FAILED
+    if stats["primal_infeasibility"] < tolerance and stats["dual_infeasibility"] < tolerance:
+        return SolverStatus.SOLVED
+    if stats["time_limit"]:
+        return SolverStatus.TIME_LIMIT
+    if stats["iterations"] >= cap:
+        return SolverStatus.ITERATION_LIMIT
+    if stats["step_norm"] <= STEP_TOLERANCE:
+        return SolverStatus.STEP_TOO_SMALL
+    return SolverStatus.FAILED
+
+
+def nlp_function(
+    name: str, x, p, f, g, options: NlpSolverOptions, hessian: ca.Function | None = None
+) -> ca.Function:
+    """The ``casadi.nlpsol`` of ``min f s.t. g`` with the settings of ``options``.
+
+    Args:
+        hessian: the SQP backends' Lagrangian Hessian ``(x, p, lam_f, lam_g) ->
+            hess_gamma_x_x`` (e.g. a convexified one) instead of CasADi's exact one (or
+            the objective's, ``options.objective_hessian``); ignored by IPOPT.
+    """
+    plugin, settings = _solver_options(options, isinstance(x, ca.MX))
+    if plugin == "sqpmethod":
+        if hessian is not None:
+            settings["hess_lag"] = hessian
+        elif options.objective_hessian:
+            settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
+    return ca.nlpsol(name, plugin, {"x": x, "p": p, "f": f, "g": g}, settings)
+
+
+def link_flags(options: NlpSolverOptions) -> tuple[str, ...]:
+    """The flags after the source that a generated solver with ``options`` links with:
+    the include path and static archive of DAQP when it is the QP solver, else none."""
+    if options.qp_solver is QpSolver.DAQP:
+        return codegen.casadi_library_flags(QpSolver.DAQP.value)
+    return ()
+
+
+def generated_source(function: ca.Function) -> str:
+    """The instrumented C source of an ``sqpmethod`` solver: what the generated-SQP
+    backend compiles, and what :mod:`secmpc_casadi.export` writes."""
+    return generated_sqp.instrument(codegen.generate_source(function), function.name())
+
+
 _CASADI_STATUS = {
     "Solve_Succeeded": SolverStatus.SOLVED,
     "Solved_To_Acceptable_Level": SolverStatus.SOLVED,
@@ -171,26 +293,71 @@ class NlpSolver:
         self.name = name
         self.options = options or NlpSolverOptions()
         g = ca.SX(0, 1) if g is None else g
+        self._transcription = (x, p, f, g)
+        self._hessian = hessian
         self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
-        plugin, settings = _solver_options(self.options, isinstance(x, ca.MX))
-        if plugin == "sqpmethod":
-            if hessian is not None:
-                settings["hess_lag"] = hessian
-            elif self.options.objective_hessian:
-                settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
-        self.function = ca.nlpsol(name, plugin, {"x": x, "p": p, "f": f, "g": g}, settings)
+        self.function = nlp_function(name, x, p, f, g, self.options, hessian)
         self._compiled: codegen.CompiledFunction | None = None
+        self._source: codegen.LibrarySource | None = None
+        self._build_lock = threading.Lock()
+        self.generate_s = 0.0
         if self.options.backend is SolverBackend.SQP_GENERATED:
-            source = generated_sqp.instrument(codegen.generate_source(self.function), name)
-            daqp = self.options.qp_solver is QpSolver.DAQP
-            flags = codegen.casadi_library_flags("daqp") if daqp else ()
-            library = codegen.compile_source(source, name, flags)
+            start = time.perf_counter()
+            source = generated_source(self.function)
+            self.generate_s = time.perf_counter() - start
+            self._source = codegen.LibrarySource(
+                name, source, self.options.optimization, link_flags(self.options)
+            )
+            collector = _COLLECTOR.get()
+            if collector is None:
+                self.build()
+            else:
+                collector.append(self)
+
+    def with_options(self, options: NlpSolverOptions, name: str | None = None) -> NlpSolver:
+        """The same NLP built with other ``options`` (e.g. another backend or level)."""
+        return NlpSolver(name or self.name, *self._transcription, options, self._hessian)
+
+    @property
+    def built(self) -> bool:
+        """The solver is ready to solve (its library is loaded, or it needs none)."""
+        return self._source is None
+
+    @property
+    def source(self) -> str | None:
+        """The instrumented C source the generated-SQP backend compiles (generated anew:
+        it is megabytes, and only an export needs it); ``None`` for the other backends."""
+        if self.options.backend is not SolverBackend.SQP_GENERATED:
+            return None
+        return generated_source(self.function)
+
+    @property
+    def library_source(self) -> codegen.LibrarySource | None:
+        """What is still to be compiled (``None`` once built, or for in-process backends)."""
+        return self._source
+
+    def build(self, library=None) -> None:
+        """Compile (unless cached) and load the generated library; does nothing once built.
+
+        Args:
+            library: the path of the already compiled library (from
+                :func:`~secmpc_casadi.codegen.compile_sources`); default: compile now.
+        """
+        with self._build_lock:
+            if self._source is None:
+                return
+            if library is None:
+                source = self._source
+                library = codegen.compile_source(
+                    source.source, self.name, source.level, source.link_flags
+                )
             self._compiled = codegen.CompiledFunction(library, self.function)
             self._read_stats = self._compiled.symbol("secmpc_stats")
             self._read_stats.argtypes = [ctypes.c_int, ctypes.c_void_p]
             self._set_limits = self._compiled.symbol("secmpc_limits")
             self._set_limits.argtypes = [ctypes.c_int] + [ctypes.c_double] * 3
             self._stats = np.zeros(len(generated_sqp.STATS_FIELDS))
+            self._source = None  # the source is megabytes; the library is what is needed
 
     def solve(
         self,
@@ -229,6 +396,8 @@ class NlpSolver:
             np.zeros(self.nx) if lam_x0 is None else lam_x0,
             np.zeros(self.ng) if lam_g0 is None else lam_g0,
         ]
+        if self._source is not None:
+            self.build()  # constructed under deferred_builds and never built since
         if self._compiled is not None:
             cap = self.options.max_iterations
             if max_iterations is not None:
@@ -251,21 +420,9 @@ class NlpSolver:
         code = compiled()
         solve_ms = (time.perf_counter() - start) * 1e3
         self._read_stats(compiled.memory, self._stats.ctypes.data)
-        iterations, primal, dual, step, failed_qps, timed_out, best, _elapsed = self._stats
+        iterations, primal, _dual, _step, failed_qps, _timed_out, best, _elapsed = self._stats
         x, f, g, lam_x, lam_g, _lam_p = (np.array(out) for out in compiled.outputs)
-        tolerance = self.options.tolerance
-        if code != 0 or not np.all(np.isfinite(x)) or not np.isfinite(f[0]):
-            status = SolverStatus.FAILED
-        elif primal < tolerance and dual < tolerance:
-            status = SolverStatus.SOLVED
-        elif timed_out:
-            status = SolverStatus.TIME_LIMIT
-        elif iterations >= cap:
-            status = SolverStatus.ITERATION_LIMIT
-        elif step <= 1e-10:
-            status = SolverStatus.STEP_TOO_SMALL
-        else:
-            status = SolverStatus.FAILED
+        status = compiled_status(code, self._stats, x, float(f[0]), self.options.tolerance, cap)
         return NlpResult(
             x,
             float(f[0]),
@@ -281,8 +438,7 @@ class NlpSolver:
         )
 
     def _solve_in_process(self, values: list) -> NlpResult:
-        names = ["x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_x0", "lam_g0"]
-        arguments = dict(zip(names, values, strict=True))
+        arguments = dict(zip(NlpInputs.NAMES, values, strict=True))
         start = time.perf_counter()
         try:
             solution = self.function(**arguments)
@@ -322,6 +478,64 @@ class NlpSolver:
         )
 
 
+_COLLECTOR: contextvars.ContextVar[list[NlpSolver] | None] = contextvars.ContextVar(
+    "secmpc_nlp_collector", default=None
+)
+
+
+@contextlib.contextmanager
+def deferred_builds() -> Iterator[list[NlpSolver]]:
+    """Collect the generated solvers constructed in this block (of this thread) without
+    compiling them; yields the list. Inside an enclosing block, they join its list too.
+
+    Build them with :func:`build_all`; one that is never built explicitly builds itself
+    on its first solve.
+    """
+    collected: list[NlpSolver] = []
+    outer = _COLLECTOR.get()
+    token = _COLLECTOR.set(collected)
+    try:
+        yield collected
+    finally:
+        _COLLECTOR.reset(token)
+        if outer is not None:
+            outer.extend(collected)
+
+
+@contextlib.contextmanager
+def parallel_builds(pending: Iterable[NlpSolver] = ()) -> Iterator[None]:
+    """Generate the sources of the solvers constructed in this block, then compile the
+    missing libraries in parallel and load them when it ends (see :func:`build_all`),
+    together with the unbuilt solvers of ``pending``. Nested inside another
+    :func:`parallel_builds` or :func:`deferred_builds`, the outermost block does the
+    building."""
+    outer = _COLLECTOR.get()
+    if outer is not None:
+        yield
+        outer.extend(solver for solver in pending if solver not in outer)
+        return
+    with deferred_builds() as collected:
+        yield
+    build_all([*pending, *collected])
+
+
+def build_all(solvers: Iterable[NlpSolver], jobs: int | None = None) -> None:
+    """Build every unbuilt solver of ``solvers``: the missing libraries compile in
+    parallel (at most ``jobs`` compilers, default: every usable CPU), then each solver
+    loads its own. Progress goes to the ``secmpc_casadi.codegen`` logger."""
+    pending = [solver for solver in solvers if not solver.built]
+    if not pending:
+        return
+    logger.info(
+        "generated %d solver sources in %.1f s",
+        len(pending),
+        sum(solver.generate_s for solver in pending),
+    )
+    libraries = codegen.compile_sources([solver.library_source for solver in pending], jobs)
+    for solver, library in zip(pending, libraries, strict=True):
+        solver.build(library)
+
+
 class NlpFamily:
     """One transcription ``(x, p, f, g)`` whose solvers are built per options on first
     use (e.g. a generated SQP for warm solves and IPOPT for cold starts and retries).
@@ -329,18 +543,52 @@ class NlpFamily:
     ``owner`` keeps the instances of two threads apart: the control path's solvers
     (``"control"``) and the background worker's (``"background"``) are different
     objects even for equal options.
+
+    ``hessian`` is the SQP backends' Lagrangian Hessian of every solver of the family
+    (see :class:`NlpSolver`); IPOPT ignores it.
     """
 
-    def __init__(self, name: str, x, p, f, g) -> None:
+    def __init__(self, name: str, x, p, f, g, hessian: ca.Function | None = None) -> None:
         self.name = name
+        g = type(x)(0, 1) if g is None else g
         self._transcription = (x, p, f, g)
+        self.hessian = hessian
         self._solvers: dict[tuple[NlpSolverOptions, str], NlpSolver] = {}
+        self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
+
+    @property
+    def transcription(self) -> tuple:
+        """The symbols ``(x, p, f, g)`` of the NLP."""
+        return self._transcription
+
+    def function(self, options: NlpSolverOptions) -> ca.Function:
+        """The ``casadi.nlpsol`` for ``options``, built anew and never compiled."""
+        return nlp_function(self.name, *self._transcription, options, self.hessian)
+
+    def generated_source(self, options: NlpSolverOptions) -> str:
+        """The instrumented C source that a generated-SQP solver with ``options``
+        compiles (nothing is compiled here).
+
+        Raises:
+            InvalidOptionError: ``options.backend`` is not ``SQP_GENERATED``.
+        """
+        if options.backend is not SolverBackend.SQP_GENERATED:
+            raise InvalidOptionError(
+                f"{self.name}: C source exists for the backend "
+                f"{SolverBackend.SQP_GENERATED.value!r} only, got {options.backend.value!r}"
+            )
+        return generated_source(self.function(options))
+
+    def link_flags(self, options: NlpSolverOptions) -> tuple[str, ...]:
+        """The flags a generated-SQP solver with ``options`` links with (see
+        :func:`link_flags`)."""
+        return link_flags(options)
 
     def solver(self, options: NlpSolverOptions, owner: str = "control") -> NlpSolver:
         """The solver for ``options`` and ``owner``, built (and compiled) on first use."""
         key = (options, owner)
         if key not in self._solvers:
-            self._solvers[key] = NlpSolver(self.name, *self._transcription, options)
+            self._solvers[key] = NlpSolver(self.name, *self._transcription, options, self.hessian)
         return self._solvers[key]
 
 

@@ -33,7 +33,9 @@ problem without limits has a single decision variable τ₁, on which CasADi's
 closed form instead, as the best positive root of a quartic.
 
 Decision vector: τ (K), then the waypoint velocities (or speeds), knot-major, then for
-each interval the inner knots' positions and velocities, knot-major.
+each interval the inner knots' positions and velocities, knot-major;
+:meth:`TimingProblem.decision_layout` and :meth:`TimingProblem.parameter_layout` name
+every block (:mod:`secmpc_casadi.vector_layout`).
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ from numpy.typing import ArrayLike
 import secmpc_casadi.timing_limits as timing_limits
 from secmpc_casadi.convexify import HessianBlock, convexified_hessian
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
-from secmpc_casadi.nlp import NlpResult, NlpSolver, SolverStatus
+from secmpc_casadi.nlp import NlpFamily, NlpInputs, NlpResult, NlpSolver, SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
 from secmpc_casadi.splines import (
     CubicSpline,
@@ -57,6 +59,7 @@ from secmpc_casadi.splines import (
     cubic_piece_cost_features,
     cubic_piece_cost_function,
 )
+from secmpc_casadi.vector_layout import VectorLayout, stack
 
 _TANGENT_EPSILON = 1e-9  # regularizes |x_{k+1} − x_{k−1}| for coinciding waypoints
 #: Largest excess over a hard limit [limit unit] that a usable result may have.
@@ -283,9 +286,18 @@ class TimingProblem:
         num_waypoints: K ≥ 1.
         dimension: d ≥ 1.
         options: costs, limits, tangent mode, pieces per interval and solver settings.
+        build_solver: build (and compile) the solver now; ``False`` leaves that to the
+            first solve, e.g. for an inspection or a C export.
     """
 
-    def __init__(self, num_waypoints: int, dimension: int, options: TimingOptions | None = None):
+    def __init__(
+        self,
+        num_waypoints: int,
+        dimension: int,
+        options: TimingOptions | None = None,
+        *,
+        build_solver: bool = True,
+    ):
         if not isinstance(num_waypoints, int | np.integer) or num_waypoints < 1:
             raise InvalidInputError(f"the number of waypoints K must be ≥ 1, got {num_waypoints!r}")
         if not isinstance(dimension, int | np.integer) or dimension < 1:
@@ -303,7 +315,7 @@ class TimingProblem:
         self.pieces_per_interval = self.options.pieces_per_interval
         self._segments = timing_limits.velocity_segments(self.pieces_per_interval)
         self._closed_form = self.num_waypoints == 1 and not self.limits
-        self._nlp: NlpSolver | None = None
+        self._solver: NlpSolver | None = None
         self._ipopt: NlpSolver | None = None
         self._per_knot = 1 if self.options.tangent_velocities else self.dimension
         self._seed: TimingProblem | None = None
@@ -311,9 +323,12 @@ class TimingProblem:
             # Cold solves start from the one-cubic optimum: a feasible point of this
             # problem (the same velocity segments) that is already near-optimal.
             single = replace(self.options, pieces_per_interval=1)
-            self._seed = TimingProblem(self.num_waypoints, self.dimension, single)
-        if not self._closed_form:
-            self._build()
+            self._seed = TimingProblem(
+                self.num_waypoints, self.dimension, single, build_solver=False
+            )
+        self._build()
+        if build_solver:
+            self.prepare()
 
     # -- construction ---------------------------------------------------------------
     def _build(self) -> None:
@@ -326,8 +341,8 @@ class TimingProblem:
         tangent = options.tangent_velocities
         tau = ca.SX.sym("tau", K)
         knot_decisions = ca.SX.sym("s" if tangent else "v", self._per_knot, K - 1)
-        inner_positions = [ca.SX.sym(f"xi{k}", d, m - 1) for k in range(K)]
-        inner_velocities = [ca.SX.sym(f"vi{k}", d, m - 1) for k in range(K)]
+        inner_positions = [ca.SX.sym(f"inner_positions_{k + 1}", d, m - 1) for k in range(K)]
+        inner_velocities = [ca.SX.sym(f"inner_velocities_{k + 1}", d, m - 1) for k in range(K)]
         x0, v0 = ca.SX.sym("x0", d), ca.SX.sym("v0", d)
         waypoints = ca.SX.sym("waypoints", d, K)
         time_cost, ctrl_cost = ca.SX.sym("time_cost"), ca.SX.sym("ctrl_cost")
@@ -339,17 +354,47 @@ class TimingProblem:
         else:
             knot_velocities = [knot_decisions[:, k] for k in range(K - 1)]
         velocities = [v0, *knot_velocities, ca.SX.zeros(d)]
-        decision = ca.vertcat(
-            tau,
-            ca.vec(knot_decisions),
-            *(
-                ca.vertcat(ca.vec(xi), ca.vec(vi))
-                for xi, vi in zip(inner_positions, inner_velocities, strict=True)
-            ),
+        velocity_meaning = (
+            "s_k, speeds of v_k = s_k t̂_k along the tangents, k = 1..K−1"
+            if tangent
+            else "v_k, waypoint velocities, one row per waypoint k = 1..K−1 (v_K = 0)"
         )
-        parameters = ca.vertcat(
-            x0, v0, ca.vec(waypoints), time_cost, ctrl_cost, *limit_symbols.values()
+        inner_blocks = []
+        for k in range(K if m > 1 else 0):
+            where = f"the {m - 1} knots inside interval {k + 1} (x_{k} → x_{k + 1}), one row each"
+            inner_blocks += [
+                (f"inner_positions_{k + 1}", inner_positions[k], f"positions of {where}"),
+                (f"inner_velocities_{k + 1}", inner_velocities[k], f"velocities of {where}"),
+            ]
+        decision, self._decision_layout = stack(
+            [
+                ("tau", tau, "τ_k, delta time of interval k (from x_{k−1} to x_k) [s]", (K,)),
+                (
+                    "s" if tangent else "v",
+                    knot_decisions,
+                    velocity_meaning,
+                    (K - 1,) if tangent else (K - 1, d),
+                ),
+                *((name, symbol, meaning, (m - 1, d)) for name, symbol, meaning in inner_blocks),
+            ]
         )
+        limit_meaning = {
+            "max_velocity": "per-dof limit of |ξ̇| [unit/s]",
+            "max_acceleration": "per-dof limit of |ξ̈| [unit/s²]",
+            "max_jerk": "per-dof limit of |d³ξ/dt³| [unit/s³]",
+        }
+        parameters, self._parameter_layout = stack(
+            [
+                ("x0", x0, "x, the start position (the measured or filtered state)"),
+                ("v0", v0, "ẋ, the start velocity"),
+                ("waypoints", waypoints, "x_{1:K}, one row per waypoint", (K, d)),
+                ("time_cost", time_cost, "weight of the total time Σ τ [1/s]"),
+                ("ctrl_cost", ctrl_cost, "α, weight of the squared accelerations Σ ψ"),
+                *((name, symbol, limit_meaning[name]) for name, symbol in limit_symbols.items()),
+            ]
+        )
+        #: What each block of d rows of g per piece limits (the same for every piece).
+        self.limit_row_names = timing_limits.limit_row_names(limit_symbols, self._segments)
         piece_cost = cubic_piece_cost_function(d)
         objective = time_cost * ca.sum1(tau)
         constraints = []
@@ -377,7 +422,7 @@ class TimingProblem:
                 pieces.append((k, *piece[:4]))
         g = ca.vertcat(*constraints) if constraints else None
         solver_options, hessian = options.solver, None
-        if limit_symbols and m > 1:
+        if self.solved_by_ipopt:
             # Measured: the SQP with DAQP needs ~10 ms per iteration here (DAQP's dense
             # setup is rows × n²) and does not converge in 50; IPOPT does in ~20.
             solver_options = replace(solver_options, backend=SolverBackend.IPOPT)
@@ -390,12 +435,78 @@ class TimingProblem:
             name += "_" + "".join(key.split("_")[1][0] for key in limit_symbols)
         if m > 1:
             name += f"_m{m}"
+        self._symbols = (decision, parameters, objective, g)
+        self._solver_options = solver_options
+        self._name = name
+        self._family = None
+        if self._closed_form:
+            return
         if limit_symbols and solver_options.backend is not SolverBackend.IPOPT:
             hessian = self._convexified_hessian(
                 name, decision, parameters, tau, ctrl_cost, limit_symbols, pieces, len(constraints)
             )
-        self._symbols = (decision, parameters, objective, g)
-        self._nlp = NlpSolver(name, decision, parameters, objective, g, solver_options, hessian)
+        self._family = NlpFamily(name, decision, parameters, objective, g, hessian)
+
+    @property
+    def _nlp(self) -> NlpSolver:
+        """The solver of :attr:`solver_options`, built (and compiled) on first use."""
+        if self._solver is None:
+            self._solver = self._family.solver(self._solver_options)
+        return self._solver
+
+    def prepare(self) -> None:
+        """Build (and compile) the solver now, and the one-piece problem that seeds cold
+        solves with several pieces per interval (nothing to build in closed form)."""
+        if self._seed is not None:
+            self._seed.prepare()
+        if not self._closed_form:
+            self._nlp  # noqa: B018 - the property builds it
+
+    @property
+    def closed_form(self) -> bool:
+        """K = 1 without limits: solved in closed form (the best root of a quartic, see
+        the module docstring); there is no NLP."""
+        return self._closed_form
+
+    @property
+    def family(self) -> NlpFamily | None:
+        """The transcription (``None`` in closed form), for its C source."""
+        return self._family
+
+    @property
+    def solver_options(self) -> NlpSolverOptions | None:
+        """The options the solver is built with (``None`` in closed form): the options'
+        solver; with limits, the SQP backends on DAQP with the convexified Hessian of
+        :attr:`family`, or IPOPT with several pieces per interval."""
+        return None if self._closed_form else self._solver_options
+
+    @property
+    def solved_by_ipopt(self) -> bool:
+        """The transcription is solved by IPOPT whatever the options' backend: limits
+        with several pieces per interval (a C export leaves it out)."""
+        return bool(self.limits) and self.pieces_per_interval > 1
+
+    @property
+    def name(self) -> str:
+        """The solver's C identifier, e.g. ``timing_K3_d7`` (in closed form, the name the
+        C export gives the closed-form function)."""
+        return self._name
+
+    def parameter_layout(self) -> VectorLayout:
+        """Blocks of the packed parameter vector p (in closed form: of the vector the
+        exported closed-form function reads)."""
+        return self._parameter_layout
+
+    def decision_layout(self) -> VectorLayout:
+        """Blocks of the decision vector z (in closed form: τ_1 alone, and the inner
+        knots with several pieces per interval)."""
+        return self._decision_layout
+
+    def _require_nlp(self, what: str) -> None:
+        if self._closed_form:
+            raise InvalidInputError(
+                f"{what}: the K = 1 problem without limits has no NLP (closed form)"
+            )
 
     def _convexified_hessian(
         self, name, decision, parameters, tau, ctrl_cost, limit_symbols, pieces, num_rows
@@ -452,7 +563,7 @@ class TimingProblem:
     @property
     def num_constraints(self) -> int:
         """Rows of the limit constraints g (0 without limits)."""
-        return 0 if self._nlp is None else self._nlp.ng
+        return 0 if self._family is None else self._family.ng
 
     def inner_knots(
         self, x0: ArrayLike, v0: ArrayLike, waypoints: ArrayLike, tau: ArrayLike, vels: ArrayLike
@@ -551,6 +662,7 @@ class TimingProblem:
         tau_min: float | None = None,
         robust_retry: bool = True,
         robust_only: bool = False,
+        time_budget_s: float | None = None,
     ) -> TimingResult:
         """Solve for τ and v_{1:K−1}, warm-started from a previous result if given.
 
@@ -568,6 +680,8 @@ class TimingProblem:
             time_cost, ctrl_cost, tau_min: override the options for this call.
             robust_retry: allow the IPOPT retry (off on a real-time control path).
             robust_only: solve with IPOPT alone (the background worker's solve).
+            time_budget_s: override the generated SQP's budget for this call
+                (``math.inf``: none).
         """
         K, d = self.num_waypoints, self.dimension
         x0 = checked_array("x0", x0, (d,))
@@ -595,19 +709,52 @@ class TimingProblem:
                 inner_velocities=inner[1],
             )
         costs = (time_cost, ctrl_cost, tau_min)
-        parameters = np.concatenate(
-            [x0, v0, waypoints.ravel(), [time_cost, ctrl_cost], *self.limits.values()]
+        budget = {"time_budget_s": time_budget_s}
+        initial, lam_x, lam_g, cold, seed_attempts = self._initial(
+            x0, v0, waypoints, warm_start, *costs, robust_retry, robust_only, budget
         )
+        parameters = self._parameters(x0, v0, waypoints, time_cost, ctrl_cost)
         bounds = self._bounds(x0, waypoints, tau_min)
-        cold = None
-        if warm_start is not None:
-            initial, lam_x, lam_g = warm_start.decision.copy(), warm_start.lam_x, warm_start.lam_g
-            initial[:K] = np.maximum(initial[:K], tau_min)
-        else:
+        problem = (x0, v0, waypoints, parameters, bounds, budget)
+        if robust_only:
+            attempts = [self._attempt(self._robust_nlp(), problem, initial, lam_x, lam_g)]
+            return _pick(attempts, K, tau_min, seed_attempts)
+        attempts = [self._attempt(self._nlp, problem, initial, lam_x, lam_g)]
+        if not _acceptable(attempts[-1], K, tau_min) and warm_start is not None:
+            # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
             cold = self._cold_start(x0, v0, waypoints, *costs)
-            initial, lam_x, lam_g = cold, None, None
-        seed_attempts = []
-        if self._seed is not None and warm_start is None:
+            attempts.append(self._attempt(self._nlp, problem, cold, None, None))
+        robust = self._solver_options.backend is not SolverBackend.IPOPT and robust_retry
+        if robust and not _acceptable(attempts[-1], K, tau_min):
+            start = cold if self.limits and cold is not None else initial
+            multipliers = (None, None) if start is cold else (lam_x, lam_g)
+            attempts.append(self._attempt(self._robust_nlp(), problem, start, *multipliers))
+        return _pick(attempts, K, tau_min, seed_attempts)
+
+    def _initial(
+        self,
+        x0,
+        v0,
+        waypoints,
+        warm_start,
+        time_cost,
+        ctrl_cost,
+        tau_min,
+        robust_retry=True,
+        robust_only=False,
+        budget=None,
+    ) -> tuple:
+        """The first attempt's start: (decision, lam_x, lam_g, the cold start or None,
+        the seed solves). A warm start's decision (τ raised to τ_min) and multipliers;
+        else the cold start, or with a seed problem its solution where usable."""
+        K = self.num_waypoints
+        if warm_start is not None:
+            initial = warm_start.decision.copy()
+            initial[:K] = np.maximum(initial[:K], tau_min)
+            return initial, warm_start.lam_x, warm_start.lam_g, None, []
+        cold = self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
+        initial, seed_attempts = cold, []
+        if self._seed is not None:
             seed = self._seed.solve(
                 x0,
                 v0,
@@ -617,30 +764,60 @@ class TimingProblem:
                 tau_min=tau_min,
                 robust_retry=robust_retry,
                 robust_only=robust_only,
+                **(budget or {}),
             )
             seed_attempts.append(seed)
             if seed.usable:
                 initial = self.guess(x0, v0, waypoints, seed.tau, seed.vels).decision
-        problem = (x0, v0, waypoints, parameters, bounds, tau_min)
-        if robust_only:
-            attempts = [self._attempt(self._robust_nlp(), problem, initial, lam_x, lam_g)]
-            return _pick(attempts, K, tau_min, seed_attempts)
-        attempts = [self._attempt(self._nlp, problem, initial, lam_x, lam_g)]
-        if not _acceptable(attempts[-1], K, tau_min) and warm_start is not None:
-            # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
-            cold = self._cold_start(x0, v0, waypoints, *costs)
-            attempts.append(self._attempt(self._nlp, problem, cold, None, None))
-        robust = self._nlp.options.backend is not SolverBackend.IPOPT and robust_retry
-        if robust and not _acceptable(attempts[-1], K, tau_min):
-            start = cold if self.limits and cold is not None else initial
-            multipliers = (None, None) if start is cold else (lam_x, lam_g)
-            attempts.append(self._attempt(self._robust_nlp(), problem, start, *multipliers))
-        return _pick(attempts, K, tau_min, seed_attempts)
+        return initial, None, None, cold, seed_attempts
+
+    def _parameters(self, x0, v0, waypoints, time_cost, ctrl_cost) -> np.ndarray:
+        """The packed p (see :meth:`parameter_layout`)."""
+        values = {"x0": x0, "v0": v0, "waypoints": waypoints}
+        values |= {"time_cost": time_cost, "ctrl_cost": ctrl_cost, **self.limits}
+        return self._parameter_layout.pack(values)
+
+    def solver_inputs(
+        self,
+        x0: ArrayLike,
+        v0: ArrayLike,
+        waypoints: ArrayLike,
+        warm_start: TimingResult | None = None,
+        *,
+        time_cost: float | None = None,
+        ctrl_cost: float | None = None,
+        tau_min: float | None = None,
+    ) -> NlpInputs:
+        """What the first attempt of :meth:`solve` passes the solver (K ≥ 2 or limits on):
+        the warm start's decision (τ raised to τ_min) and multipliers, or the cold start
+        of :meth:`_cold_start` (with several pieces per interval and limits: the seed
+        problem's solution, solved here) with zero multipliers; bounds τ ≥ τ_min (and
+        the velocity limits on the knot velocities), g ≤ 0."""
+        self._require_nlp("solver_inputs")
+        K, d = self.num_waypoints, self.dimension
+        time_cost = self.options.time_cost if time_cost is None else float(time_cost)
+        ctrl_cost = self.options.ctrl_cost if ctrl_cost is None else float(ctrl_cost)
+        tau_min = self.options.tau_min if tau_min is None else float(tau_min)
+        _check_costs(time_cost, ctrl_cost, tau_min)
+        x0 = checked_array("x0", x0, (d,))
+        v0 = checked_array("v0", v0, (d,))
+        waypoints = checked_array("waypoints", waypoints, (K, d))
+        initial, lam_x, lam_g, _, _ = self._initial(
+            x0, v0, waypoints, warm_start, time_cost, ctrl_cost, tau_min
+        )
+        nx, ng = self._family.nx, self._family.ng
+        return NlpInputs(
+            initial,
+            self._parameters(x0, v0, waypoints, time_cost, ctrl_cost),
+            *self._bounds(x0, waypoints, tau_min),
+            np.zeros(nx) if lam_x is None else lam_x,
+            np.zeros(ng) if lam_g is None else lam_g,
+        )
 
     def _attempt(self, nlp: NlpSolver, problem, initial, lam_x, lam_g) -> TimingResult:
         """One solver call and its verdict."""
-        x0, v0, waypoints, parameters, bounds, _ = problem
-        result = nlp.solve(initial, parameters, *bounds, lam_x, lam_g)
+        x0, v0, waypoints, parameters, bounds, budget = problem
+        result = nlp.solve(initial, parameters, *bounds, lam_x, lam_g, **budget)
         return self._result(result, x0, v0, waypoints)
 
     def _result(self, result: NlpResult, x0, v0, waypoints) -> TimingResult:
@@ -678,7 +855,7 @@ class TimingProblem:
 
     def _bounds(self, x0, waypoints, tau_min) -> tuple:
         K, m, d = self.num_waypoints, self.pieces_per_interval, self.dimension
-        nx = self._nlp.nx
+        nx = self._family.nx
         lbx, ubx = np.full(nx, -np.inf), np.full(nx, np.inf)
         lbx[:K] = tau_min
         velocity = self.limits.get("max_velocity")
@@ -695,19 +872,21 @@ class TimingProblem:
                     -np.tile(velocity, K * (m - 1)),
                     np.tile(velocity, K * (m - 1)),
                 )
-        ng = self._nlp.ng
+        ng = self._family.ng
         return lbx, ubx, np.full(ng, -np.inf), np.zeros(ng)
 
     def prepare_robust(self) -> None:
         """Build the IPOPT solver now (before a background thread may need it)."""
-        if self._nlp is not None:
+        if self._seed is not None:
+            self._seed.prepare_robust()
+        if not self._closed_form:
             self._robust_nlp()
 
     def _robust_nlp(self) -> NlpSolver:
         """IPOPT on the same NLP, built on first need: the last resort of :meth:`solve`."""
         if self._ipopt is None:
-            options = replace(self._nlp.options, backend=SolverBackend.IPOPT)
-            self._ipopt = NlpSolver(self._nlp.name + "_ipopt", *self._symbols, options)
+            options = replace(self._solver_options, backend=SolverBackend.IPOPT)
+            self._ipopt = NlpSolver(self._name + "_ipopt", *self._symbols, options)
         return self._ipopt
 
     def _velocities(self, decision: np.ndarray, x0: np.ndarray, waypoints: np.ndarray):

@@ -73,9 +73,24 @@ def limited_quantities(x0, v0, x1, v1, h, segments: int) -> dict[str, list]:
     return {"max_jerk": [jerk], "max_acceleration": [start, end], "max_velocity": points}
 
 
+def quantity_names(segments: int) -> dict[str, list[str]]:
+    """What each entry of :func:`limited_quantities` is, in the same order."""
+    velocity = []
+    for i in range(segments):
+        if i > 0:
+            velocity.append(f"velocity at s = {i}/{segments}")
+        velocity.append(f"middle control point of velocity segment {i + 1}/{segments}")
+    return {
+        "max_jerk": ["jerk"],
+        "max_acceleration": ["start acceleration", "end acceleration"],
+        "max_velocity": velocity,
+    }
+
+
 def limit_rows(x0, v0, x1, v1, h, limits: dict, segments: int) -> list:
     """Rows g ≤ 0 of one piece: ±quantity − limit for each limit in ``limits``
-    (name → per-dof SX limit), each row a d-vector (one entry per dof)."""
+    (name → per-dof SX limit), each row a d-vector (one entry per dof); named by
+    :func:`limit_row_names`."""
     quantities = limited_quantities(x0, v0, x1, v1, h, segments)
     rows = []
     for name in ("max_jerk", "max_acceleration", "max_velocity"):
@@ -83,6 +98,18 @@ def limit_rows(x0, v0, x1, v1, h, limits: dict, segments: int) -> list:
             for value in quantities[name]:
                 rows += [value - limits[name], -value - limits[name]]
     return rows
+
+
+def limit_row_names(limits, segments: int) -> tuple[str, ...]:
+    """The meaning of each row of :func:`limit_rows` for the limits named in ``limits``,
+    e.g. ``"start acceleration − max_acceleration"`` (in the limit's unit)."""
+    names = quantity_names(segments)
+    rows = []
+    for name in ("max_jerk", "max_acceleration", "max_velocity"):
+        if name in limits:
+            for quantity in names[name]:
+                rows += [f"{quantity} − {name}", f"−{quantity} − {name}"]
+    return tuple(rows)
 
 
 def limit_violation(spline: CubicSpline, limits: dict[str, np.ndarray]) -> float:

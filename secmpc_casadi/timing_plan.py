@@ -28,12 +28,13 @@ warm start of that cycle.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from secmpc_casadi.background import BackgroundWorker
-from secmpc_casadi.nlp import SolverStatus
+from secmpc_casadi.nlp import SolverStatus, parallel_builds
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult, central_velocities
 
@@ -122,6 +123,8 @@ class TimingPlan:
         worker: BackgroundWorker | None = None,
     ) -> None:
         self.worker = worker
+        #: apply the solver's time budget (off: deterministic runs where compute is free)
+        self.time_budgets = True
         self.dimension = dimension
         self.timing = timing
         self.cutoff_s = cutoff_s
@@ -149,11 +152,13 @@ class TimingPlan:
         return self._problems[num_waypoints]
 
     def prepare(self, largest: int) -> None:
-        """Build (compile or load) the problems of 1..``largest`` waypoints now."""
-        for count in range(1, largest + 1):
-            problem = self.problem(count)
-            if self.worker is not None:
-                problem.prepare_robust()
+        """Build (compile or load) the problems of 1..``largest`` waypoints now (the
+        sources first, then the libraries compiled in parallel)."""
+        with parallel_builds():
+            for count in range(1, largest + 1):
+                problem = self.problem(count)
+                if self.worker is not None:
+                    problem.prepare_robust()
 
     @property
     def tau(self) -> np.ndarray | None:
@@ -241,7 +246,14 @@ class TimingPlan:
         else:
             problem = self.problem(L)
             inline = self.worker is None
-            solution = problem.solve(x, v, waypoints, warm_start=warm, robust_retry=inline)
+            solution = problem.solve(
+                x,
+                v,
+                waypoints,
+                warm_start=warm,
+                robust_retry=inline,
+                time_budget_s=None if self.time_budgets else math.inf,
+            )
             status, iterations, solve_ms = solution.status, solution.iterations, solution.solve_ms
             if not usable(solution):
                 fallback = True

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import importlib.util
 import json
@@ -13,12 +12,6 @@ from secmpc_casadi.benchmarks import peers
 from secmpc_casadi.cli import main
 
 MISSING = [name for name in peers.PEERS if importlib.util.find_spec(name) is None]
-
-
-def _arguments(*options: str) -> argparse.Namespace:
-    parser = argparse.ArgumentParser()
-    peers.add_arguments(parser)
-    return parser.parse_args(list(options))
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,6 @@
 import os
 import threading
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -8,8 +9,16 @@ import pytest
 from secmpc_casadi import codegen
 from secmpc_casadi.exceptions import CodegenError, InvalidOptionError
 from secmpc_casadi.generated_sqp import instrument
-from secmpc_casadi.nlp import NlpSolver, SolverStatus, max_violation
-from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
+from secmpc_casadi.nlp import (
+    NlpFamily,
+    NlpSolver,
+    SolverStatus,
+    build_all,
+    deferred_builds,
+    max_violation,
+    parallel_builds,
+)
+from secmpc_casadi.options import NlpSolverOptions, OptimizationLevel, QpSolver, SolverBackend
 
 
 def toy(backend=SolverBackend.SQP_GENERATED, max_iterations=50, name="toy_nlp", **options):
@@ -164,3 +173,115 @@ def test_daqp_generated_solver_matches_the_in_process_one():
 def test_unknown_qp_solvers_are_rejected():
     with pytest.raises(InvalidOptionError, match="qp_solver must be one of 'qrqp', 'daqp'"):
         NlpSolverOptions(qp_solver="osqp")
+
+
+def test_a_solver_alone_is_built_on_construction():
+    assert toy().built
+
+
+def test_deferred_solvers_generate_their_source_and_build_later():
+    with deferred_builds() as collected:
+        solvers = [toy(), toy(max_iterations=9, name="toy_nine"), toy(SolverBackend.SQP)]
+    assert collected == solvers[:2]  # in-process backends have nothing to build
+    assert not any(solver.built for solver in solvers[:2]) and solvers[2].built
+    assert solvers[0].library_source.name == "toy_nlp"
+    build_all(collected, jobs=2)
+    assert all(solver.built for solver in solvers)
+    assert solvers[0].solve(*TOY_ARGUMENTS).status is SolverStatus.SOLVED
+
+
+def test_an_unbuilt_solver_builds_itself_on_its_first_solve():
+    with deferred_builds():
+        solver = toy(name="toy_lazy")
+    assert not solver.built
+    assert solver.solve(*TOY_ARGUMENTS).status is SolverStatus.SOLVED and solver.built
+
+
+def test_parallel_builds_build_when_the_outermost_block_ends():
+    with deferred_builds() as outer:
+        with parallel_builds():
+            solver = toy(name="toy_nested")
+        assert not solver.built  # the enclosing block builds
+    assert outer == [solver]
+    with parallel_builds():
+        solver = toy(name="toy_block")
+        assert not solver.built
+    assert solver.built
+
+
+def test_parallel_builds_take_earlier_deferred_solvers_along():
+    with deferred_builds() as earlier:
+        first = toy(name="toy_earlier")
+    with deferred_builds() as outer:
+        with parallel_builds(earlier):
+            second = toy(name="toy_later")
+    assert outer == [second, first] and not first.built  # handed to the outer block
+    with parallel_builds(earlier):
+        third = toy(name="toy_third")
+    assert first.built and third.built
+
+
+def test_optimization_level_option_is_validated_and_keys_the_solver():
+    assert NlpSolverOptions(optimization="-O1").optimization is OptimizationLevel.O1
+    with pytest.raises(InvalidOptionError, match=r"optimization must be one of .*'-O2'.*'fast'"):
+        NlpSolverOptions(optimization="fast")
+    with deferred_builds() as collected:
+        fast_compiling = toy(name="toy_o1", optimization=OptimizationLevel.O1)
+    assert collected[0].library_source.flags[0] == "-O1"
+    build_all(collected)
+    assert fast_compiling.solve(*TOY_ARGUMENTS).status is SolverStatus.SOLVED
+
+
+def test_the_same_nlp_with_other_options():
+    generated = toy()
+    in_process = generated.with_options(NlpSolverOptions(backend=SolverBackend.SQP))
+    assert in_process.name == generated.name and in_process.options.backend is SolverBackend.SQP
+    np.testing.assert_allclose(
+        in_process.solve(*TOY_ARGUMENTS).x, generated.solve(*TOY_ARGUMENTS).x, atol=1e-10
+    )
+
+
+def test_daqp_link_flags_are_part_of_the_library_source_and_its_key():
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p")
+    f, g = ca.sumsqr(x - p) + x[0] ** 4, x[0] + x[1] + x[2]
+    arguments = (np.zeros(3), [2.0], -3 * np.ones(3), 3 * np.ones(3), [-np.inf], [1.0])
+    with deferred_builds() as collected:
+        qrqp = NlpSolver("toy_link", x, p, f, g)
+        daqp = NlpSolver("toy_link", x, p, f, g, NlpSolverOptions(qp_solver=QpSolver.DAQP))
+    flags = codegen.casadi_library_flags("daqp")
+    assert qrqp.library_source.link_flags == () and daqp.library_source.link_flags == flags
+    assert any(flag.endswith("libdaqpstat.a") for flag in flags)
+    unlinked = codegen.LibrarySource("toy_link", daqp.library_source.source)
+    assert unlinked.library() != daqp.library_source.library()  # the flags key the cache
+    build_all(collected, jobs=2)  # the DAQP library links in the parallel build too
+    solutions = [solver.solve(*arguments) for solver in (qrqp, daqp)]
+    assert all(solution.status is SolverStatus.SOLVED for solution in solutions)
+    np.testing.assert_allclose(solutions[1].x, solutions[0].x, atol=1e-8)
+
+
+def test_a_family_passes_its_hessian_to_every_solver():
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p")
+    f, g = ca.sumsqr(x - p), x[0] * x[1]
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g")
+    # The objective's Hessian alone: what NlpSolverOptions.objective_hessian builds.
+    hessian = ca.Function(
+        "toy_family_hessian",
+        [x, p, lam_f, lam_g],
+        [lam_f * ca.hessian(f, x)[0]],
+        ["x", "p", "lam_f", "lam_g"],
+        ["hess_gamma_x_x"],
+    )
+    family = NlpFamily("toy_family", x, p, f, g, hessian)
+    options = NlpSolverOptions(backend=SolverBackend.SQP, qp_solver=QpSolver.DAQP)
+    arguments = ([0.5, 0.5], [1.0], [-5, -5], [5, 5], [-np.inf], [0.2])
+    hooked = family.solver(options).solve(*arguments)
+    objective_only = replace(options, objective_hessian=True)
+    expected = NlpSolver("toy_family_objective", x, p, f, g, objective_only).solve(*arguments)
+    exact = NlpSolver("toy_family_exact", x, p, f, g, options).solve(*arguments)
+    assert hooked.status is SolverStatus.SOLVED and hooked.iterations == expected.iterations
+    # The exact Hessian 2 I + λ [[0, 1], [1, 0]] is indefinite at λ > 2: DAQP cannot use it.
+    assert exact.status is not SolverStatus.SOLVED
+    np.testing.assert_allclose(hooked.x, expected.x, atol=1e-12)
+    again = family.solver(options).with_options(replace(options, max_iterations=40))
+    assert again.solve(*arguments).iterations == hooked.iterations
+    assert family.link_flags(options) == codegen.casadi_library_flags("daqp")

@@ -380,6 +380,27 @@ def test_more_pieces_with_limits_are_never_slower_and_keep_the_limits():
     np.testing.assert_allclose(rest.tau, two.tau[1:], rtol=1e-4)
 
 
+def test_the_layouts_name_the_inner_knots_and_the_limits():
+    rng = np.random.default_rng(SEED)
+    x0, _, waypoints = random_timing_problem(rng, 3, 2)
+    single = TimingOptions(ctrl_cost=1e-4, **HARD_LIMITS)
+    double = problem(3, 2, dataclasses.replace(single, pieces_per_interval=2))
+    result = double.solve(x0, np.zeros(2), waypoints)
+    blocks = double.decision_layout().unpack(result.decision)
+    np.testing.assert_array_equal(blocks["tau"], result.tau)
+    for k in range(3):
+        np.testing.assert_array_equal(blocks[f"inner_positions_{k + 1}"], result.inner_positions[k])
+        assert blocks[f"inner_velocities_{k + 1}"].shape == (1, 2)
+    inputs = double.solver_inputs(x0, np.zeros(2), waypoints)
+    parameters = double.parameter_layout().unpack(inputs.p)
+    for name in HARD_LIMITS:
+        np.testing.assert_array_equal(parameters[name], double.limits[name])
+    # a cold start with limits and several pieces starts from the one-piece optimum
+    seed = problem(3, 2, single).solve(x0, np.zeros(2), waypoints)
+    np.testing.assert_allclose(inputs.x0[:3], seed.tau, rtol=1e-9)
+    assert double.solved_by_ipopt and not problem(3, 2, single).solved_by_ipopt
+
+
 @pytest.mark.parametrize("pieces", [0, 9, 1.5])
 def test_bad_pieces_per_interval_are_rejected(pieces):
     with pytest.raises(InvalidOptionError, match="pieces_per_interval"):

@@ -5,6 +5,8 @@ from secmpc_casadi.splines import CubicSpline, cubic_piece_peaks
 from secmpc_casadi.timing_limits import (
     feasible_durations,
     first_piece_allowance,
+    limit_row_names,
+    limit_rows,
     limit_violation,
     limited_quantities,
     velocity_segments,
@@ -76,3 +78,17 @@ def test_violation_is_the_largest_excess_and_the_start_velocity_is_allowed():
     assert limit_violation(spline, {}) == 0.0
     allowance = first_piece_allowance(limits, np.array([1.5]), 2)
     np.testing.assert_allclose(allowance["max_velocity"], [[1.5], [1.0]])
+
+
+@pytest.mark.parametrize("segments", [1, 2, 4])
+def test_every_row_has_a_name_in_the_rows_order(segments):
+    rng = np.random.default_rng(SEED)
+    x0, v0, x1, v1, h = random_pieces(rng, count=1)
+    limits = {"max_velocity": 1.0, "max_acceleration": 2.0, "max_jerk": 3.0}
+    rows = limit_rows(x0[0], v0[0], x1[0], v1[0], h[0, 0], limits, segments)
+    names = limit_row_names(limits, segments)
+    assert len(names) == len(rows) == 2 * (1 + 2 + 2 * segments - 1)
+    quantities = limited_quantities(x0[0], v0[0], x1[0], v1[0], h[0, 0], segments)
+    np.testing.assert_allclose(rows[0], quantities["max_jerk"][0] - 3.0)  # "jerk − max_jerk"
+    assert names[0] == "jerk − max_jerk" and names[3] == "−start acceleration − max_acceleration"
+    assert names[-1].startswith("−middle control point of velocity segment")
