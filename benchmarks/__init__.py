@@ -8,7 +8,7 @@ JSON-serializable result (written to ``--json`` by
 the ``environment`` block). A result may carry ``"markdown"``, the tables it printed,
 which ``secmpc bench all`` puts on the results page.
 
-Suites that are written elsewhere (``peers``, ``faults``) are registered here as soon as
+Suites that are written elsewhere (``faults``) are registered here as soon as
 their module exists, and ``secmpc bench all`` runs them then.
 """
 
@@ -31,10 +31,11 @@ BENCHMARKS: dict[str, str] = {
     "cycle": f"{_PACKAGE}.cycle",
     "scaling": f"{_PACKAGE}.scaling",
     "compile": f"{_PACKAGE}.compile",
+    "peers": f"{_PACKAGE}.peers",
 }
 
 #: suites whose modules may not exist yet: name -> module file in this folder.
-OPTIONAL_BENCHMARKS: dict[str, str] = {"peers": "peers", "faults": "faults"}
+OPTIONAL_BENCHMARKS: dict[str, str] = {"faults": "faults"}
 for _name, _module in OPTIONAL_BENCHMARKS.items():
     if Path(__file__).with_name(f"{_module}.py").is_file():
         BENCHMARKS[_name] = f"{_PACKAGE}.{_module}"

@@ -105,9 +105,10 @@ def _solvers(scenario_name: str) -> tuple:
 
 def _compile_alone(solver: NlpSolver, level: OptimizationLevel) -> dict:
     """Compile an unbuilt solver's source at ``level`` (into the current cache)."""
-    source = solver.library_source.source
+    item = solver.library_source
+    source = item.source
     start, cpu = time.perf_counter(), _children_cpu_s()
-    library = codegen.compile_source(source, solver.name, level)
+    library = codegen.compile_source(source, solver.name, level, item.link_flags)
     return {
         "wall_s": time.perf_counter() - start,
         "compiler_cpu_s": _children_cpu_s() - cpu,

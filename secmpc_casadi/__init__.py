@@ -31,7 +31,12 @@ from secmpc_casadi.export import ExportManifest, export_c
 from secmpc_casadi.features import constancy, distances, frames, geometry, joint_limits
 from secmpc_casadi.kinematics import Kinematics, RootJoint
 from secmpc_casadi.nlp import SolverStatus
-from secmpc_casadi.options import NlpSolverOptions, OptimizationLevel, SolverBackend
+from secmpc_casadi.options import (
+    NlpSolverOptions,
+    OptimizationLevel,
+    QpSolver,
+    SolverBackend,
+)
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import (
     GripperAction,
@@ -76,6 +81,7 @@ __all__ = [
     "Parameter",
     "Phase",
     "PhaseSequence",
+    "QpSolver",
     "Role",
     "RootJoint",
     "Scope",

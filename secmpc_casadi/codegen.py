@@ -95,25 +95,48 @@ def generate_source(function: ca.Function) -> str:
     return generator.dump()
 
 
+def casadi_library_flags(library: str) -> tuple[str, ...]:
+    """Compiler flags that let generated code use a solver library shipped with the
+    CasADi wheel (e.g. ``"daqp"``): its headers, and its static archive linked into the
+    shared library, so the result depends on nothing at run time."""
+    root = Path(ca.__file__).parent
+    archive = root / f"lib{library}stat.a"
+    if not archive.exists():
+        raise CodegenError(
+            f"the CasADi wheel has no static {library} library ({archive}); choose "
+            "QpSolver.QRQP or the in-process backend SolverBackend.SQP"
+        )
+    return (f"-I{root / 'include'}", str(archive))
+
+
 @dataclass(frozen=True)
 class LibrarySource:
     """One library to build: C ``source`` under ``name`` (the cache file prefix) at
-    optimization ``level``."""
+    optimization ``level``, with ``link_flags`` after the source (include paths and
+    static archives, see :func:`casadi_library_flags`)."""
 
     name: str
     source: str
     level: OptimizationLevel = DEFAULT_OPTIMIZATION
+    link_flags: tuple[str, ...] = ()
 
     @property
     def flags(self) -> tuple[str, ...]:
-        """The compile flags (without the compiler and the file names)."""
+        """The compile flags (without the compiler, the file names and the link flags)."""
         return compile_flags(self.level)
 
     def library(self) -> Path:
         """The cached library's path, named by the hash of everything that builds it."""
         command = compiler()
         key = "\n".join(
-            [self.source, command, compiler_version(command), *self.flags, ca.__version__]
+            [
+                self.source,
+                command,
+                compiler_version(command),
+                *self.flags,
+                *self.link_flags,
+                ca.__version__,
+            ]
         )
         digest = hashlib.sha256(key.encode()).hexdigest()[:20]
         return cache_dir() / f"{self.name}_{digest}.so"
@@ -156,7 +179,12 @@ def _notify(item: LibrarySource, compiled: bool, seconds: float) -> None:
         observer(BuildRecord(item.name, len(item.source.encode()), compiled, seconds))
 
 
-def compile_source(source: str, name: str, level: OptimizationLevel = DEFAULT_OPTIMIZATION) -> Path:
+def compile_source(
+    source: str,
+    name: str,
+    level: OptimizationLevel = DEFAULT_OPTIMIZATION,
+    link_flags: tuple[str, ...] = (),
+) -> Path:
     """Compile C source into a cached shared library and return its path.
 
     A cached library is reused only if :func:`secmpc_casadi.cache.verify` trusts it;
@@ -164,8 +192,12 @@ def compile_source(source: str, name: str, level: OptimizationLevel = DEFAULT_OP
     is atomic (compile to a temporary file, then rename, then record its hash) and
     locked per library, so concurrent processes building the same solver never load a
     half-written library and only one of them compiles it.
+
+    Args:
+        link_flags: extra flags after the source (include paths and static archives,
+            see :func:`casadi_library_flags`); part of the cache key.
     """
-    item = LibrarySource(name, source, level)
+    item = LibrarySource(name, source, level, tuple(link_flags))
     start = time.perf_counter()
     library, compiled = _build(item)
     _notify(item, compiled, time.perf_counter() - start)
@@ -198,7 +230,7 @@ def _compile(item: LibrarySource, library: Path) -> None:
         source_path.write_text(item.source)
         output = Path(folder) / library.name
         result = subprocess.run(
-            [command, *item.flags, str(source_path), "-o", str(output), "-lm"],
+            [command, *item.flags, str(source_path), "-o", str(output), *item.link_flags, "-lm"],
             capture_output=True,
             text=True,
         )
@@ -208,6 +240,7 @@ def _compile(item: LibrarySource, library: Path) -> None:
             "compiler": command,
             "compiler_version": compiler_version(command).splitlines()[1:2],
             "flags": list(item.flags),
+            "link_flags": list(item.link_flags),
             "casadi": ca.__version__,
         }
         cache.install(output, library, details)

@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike
 import secmpc_casadi.codegen as codegen
 import secmpc_casadi.generated_sqp as generated_sqp
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
 
 logger = logging.getLogger(__name__)
 
@@ -59,6 +59,9 @@ class SolverStatus(enum.Enum):
         STEP_TOO_SMALL: the SQP step vanished before the tolerance was met.
         INFEASIBLE: the solver detected local infeasibility.
         FAILED: any other failure (QP failure, NaN, evaluation error).
+        CONSTRAINT_VIOLATION: the caller's own check of the returned iterate found a
+            constraint broken beyond its acceptance tolerance (e.g. a hard limit of the
+            timing spline); whatever the solver said, the iterate is not usable.
     """
 
     SOLVED = "solved"
@@ -67,6 +70,7 @@ class SolverStatus(enum.Enum):
     STEP_TOO_SMALL = "step_too_small"
     INFEASIBLE = "infeasible"
     FAILED = "failed"
+    CONSTRAINT_VIOLATION = "constraint_violation"
 
 
 @dataclass(frozen=True)
@@ -155,9 +159,18 @@ def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[s
         if options.time_budget_s is not None:
             settings["ipopt.max_wall_time"] = options.time_budget_s
         return "ipopt", {**settings, **options.raw_options}
+    if options.qp_solver is QpSolver.DAQP:
+        qp_options = {"error_on_fail": False, "daqp": {"iter_limit": options.qp_max_iterations}}
+    else:
+        qp_options = {
+            "print_iter": False,
+            "print_header": False,
+            "error_on_fail": False,
+            "max_iter": options.qp_max_iterations,
+        }
     settings = {
         **quiet,
-        "qpsol": "qrqp",
+        "qpsol": options.qp_solver.value,
         "hessian_approximation": "exact",
         "max_iter": options.max_iterations,
         "tol_pr": options.tolerance,
@@ -165,12 +178,7 @@ def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[s
         "print_header": False,
         "print_iteration": False,
         "print_status": False,
-        "qpsol_options": {
-            "print_iter": False,
-            "print_header": False,
-            "error_on_fail": False,
-            "max_iter": options.qp_max_iterations,
-        },
+        "qpsol_options": qp_options,
     }
     if options.convexify:
         settings["convexify_strategy"] = "eigen-clip"
@@ -213,12 +221,31 @@ def compiled_status(
     return SolverStatus.FAILED
 
 
-def nlp_function(name: str, x, p, f, g, options: NlpSolverOptions) -> ca.Function:
-    """The ``casadi.nlpsol`` of ``min f s.t. g`` with the settings of ``options``."""
+def nlp_function(
+    name: str, x, p, f, g, options: NlpSolverOptions, hessian: ca.Function | None = None
+) -> ca.Function:
+    """The ``casadi.nlpsol`` of ``min f s.t. g`` with the settings of ``options``.
+
+    Args:
+        hessian: the SQP backends' Lagrangian Hessian ``(x, p, lam_f, lam_g) ->
+            hess_gamma_x_x`` (e.g. a convexified one) instead of CasADi's exact one (or
+            the objective's, ``options.objective_hessian``); ignored by IPOPT.
+    """
     plugin, settings = _solver_options(options, isinstance(x, ca.MX))
-    if options.objective_hessian and plugin == "sqpmethod":
-        settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
+    if plugin == "sqpmethod":
+        if hessian is not None:
+            settings["hess_lag"] = hessian
+        elif options.objective_hessian:
+            settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
     return ca.nlpsol(name, plugin, {"x": x, "p": p, "f": f, "g": g}, settings)
+
+
+def link_flags(options: NlpSolverOptions) -> tuple[str, ...]:
+    """The flags after the source that a generated solver with ``options`` links with:
+    the include path and static archive of DAQP when it is the QP solver, else none."""
+    if options.qp_solver is QpSolver.DAQP:
+        return codegen.casadi_library_flags(QpSolver.DAQP.value)
+    return ()
 
 
 def generated_source(function: ca.Function) -> str:
@@ -248,6 +275,9 @@ class NlpSolver:
         f: objective (SX scalar).
         g: constraints (SX column, may be empty).
         options: backend, iteration cap and tolerance.
+        hessian: the SQP backends' Lagrangian Hessian ``(x, p, lam_f, lam_g) ->
+            hess_gamma_x_x`` (e.g. a convexified one), instead of CasADi's exact one;
+            ignored by IPOPT.
     """
 
     def __init__(
@@ -258,13 +288,15 @@ class NlpSolver:
         f: ca.SX,
         g: ca.SX | None = None,
         options: NlpSolverOptions | None = None,
+        hessian: ca.Function | None = None,
     ):
         self.name = name
         self.options = options or NlpSolverOptions()
         g = ca.SX(0, 1) if g is None else g
         self._transcription = (x, p, f, g)
+        self._hessian = hessian
         self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
-        self.function = nlp_function(name, x, p, f, g, self.options)
+        self.function = nlp_function(name, x, p, f, g, self.options, hessian)
         self._compiled: codegen.CompiledFunction | None = None
         self._source: codegen.LibrarySource | None = None
         self._build_lock = threading.Lock()
@@ -273,7 +305,9 @@ class NlpSolver:
             start = time.perf_counter()
             source = generated_source(self.function)
             self.generate_s = time.perf_counter() - start
-            self._source = codegen.LibrarySource(name, source, self.options.optimization)
+            self._source = codegen.LibrarySource(
+                name, source, self.options.optimization, link_flags(self.options)
+            )
             collector = _COLLECTOR.get()
             if collector is None:
                 self.build()
@@ -282,7 +316,7 @@ class NlpSolver:
 
     def with_options(self, options: NlpSolverOptions, name: str | None = None) -> NlpSolver:
         """The same NLP built with other ``options`` (e.g. another backend or level)."""
-        return NlpSolver(name or self.name, *self._transcription, options)
+        return NlpSolver(name or self.name, *self._transcription, options, self._hessian)
 
     @property
     def built(self) -> bool:
@@ -313,7 +347,10 @@ class NlpSolver:
             if self._source is None:
                 return
             if library is None:
-                library = codegen.compile_source(self._source.source, self.name, self._source.level)
+                source = self._source
+                library = codegen.compile_source(
+                    source.source, self.name, source.level, source.link_flags
+                )
             self._compiled = codegen.CompiledFunction(library, self.function)
             self._read_stats = self._compiled.symbol("secmpc_stats")
             self._read_stats.argtypes = [ctypes.c_int, ctypes.c_void_p]
@@ -506,12 +543,16 @@ class NlpFamily:
     ``owner`` keeps the instances of two threads apart: the control path's solvers
     (``"control"``) and the background worker's (``"background"``) are different
     objects even for equal options.
+
+    ``hessian`` is the SQP backends' Lagrangian Hessian of every solver of the family
+    (see :class:`NlpSolver`); IPOPT ignores it.
     """
 
-    def __init__(self, name: str, x, p, f, g) -> None:
+    def __init__(self, name: str, x, p, f, g, hessian: ca.Function | None = None) -> None:
         self.name = name
         g = type(x)(0, 1) if g is None else g
         self._transcription = (x, p, f, g)
+        self.hessian = hessian
         self._solvers: dict[tuple[NlpSolverOptions, str], NlpSolver] = {}
         self.nx, self.np, self.ng = x.numel(), p.numel(), g.numel()
 
@@ -522,7 +563,7 @@ class NlpFamily:
 
     def function(self, options: NlpSolverOptions) -> ca.Function:
         """The ``casadi.nlpsol`` for ``options``, built anew and never compiled."""
-        return nlp_function(self.name, *self._transcription, options)
+        return nlp_function(self.name, *self._transcription, options, self.hessian)
 
     def generated_source(self, options: NlpSolverOptions) -> str:
         """The instrumented C source that a generated-SQP solver with ``options``
@@ -538,11 +579,16 @@ class NlpFamily:
             )
         return generated_source(self.function(options))
 
+    def link_flags(self, options: NlpSolverOptions) -> tuple[str, ...]:
+        """The flags a generated-SQP solver with ``options`` links with (see
+        :func:`link_flags`)."""
+        return link_flags(options)
+
     def solver(self, options: NlpSolverOptions, owner: str = "control") -> NlpSolver:
         """The solver for ``options`` and ``owner``, built (and compiled) on first use."""
         key = (options, owner)
         if key not in self._solvers:
-            self._solvers[key] = NlpSolver(self.name, *self._transcription, options)
+            self._solvers[key] = NlpSolver(self.name, *self._transcription, options, self.hessian)
         return self._solvers[key]
 
 

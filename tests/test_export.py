@@ -8,11 +8,13 @@ import json
 import math
 import shutil
 import subprocess
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
 
+from secmpc_casadi import codegen
 from secmpc_casadi.cycle import SecMPCOptions
 from secmpc_casadi.export import SolverKind, export_c
 from secmpc_casadi.export.c_code import STATUS_HEADER
@@ -289,7 +291,9 @@ def test_status_rules_agree_between_c_and_python(export, tmp_path):
         compiled_status(code, row, np.zeros(1), f, tolerance, cap).name for code, row, f in calls
     ]
     assert printed.stdout.split() == expected
-    assert set(expected) == {status.name for status in SolverStatus} - {"INFEASIBLE"}
+    # the generated SQP never finds infeasibility, nor checks a timing spline's limits
+    never = {"INFEASIBLE", "CONSTRAINT_VIOLATION"}
+    assert set(expected) == {status.name for status in SolverStatus} - never
 
 
 def test_readme_documents_every_block_and_status(export):
@@ -358,6 +362,8 @@ def test_short_path_layouts_follow_the_transcription(problem):
         TimingOptions(),
         TimingOptions(max_velocity=2.0, max_jerk=5.0),
         TimingOptions(tangent_velocities=True),
+        TimingOptions(pieces_per_interval=2),
+        TimingOptions(max_acceleration=4.0, pieces_per_interval=3),
     ],
 )
 def test_timing_layouts_follow_the_transcription(options):
@@ -425,12 +431,14 @@ def test_short_path_bound_helper_matches_python(export, problem, tmp_path):
 
 
 def test_timing_with_limits_exports_its_bounds(problem, tmp_path):
-    """Limits add rows and bounds on v; the K = 1 problem (IPOPT) is left out."""
+    """Limits add rows and bounds on v; every K is an NLP solved with DAQP, which the
+    Makefile compiles and links from the CasADi wheel."""
     timing_options = TimingOptions(max_velocity=(1.0, 2.0, 3.0), max_acceleration=4.0)
     options = SecMPCOptions(timing=timing_options)
     manifest = export_c(problem, tmp_path / "limits", options, example_parameters=scene())
     names = [solver.name for solver in manifest.solvers]
-    assert "timing_K2_d3_va" in names and not any(n.startswith("timing_K1") for n in names)
+    assert "timing_K1_d3_va" in names and "timing_K2_d3_va" in names
+    assert manifest.solver("timing_K1_d3_va").kind is SolverKind.TIMING
     timing = TimingProblem(2, 3, timing_options, build_solver=False)
     waypoints = np.array([[1.0, 0.5, 0.0], [2.0, 0.0, 1.0]])
     inputs = timing.solver_inputs(np.zeros(3), np.zeros(3), waypoints)
@@ -453,5 +461,34 @@ def test_timing_with_limits_exports_its_bounds(problem, tmp_path):
     )
     np.testing.assert_array_equal(np.reshape(values, (-1, 2)), expected)
     readme = (manifest.out_dir / "README.md").read_text()
-    assert "τ² (start acceleration − max_acceleration)" in readme
+    assert "start acceleration − max_acceleration" in readme
     assert "`max_velocity`" in readme
+    include, archive = codegen.casadi_library_flags("daqp")
+    makefile = (manifest.out_dir / "Makefile").read_text()
+    root = str(Path(ca.__file__).parent)
+    assert f"CASADI_DIR = {root}" in makefile
+    assert include.replace(root, "$(CASADI_DIR)") in makefile
+    assert archive.replace(root, "$(CASADI_DIR)") in makefile
+    assert f"`CASADI_DIR` is `{root}`" in readme
+    assert all(f"`{flag.replace(root, '$(CASADI_DIR)')}`" in readme for flag in (include, archive))
+    # the example program links the DAQP archive and solves as the library does
+    build = subprocess.run(
+        ["make", "-j2", "main"], cwd=manifest.out_dir, env=CLEAN_ENVIRONMENT, capture_output=True
+    )
+    assert build.returncode == 0, build.stdout + build.stderr
+    run = subprocess.run(
+        ["./main"], cwd=manifest.out_dir, env=CLEAN_ENVIRONMENT, capture_output=True, text=True
+    )
+    assert run.returncode == 0, run.stdout + run.stderr
+    printed = {}
+    for line in run.stdout.splitlines():
+        solver, key, *values = line.split()
+        printed.setdefault(solver, {})[key] = values
+    limited = TimingProblem(NUM_PHASES, 3, timing_options)
+    case = cases(manifest)[limited.name]
+    expected = limited.family.solver(limited.solver_options).solve(
+        *inputs_of(case), time_budget_s=math.inf
+    )
+    assert printed[limited.name]["status"] == [expected.status.name] == ["SOLVED"]
+    tau = numbers(printed[limited.name]["tau"])
+    np.testing.assert_allclose(tau, expected.x[:NUM_PHASES], rtol=0, atol=1e-9)

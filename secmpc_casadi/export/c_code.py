@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -78,7 +79,9 @@ extern "C" {{
 #endif
 
 /* The outcome of one solve (secmpc_casadi.SolverStatus). The generated SQP never
-   reports SECMPC_INFEASIBLE; the library's IPOPT retries do. */
+   reports SECMPC_INFEASIBLE (the library's IPOPT retries do) nor
+   SECMPC_CONSTRAINT_VIOLATION (the library's check of a timing spline against its
+   limits). */
 enum secmpc_status {{
 {statuses}
 }};
@@ -487,10 +490,43 @@ int {name}(const casadi_real* p, casadi_real tau_min, casadi_real* tau, casadi_r
 """
 
 
+def casadi_directory() -> str:
+    """The CasADi wheel's folder, whose headers and static archives some solvers use."""
+    return str(Path(ca.__file__).parent)
+
+
+def external_flags(solvers: Sequence[SolverDescription]) -> tuple[list[str], list[str]]:
+    """The include flags and the archives of every solver's ``link_flags`` (each once, in
+    order), with the CasADi folder written ``$(CASADI_DIR)``."""
+    root = casadi_directory()
+    includes, archives = [], []
+    for solver in solvers:
+        for flag in solver.link_flags:
+            flag = flag.replace(root, "$(CASADI_DIR)")
+            target = includes if flag.startswith("-I") else archives
+            if flag not in target:
+                target.append(flag)
+    return includes, archives
+
+
 def makefile(task: str, solvers: Sequence[SolverDescription], example: bool) -> str:
     """Builds ``lib<name>.so`` and ``lib<name>.a`` per solver, ``lib<task>_solvers.*`` with
-    all of them, and the example program ``main``."""
+    all of them, and the example program ``main``. Solvers that use DAQP compile with
+    its headers and link its static archive, both from the CasADi wheel (``CASADI_DIR``)."""
     names = " \\\n  ".join(solver.name for solver in solvers)
+    includes, archives = external_flags(solvers)
+    external = ""
+    if includes or archives:
+        users = ", ".join(solver.name for solver in solvers if solver.link_flags)
+        external = f"""
+# The QP solver DAQP of {users}: its headers and static archive, from the CasADi
+# wheel the export was made with (CasADi {ca.__version__}); set CASADI_DIR to use another copy.
+CASADI_DIR = {casadi_directory()}
+EXTERNAL_CFLAGS = {" ".join(includes)}
+EXTERNAL_LIBS = {" ".join(archives)}
+"""
+    extra_cflags = " $(EXTERNAL_CFLAGS)" if external else ""
+    extra_libs = "$(EXTERNAL_LIBS) " if external else ""
     program = "main" if example else ""
     example_rules = (
         """
@@ -513,9 +549,9 @@ run: main
 #   make OPT=-O1    another optimization level (the library compiles with {OPTIMIZATION})
 # CC, CFLAGS, LDFLAGS and LDLIBS may be overridden as usual.
 
-OPT = {OPTIMIZATION}
-CFLAGS = $(OPT) -fPIC -DCASADI_MAX_NUM_THREADS={MAX_NUM_THREADS}
-LDLIBS = -lm
+OPT = {OPTIMIZATION}{external}
+CFLAGS = $(OPT) -fPIC -DCASADI_MAX_NUM_THREADS={MAX_NUM_THREADS}{extra_cflags}
+LDLIBS = {extra_libs}-lm
 
 SOLVERS = \\
   {names}

@@ -11,7 +11,13 @@ import casadi as ca
 import numpy as np
 
 from secmpc_casadi.codegen import MAX_NUM_THREADS
-from secmpc_casadi.export.c_code import OPTIMIZATION, STATUS_HEADER, macro
+from secmpc_casadi.export.c_code import (
+    OPTIMIZATION,
+    STATUS_HEADER,
+    casadi_directory,
+    external_flags,
+    macro,
+)
 from secmpc_casadi.export.example import (
     EXAMPLE_HEADER,
     EXAMPLE_JSON,
@@ -50,6 +56,10 @@ STATUS_RULE = {
     SolverStatus.STEP_TOO_SMALL: f"step_norm ≤ {STEP_TOLERANCE:g} (SECMPC_STEP_TOLERANCE) "
     "before the tolerance was met",
     SolverStatus.INFEASIBLE: "never from the generated SQP (the library's IPOPT retries only)",
+    SolverStatus.CONSTRAINT_VIOLATION: "never from the generated SQP: the library gives it "
+    "to a timing result whose spline breaks a velocity, acceleration or jerk limit by more "
+    "than 1e-6 (checked on the spline's exact maxima, not on the rows); check the same "
+    "before acting on a result",
 }
 
 _OUTPUTS = {
@@ -224,8 +234,9 @@ def _solver_section(solver: SolverDescription, task: TaskSolvers) -> list[str]:
             "",
             f"`p` has {solver.np} entries (`{upper}_NP`), the layout of the K = 1 timing "
             "problem; `tau_min` is the lower bound of τ (options: "
-            f"{task.options.timing.tau_min} s). Velocity, acceleration or jerk limits on a "
-            "single piece are solved by IPOPT in the library and are not exported.",
+            f"{task.options.timing.tau_min} s). With velocity, acceleration or jerk "
+            "limits the K = 1 problem is an NLP like the others (the `timing_K1_…` solver "
+            "of those options).",
             "",
             "### Parameter vector p",
             "",
@@ -242,8 +253,7 @@ def _solver_section(solver: SolverDescription, task: TaskSolvers) -> list[str]:
         f"{options.tolerance:g} (`{upper}_TOLERANCE`, compiled in), at most "
         f"{options.max_iterations} SQP iterations (`{upper}_MAX_ITERATIONS`, compiled in) of "
         f"at most {options.qp_max_iterations} QP iterations, "
-        f"{'the objective Hessian only' if options.objective_hessian else 'the exact Hessian'}"
-        f"{', convexified' if options.convexify else ''}; the library's time budget {budget} "
+        f"{options.qp_solver.value}, {_hessian(solver)}; the library's time budget {budget} "
         f"(`{upper}_TIME_BUDGET_S`), best-iterate tolerance {solver.best_tolerance:g} "
         f"(`{upper}_BEST_TOLERANCE`).",
         "",
@@ -297,6 +307,35 @@ def _solver_section(solver: SolverDescription, task: TaskSolvers) -> list[str]:
             "",
         ]
     return lines
+
+
+def _hessian(solver: SolverDescription) -> str:
+    """How the solver's SQP builds its QP Hessian."""
+    if solver.family is not None and solver.family.hessian is not None:
+        return (
+            f"the Lagrangian Hessian `{solver.family.hessian.name()}` (convexified block by "
+            "block, `secmpc_casadi.convexify`)"
+        )
+    text = "the objective Hessian only" if solver.options.objective_hessian else "the exact Hessian"
+    return text + (", convexified" if solver.options.convexify else "")
+
+
+def _external_section(solvers: list[SolverDescription]) -> list[str]:
+    """What the solvers that call DAQP need at build time (nothing when none does)."""
+    users = [solver.name for solver in solvers if solver.link_flags]
+    if not users:
+        return []
+    includes, archives = external_flags(solvers)
+    return [
+        f"{', '.join(f'`{name}`' for name in users)} solve their QPs with DAQP, which the "
+        "CasADi wheel ships: compile them with "
+        f"{', '.join(f'`{flag}`' for flag in includes)} and link "
+        f"{', '.join(f'`{flag}`' for flag in archives)} after the solver's library (and "
+        "before `-lm`), as the Makefile does. `CASADI_DIR` is "
+        f"`{casadi_directory()}`, the CasADi {ca.__version__} the export was made with "
+        "(`make CASADI_DIR=...` for another copy of the same version).",
+        "",
+    ]
 
 
 def readme(
@@ -361,6 +400,7 @@ def readme(
         "large files). Link one solver with `cc app.c -I. -L. -l<name> -lm`, or all with "
         f"`-l{problem.name}_solvers`, or the static archives.",
         "",
+        *_external_section(solvers),
         "## Calling a solver",
         "",
         "Every generated solver has CasADi's calling convention: inputs "
@@ -431,6 +471,7 @@ def readme(
         SolverStatus.ITERATION_LIMIT,
         SolverStatus.STEP_TOO_SMALL,
         SolverStatus.INFEASIBLE,
+        SolverStatus.CONSTRAINT_VIOLATION,
     ]
     values = {status: i for i, status in enumerate(SolverStatus)}
     lines += [

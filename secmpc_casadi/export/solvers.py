@@ -79,6 +79,8 @@ class SolverDescription:
             depend on the call, e.g. τ_min or the phases of the short-path steps).
         constants: values compiled into the solver (weights), name → value.
         notes: further sentences for the README.
+        link_flags: what the solver compiles and links with besides its own file (the
+            QP solver DAQP's include path and static archive), as the library builds it.
     """
 
     name: str
@@ -100,6 +102,7 @@ class SolverDescription:
     ubg: np.ndarray | None = None
     constants: tuple[tuple[str, str], ...] = ()
     notes: tuple[str, ...] = ()
+    link_flags: tuple[str, ...] = ()
 
     @property
     def nx(self) -> int:
@@ -148,14 +151,14 @@ class TaskSolvers:
 
     def descriptions(self) -> list[SolverDescription]:
         """Every exported solver: waypoints (most phases first), timing (K = 1..K),
-        short path. A K = 1 timing problem with limits (solved by IPOPT in the library)
-        is left out."""
+        short path. Timing problems that the library solves with IPOPT (limits with
+        several pieces per interval) are left out."""
         items = [self.describe_waypoints(phase) for phase in sorted(self.waypoints)]
         for count in sorted(self.timing):
             timing = self.timing[count]
             if timing.closed_form:
                 items.append(self.describe_closed_form(timing))
-            elif count > 1:  # K = 1 with limits: IPOPT in the library
+            elif not timing.solved_by_ipopt:
                 items.append(self.describe_timing(timing))
         items.append(self.describe_short_path())
         return items
@@ -204,11 +207,18 @@ class TaskSolvers:
             ubg=nlp.ubg,
             constants=constants,
             notes=(note,),
+            link_flags=nlp.family.link_flags(options.solver),
         )
 
     def describe_timing(self, timing: TimingProblem) -> SolverDescription:
         options = generated(timing.solver_options)
         ng = timing.num_constraints
+        notes = ()
+        if "max_velocity" in timing.limits:
+            notes = (
+                "The velocity rows of the first piece bound it by max(max_velocity, |v0|) "
+                "per dof: a measured start above the limit may not be made worse.",
+            )
         return SolverDescription(
             name=timing.name,
             kind=SolverKind.TIMING,
@@ -221,6 +231,8 @@ class TaskSolvers:
             rows=_piece_groups(timing) if ng else (),
             lbg=np.full(ng, -np.inf),
             ubg=np.zeros(ng),
+            notes=notes,
+            link_flags=timing.family.link_flags(options),
         )
 
     def describe_closed_form(self, timing: TimingProblem) -> SolverDescription:
@@ -265,6 +277,7 @@ class TaskSolvers:
             lbx=path.lbx,
             ubx=path.ubx,
             constants=constants,
+            link_flags=path.family.link_flags(options.solver),
         )
 
 
