@@ -27,7 +27,9 @@ Running constraints of phases 2–4 keep the tip on the push line,
 :math:`|d \times (s - b)| \le w`, and behind the box, :math:`d^\top (s - b) + h \le m`
 (monitored only while pushing, where the box moves with the tip). In every phase the
 short path keeps the arm's collision spheres (forearm, wrist, hand, stick) 2 cm clear of
-an obstacle sphere (a parameter; far away when there is none).
+an obstacle sphere and an obstacle stick (parameters, far away when there is none; see
+:mod:`secmpc_casadi.problems.obstacles`) and 1 cm clear of the green box (the tip
+included), and the stick and its tip stay 5 mm above the table (waypoints too).
 """
 
 from __future__ import annotations
@@ -44,10 +46,14 @@ from secmpc_casadi.constraints import Scope, equality, inequality
 from secmpc_casadi.features import distances, frames, geometry
 from secmpc_casadi.kinematics import Kinematics
 from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+from secmpc_casadi.problems import obstacles
 from secmpc_casadi.problems.panda import FINGERS_ON_STICK, PANDA_HOME, panda_kinematics
 from secmpc_casadi.robots import example_robot_urdf
 
-INITIAL_CONFIGURATION = PANDA_HOME
+#: The start: the ready pose with the elbow and the wrist raised by 0.3 rad, so that the
+#: stick points forward and down with its tip 27 cm above the table (from the ready pose
+#: itself the 50 cm stick would reach 1 cm into the table).
+INITIAL_CONFIGURATION = PANDA_HOME + np.array([0.0, 0.0, 0.0, 0.3, 0.0, 0.3, 0.0])
 
 
 @dataclass(frozen=True)
@@ -68,10 +74,14 @@ class PushingScene:
         behind_margin: m, how far the tip may pass the contact point (monitored).
         overshoot_tolerance: how far the red box may already be past the placement
             (at the end of a push the box reaches the placement).
-        obstacle_margin: clearance kept between the arm's collision spheres and an
-            obstacle sphere (short path only).
+        obstacle_margin: clearance kept between the arm's collision spheres and the
+            obstacle sphere and stick (short path only).
         arrival_tolerance: how close the measured red box must be to the green box for
             the push waypoint to count as reached (monitored, not solved for).
+        box_margin: clearance kept between the arm's and the stick's collision spheres
+            (tip included) and the green box (short path only).
+        table_margin: clearance kept between the stick's spheres (tip included) and the
+            table.
     """
 
     red_half: float = 0.04
@@ -87,6 +97,8 @@ class PushingScene:
     overshoot_tolerance: float = 0.02
     obstacle_margin: float = 0.02
     arrival_tolerance: float = 0.005
+    box_margin: float = 0.01
+    table_margin: float = 0.005
 
 
 def stick_kinematics(scene: PushingScene = PushingScene()) -> Kinematics:
@@ -219,32 +231,44 @@ def _placement_constraints(scene: PushingScene):
 
 #: Links of the arm whose collision spheres avoid obstacles, with spheres per link.
 COLLISION_LINKS = {"panda_link5": 3, "panda_link6": 2, "panda_link7": 2, "panda_hand": 3}
-#: An obstacle parameter that never matters (far below the table).
-NO_OBSTACLE = np.array([0.0, 0.0, -10.0, 0.01])
+#: An obstacle sphere that never matters (far below the table).
+NO_OBSTACLE = obstacles.NO_OBSTACLE
+#: An obstacle stick that never matters (far below the table).
+NO_OBSTACLE_STICK = obstacles.NO_OBSTACLE_STICK
 
 
-def collision_model(kinematics: Kinematics, scene: PushingScene = PushingScene()):
-    """Spheres fitted to the forearm, wrist and hand meshes, plus five along the stick."""
+def collision_model(
+    kinematics: Kinematics, scene: PushingScene = PushingScene(), links=COLLISION_LINKS
+):
+    """Spheres fitted to the meshes of ``links`` (the forearm, wrist and hand), plus five
+    along the stick."""
     model = CollisionModel.from_urdf(
-        example_robot_urdf("panda"),
-        kinematics,
-        spheres_per_link=COLLISION_LINKS,
-        links=list(COLLISION_LINKS),
+        example_robot_urdf("panda"), kinematics, spheres_per_link=links, links=list(links)
     )
     for distance in np.linspace(0.1, scene.stick_length - 0.1, 5):
         model.add_sphere("panda_hand_tcp", [0.0, 0.0, distance], scene.tip_radius + 0.01)
     return model
 
 
-def _obstacle_clearance(kinematics: Kinematics, scene: PushingScene):
-    """Every collision sphere at least ``obstacle_margin`` from the obstacle sphere."""
-    distances_to_obstacle = collision_model(kinematics, scene).sphere_distances_function()
-
-    def rows(s) -> ca.SX:
-        obstacle = s.param("obstacle")
-        return scene.obstacle_margin - distances_to_obstacle(s.q, obstacle[:3], obstacle[3])
-
-    return inequality("arm_clear_of_obstacle", rows, scope=Scope.SHORT_PATH)
+def _collision_constraints(kinematics: Kinematics, scene: PushingScene):
+    """Every collision sphere at least ``obstacle_margin`` from the obstacle sphere and
+    from the obstacle stick, and ``box_margin`` from the green box; the stick and its
+    tip ``table_margin`` above the table."""
+    model = collision_model(kinematics, scene)
+    with_tip = collision_model(kinematics, scene).add_sphere(
+        "stick_tip", [0.0, 0.0, 0.0], scene.tip_radius
+    )
+    stick = collision_model(kinematics, scene, links={}).add_sphere(
+        "stick_tip", [0.0, 0.0, 0.0], scene.tip_radius
+    )
+    return (
+        obstacles.sphere_clearance(model, scene.obstacle_margin),
+        obstacles.stick_clearance(model, scene.obstacle_margin),
+        obstacles.cube_clearance(
+            with_tip, scene.box_margin, "green_box", scene.green_half, "arm_clear_of_green_box"
+        ),
+        obstacles.table_clearance(stick, scene.table_margin, "stick_above_table"),
+    )
 
 
 def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
@@ -325,11 +349,12 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
         parameters=(
             Parameter("red_box", 4, "red box centre x, y, z [m] and yaw [rad]"),
             Parameter("green_box", 4, "green box centre x, y, z [m] and yaw [rad]"),
-            Parameter("obstacle", 4, "obstacle sphere centre x, y, z and radius [m]"),
+            obstacles.SPHERE_PARAMETER,
+            obstacles.STICK_PARAMETER,
         ),
         home=PANDA_HOME,
         joint_limit_margin=0.05,
-        running=(_obstacle_clearance(kinematics, scene),),
+        running=_collision_constraints(kinematics, scene),
         dof_guess=lambda p: placement_guess(p, scene),
     )
 
@@ -358,4 +383,5 @@ def sample_parameters(rng: np.random.Generator, scene: PushingScene = PushingSce
         "red_box": np.array([*red_xy, scene.red_half, rng.uniform(-0.3, 0.3)]),
         "green_box": np.array([*green_xy, scene.green_half, rng.uniform(-0.3, 0.3)]),
         "obstacle": NO_OBSTACLE.copy(),
+        "obstacle_stick": NO_OBSTACLE_STICK.copy(),
     }

@@ -17,9 +17,9 @@ from types import ModuleType
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"
 
-from secmpc_casadi.sims.world import Command, Measurement, World  # noqa: E402
+from secmpc_casadi.sims.world import Command, Measurement, SensesContacts, World  # noqa: E402
 
-__all__ = ["SCENARIOS", "Command", "Measurement", "World", "load"]
+__all__ = ["SCENARIOS", "Command", "Measurement", "SensesContacts", "World", "load"]
 
 #: scenario name -> module that runs it.
 SCENARIOS: dict[str, str] = {

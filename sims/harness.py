@@ -28,9 +28,10 @@ from secmpc_casadi.cycle import CycleReport, SecMPC
 from secmpc_casadi.cycle_log import CycleLog
 from secmpc_casadi.cycle_report import FALLBACK_EVENTS, CycleEvent
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.sims.world import Command, World
+from secmpc_casadi.sims.world import Command, SensesContacts, World
 
 HOLD_FOR_S = 1.0  # the task must hold this long to count as success [s]
+COLLISION_EVENTS_KEPT = 20  # cycles with unintended contacts listed in the summary
 
 
 @dataclass(frozen=True)
@@ -72,9 +73,21 @@ def distribution(values) -> dict:
 
 @dataclass
 class RunOutcome:
-    """What a run did; :meth:`summary` is the ``secmpc run`` JSON document."""
+    """What a run did; :meth:`summary` is the ``secmpc run`` JSON document.
+
+    ``success`` means the task held for :data:`HOLD_FOR_S` once the sequence was done
+    (``task_completed``) and no cycle had an unintended contact (``collisions`` = 0).
+    ``min_clearance_m`` is the smallest clearance the world reported at the end of a
+    cycle (``None`` for a world without contact sensing, see
+    :class:`~secmpc_casadi.sims.world.SensesContacts`); ``collision_events`` lists the
+    first :data:`COLLISION_EVENTS_KEPT` cycles with unintended contacts, with the pairs.
+    """
 
     success: bool = False
+    task_completed: bool = False
+    min_clearance_m: float | None = None
+    collisions: int = 0
+    collision_events: list[dict] = field(default_factory=list)
     completion_time: float | None = None
     backtracks: int = 0
     phase_progressions: int = 0
@@ -114,6 +127,10 @@ class RunOutcome:
             "cycles": len(self.cycle_ms),
             "simulated_s": self.duration,
             "final_task_error": self.final_task_error,
+            "task_completed": self.task_completed,
+            "min_clearance_m": self.min_clearance_m,
+            "collisions": self.collisions,
+            "collision_events": self.collision_events,
         }
 
 
@@ -209,6 +226,7 @@ def _run(mpc, world, duration, period, clock, verbose, video_every, observe) -> 
         outcome.deadline_misses += boundaries - 1
         step = boundaries * period
         world.step(time, step)
+        _sense_contacts(outcome, world, time)
         # The controller is idle for the rest of the period: its background worker's time.
         mpc.grant(step - delay if clock.realtime else math.inf)
         cycles += 1
@@ -218,7 +236,8 @@ def _run(mpc, world, duration, period, clock, verbose, video_every, observe) -> 
         if report.done and world.task_holds():
             held_since = time if held_since is None else held_since
             if time - held_since >= HOLD_FOR_S - 1e-9:
-                outcome.success = True
+                outcome.task_completed = True
+                outcome.success = outcome.collisions == 0
                 outcome.completion_time = held_since
                 break
         else:
@@ -226,6 +245,21 @@ def _run(mpc, world, duration, period, clock, verbose, video_every, observe) -> 
     outcome.duration = time
     outcome.final_task_error = float(world.task_error())
     return outcome
+
+
+def _sense_contacts(outcome: RunOutcome, world: World, time: float) -> None:
+    """Clearance and unintended contacts of the step just simulated."""
+    if not isinstance(world, SensesContacts):
+        return
+    clearance = world.clearance()
+    if clearance is not None:
+        previous = outcome.min_clearance_m
+        outcome.min_clearance_m = clearance if previous is None else min(previous, clearance)
+    contacts = world.unintended_contacts()
+    if contacts:
+        outcome.collisions += 1
+        if len(outcome.collision_events) < COLLISION_EVENTS_KEPT:
+            outcome.collision_events.append({"time": time, "contacts": list(contacts)})
 
 
 def _count(outcome: RunOutcome, report: CycleReport) -> None:

@@ -3,9 +3,14 @@
 Physics runs at 2 ms steps. Between two SecMPC cycles (30 ms of simulated time) a joint
 controller tracks the commanded path: PD on the joint position and velocity errors plus
 MuJoCo's bias forces (gravity and Coriolis compensation), with Franka-like gains, so the
-robot lags its reference by a realistic few mrad when moving. The fingers are held by a
-PD loop; the stick is rigid in the hand. Object poses are read from the simulator, with
-optional Gaussian noise (as from motion capture).
+robot lags its reference by a realistic few mrad when moving. The fingers are held by
+the gripper servo at the stick's width; the stick is rigid in the hand. Object poses are
+read from the simulator, with optional Gaussian noise (as from motion capture).
+
+Contacts (:class:`~secmpc_casadi.sims.contacts.ContactMonitor`): the robot is every
+Panda geom and the stick; obstacles are the table, the obstacle sphere and the obstacle
+stick (mocap bodies, moved by the experimenter). Intended: the stick (and its tip) on
+the red box, and the red box on the table and on the green box.
 """
 
 from __future__ import annotations
@@ -14,19 +19,32 @@ import mujoco
 import numpy as np
 
 from secmpc_casadi.problems import pushing
-from secmpc_casadi.sims.mujoco_scene import COLLIDE, TIMESTEP_S, BoxPoses, add_boxes, add_stage
-from secmpc_casadi.sims.panda import PandaHandles, add_motors, panda_spec
+from secmpc_casadi.sims.contacts import ContactMonitor, PlacesObjects, geom_ids, robot_geoms
+from secmpc_casadi.sims.interventions import HandForces
+from secmpc_casadi.sims.mujoco_scene import (
+    ROBOT_COLLIDE,
+    TIMESTEP_S,
+    BoxPoses,
+    ObstaclePoses,
+    add_boxes,
+    add_obstacle_sphere,
+    add_obstacle_stick,
+    add_stage,
+)
+from secmpc_casadi.sims.panda import Gripper, PandaHandles, add_motors, panda_spec
 from secmpc_casadi.sims.pushing_world import PushingExperimenter
 from secmpc_casadi.sims.rendering import RendersFront
 from secmpc_casadi.sims.world import Command, Measurement
 
 FINGER_OPENING = 0.02
+#: The fingers hold the stick: the gripper servo opened to the stick's width.
+GRIPPER = Gripper(open_width=FINGER_OPENING)
 
 
 def pushing_model(scene, parameters: dict) -> mujoco.MjModel:
     """The pushing scene: Panda with the stick, a free red cube, a green cube (mocap, so
-    the experimenter can move it but the red box cannot), an obstacle sphere (mocap,
-    drawn only)."""
+    the experimenter can move it but the red box cannot), an obstacle sphere and an
+    obstacle stick (mocap, colliding)."""
     spec = panda_spec()
     add_motors(spec)
     add_stage(spec)
@@ -38,7 +56,7 @@ def pushing_model(scene, parameters: dict) -> mujoco.MjModel:
         size=[0.008, 0, 0],
         rgba=[0.3, 0.2, 0.1, 1.0],
         mass=0.1,
-        **COLLIDE,
+        **ROBOT_COLLIDE,
     )
     hand.add_geom(
         name="stick_tip",
@@ -48,22 +66,15 @@ def pushing_model(scene, parameters: dict) -> mujoco.MjModel:
         rgba=[0.2, 0.2, 0.2, 1.0],
         friction=[0.3, 0.005, 0.0001],
         mass=0.01,
-        **COLLIDE,
+        **ROBOT_COLLIDE,
     )
     add_boxes(spec, scene, parameters, red_mass=0.3, red_friction=0.4)
-    obstacle = spec.worldbody.add_body(name="obstacle", pos=parameters["obstacle"][:3], mocap=True)
-    obstacle.add_geom(
-        name="obstacle",
-        type=mujoco.mjtGeom.mjGEOM_SPHERE,
-        size=[max(float(parameters["obstacle"][3]), 0.005), 0, 0],
-        rgba=[0.2, 0.3, 0.9, 0.6],
-        contype=0,
-        conaffinity=0,
-    )
+    add_obstacle_sphere(spec, parameters["obstacle"])
+    add_obstacle_stick(spec, parameters["obstacle_stick"])
     return spec.compile()
 
 
-class MujocoPushingWorld(BoxPoses, RendersFront, PushingExperimenter):
+class MujocoPushingWorld(BoxPoses, ObstaclePoses, PlacesObjects, RendersFront, PushingExperimenter):
     """Pushing in MuJoCo (a :class:`~secmpc_casadi.sims.world.World`).
 
     Args:
@@ -88,15 +99,28 @@ class MujocoPushingWorld(BoxPoses, RendersFront, PushingExperimenter):
         self.model = pushing_model(scene, parameters)
         self.data = mujoco.MjData(self.model)
         model = self.model
-        self.panda = PandaHandles(model)
+        self.panda = PandaHandles(model, GRIPPER)
         self.bind_boxes(model, self.data)
-        self._obstacle_mocap = model.body("obstacle").mocapid[0]
-        self._obstacle_geom = model.geom("obstacle").id
+        self.bind_obstacles(model, self.data)
         self.noise = noise
-        self._hand = model.body("panda_hand").id
-        self._red_geom = model.body("red_box").geomadr[0]
-        self._green_geom = model.body("green_box").geomadr[0]
-        self._force_until = -np.inf  # the push_arm intervention's end [s]
+        self.hand_forces = HandForces(model, "panda_hand")
+        red, green, table, sphere, stick, tool, tip = geom_ids(
+            model,
+            ("red_box", "green_box", "table", "obstacle", "obstacle_stick", "stick", "stick_tip"),
+        )
+        self._red_geom, self._green_geom = red, green
+        self.robot_geoms = robot_geoms(model)
+        self.placeable = {
+            "red_box": ("red", red, [green, sphere, stick]),
+            "green_box": ("green", green, [red, sphere, stick]),
+            "obstacle_stick": ("obstacle_stick", stick, [red, green, table, sphere]),
+        }
+        self.monitor = ContactMonitor(
+            model,
+            robot=self.robot_geoms,
+            obstacles=[table, sphere, stick],
+            intended=[([tool, tip], [red]), ([red], [table, green])],
+        )
         self._path = None
         self.data.qpos[self.panda.arm_q] = pushing.INITIAL_CONFIGURATION
         self.data.qpos[self.panda.finger_q] = FINGER_OPENING
@@ -104,17 +128,6 @@ class MujocoPushingWorld(BoxPoses, RendersFront, PushingExperimenter):
         self.green = np.asarray(parameters["green_box"], dtype=float)
         self.obstacle = np.asarray(parameters["obstacle"], dtype=float)
         mujoco.mj_forward(self.model, self.data)
-
-    # -- object poses, as the experimenter and the sensors see them -----------------
-    @property
-    def obstacle(self) -> np.ndarray:
-        radius = self.model.geom_size[self._obstacle_geom][0]
-        return np.array([*self.data.mocap_pos[self._obstacle_mocap], radius])
-
-    @obstacle.setter
-    def obstacle(self, sphere: np.ndarray) -> None:
-        self.data.mocap_pos[self._obstacle_mocap] = sphere[:3]
-        self.model.geom_size[self._obstacle_geom][0] = max(float(sphere[3]), 0.005)
 
     def measure(self, time: float) -> Measurement:
         measured = self.parameters()
@@ -136,7 +149,17 @@ class MujocoPushingWorld(BoxPoses, RendersFront, PushingExperimenter):
 
     def push_arm(self, time: float) -> None:
         """40 N sideways on the hand for 0.6 s (an external force, not a command)."""
-        self._force_until = time + 0.6
+        self.hand_forces.push(time, [0.0, 1.0, 0.0])
+
+    def hold_arm(self, time: float) -> np.ndarray:
+        """The hand held where it is by a stiff spring to the world for 2 s."""
+        return self.hand_forces.hold(time, self.data)
+
+    def clearance(self) -> float:
+        return self.monitor.clearance(self.data)
+
+    def unintended_contacts(self) -> tuple[str, ...]:
+        return self.monitor.take()
 
     # -- physics between two cycles ---------------------------------------------------
     def apply(self, command: Command) -> None:
@@ -146,6 +169,7 @@ class MujocoPushingWorld(BoxPoses, RendersFront, PushingExperimenter):
         path, data = self._path, self.data
         for step in range(max(1, round(duration / TIMESTEP_S))):
             t = time + step * TIMESTEP_S
-            self.panda.control(data, path, t, FINGER_OPENING)
-            data.xfrc_applied[self._hand, :3] = [0.0, 40.0, 0.0] if t < self._force_until else 0.0
+            self.panda.control(data, path, t)
+            self.hand_forces.apply(data, t)
             mujoco.mj_step(self.model, data)
+            self.monitor.record(data)

@@ -8,15 +8,32 @@ the tip is clear (a tip at rest pushes it straight out); the green box stops it,
 the box does not rotate in this model. The MuJoCo world is
 :class:`~secmpc_casadi.sims.pushing_mujoco.MujocoPushingWorld`.
 
-Interventions (``--interventions none|default|all`` or a comma-separated list):
-``move_red_box``, 0.4 s into the first push: the red box jumps 6 cm sideways (to the
-side where it stays 2 cm clear of the green box) and turns by 0.4 rad, so the push fails
-and the sequence must re-initiate;
-``move_green_box``, 3 s in: the target moves by 10 cm; ``obstacle``, 1 s in: a sphere of
-4 cm radius appears where the middle of the stick will be 0.6 s later, for 3 s.
-``push_arm``, 1.5 s in: the experimenter shoves the hand sideways with 40 N for 0.6 s (in
-``--kinematic`` mode: the state jumps by 0.1 rad on two joints). ``default`` is
-``move_red_box``; ``all`` is all four.
+Interventions (``--interventions none|default|all`` or a comma-separated list); the
+times, phases and distances marked *drawn* come from the run's seed:
+
+- ``move_red_box``, 0.4 s into the first push: the red box jumps 6 cm sideways (to the
+  side where it stays 2 cm clear of the green box) and turns by 0.4 rad, so the push
+  fails and the sequence must re-initiate;
+- ``move_green_box``, 3 s in: the target moves by 10 cm;
+- ``obstacle``, 1 s in: a sphere of 4 cm radius appears where the middle of the stick
+  will be 0.6 s later, for 3 s;
+- ``push_arm``, 1.5 s in: the experimenter shoves the hand sideways with 40 N for 0.6 s
+  (in ``--kinematic`` mode: the state jumps by 0.1 rad on two joints);
+- ``replace_red_box`` and ``replace_green_box``, each at any phase (the phase 1–4 and a
+  delay of 0.1–0.5 s after the cycle first reaches it are drawn): the box is picked up
+  and put down elsewhere, moved by 5–10 cm (red) or 8–12 cm (green) and turned by
+  0.2–0.6 rad, where the task stays feasible (centres 17–35 cm apart, room behind the
+  red box for the approach);
+- ``hold_arm``, at a drawn time 1–4 s in: the experimenter holds the hand where it is
+  for 2 s (a stiff spring-damper to the world on the hand, 10 kN/m, at most 200 N; in
+  ``--kinematic`` mode the robot stands still for 2 s);
+- ``obstacle_stick``, at a drawn time 1–3 s in: a stick (a capsule of 1.5 cm radius and
+  40 cm length) is held horizontally across the path of the middle of the pushing
+  stick, through where it would be 0.6 s later, for 3 s.
+
+An object is only put where it is clear of the robot (3 cm) and of the other objects;
+when no such place is drawn, the intervention waits for a later cycle. ``default`` is
+``move_red_box``; ``all`` is every one.
 """
 
 from __future__ import annotations
@@ -27,13 +44,27 @@ import numpy as np
 
 from secmpc_casadi.cycle_report import CycleReport
 from secmpc_casadi.exceptions import InvalidInputError
-from secmpc_casadi.features import geometry
+from secmpc_casadi.features import distances, geometry
 from secmpc_casadi.problems import pushing
+from secmpc_casadi.sims.interventions import PhaseClock, moved_pose, stick_across
 from secmpc_casadi.sims.world import Command, Measurement
 
-INTERVENTIONS = ("move_red_box", "move_green_box", "obstacle", "push_arm")
+INTERVENTIONS = (
+    "move_red_box",
+    "move_green_box",
+    "obstacle",
+    "push_arm",
+    "replace_red_box",
+    "replace_green_box",
+    "hold_arm",
+    "obstacle_stick",
+)
 DEFAULT_INTERVENTIONS = ("move_red_box",)
 PUSH_PHASE = 4
+STICK_LENGTH, STICK_RADIUS = 0.4, 0.015  # the obstacle stick [m]
+STICK_HELD_S = 3.0  # how long the obstacle stick stays [s]
+STICK_LEAD_S = (0.6, 0.8, 0.5, 1.0, 0.4)  # where along the path it may be put [s ahead]
+HOLD_S = 2.0  # how long the arm is held [s]
 
 
 def box_distance(point: np.ndarray, box: np.ndarray, half: float) -> float:
@@ -74,11 +105,29 @@ def square_gap(a: np.ndarray, half_a: float, b: np.ndarray, half_b: float) -> fl
     return gap
 
 
+def feasible_layout(red: np.ndarray, green: np.ndarray) -> bool:
+    """Whether a replaced box leaves a pushing task like the sampled ones: the red box
+    within reach, the centres 17–35 cm apart (not yet touching), and room behind the red
+    box for the approach (as :func:`~secmpc_casadi.problems.pushing.sample_parameters`)."""
+    offset = green[:2] - red[:2]
+    distance = float(np.linalg.norm(offset))
+    behind = red[:2] - 0.15 * offset / max(distance, 1e-9)
+    return (
+        0.4 <= red[0] <= 0.65
+        and abs(red[1]) <= 0.2
+        and 0.35 <= green[0] <= 0.75
+        and abs(green[1]) <= 0.3
+        and 0.17 <= distance <= 0.35
+        and behind[0] >= 0.3
+    )
+
+
 class PushingExperimenter:
     """The scripted interventions and the task check, shared by the pushing worlds.
 
-    A world subclass provides ``red``, ``green`` and ``obstacle`` as (x, y, z, yaw) /
-    (x, y, z, radius) arrays, readable and assignable, and :meth:`push_arm`.
+    A world subclass provides ``red``, ``green`` (x, y, z, yaw), ``obstacle`` (x, y, z,
+    radius) and ``obstacle_stick`` (a, b, radius) arrays, readable and assignable,
+    :meth:`push_arm`, :meth:`hold_arm` and :meth:`is_clear`.
     """
 
     def __init__(
@@ -93,7 +142,16 @@ class PushingExperimenter:
         self.pending = list(interventions)
         self.rng = rng
         self._obstacle_until: float | None = None
+        self._stick_until: float | None = None
         self._push_started: float | None = None
+        self.clock = PhaseClock()
+        # The script's random phases and times, drawn once from the seed.
+        self.replace_at = {
+            name: (int(rng.integers(1, PUSH_PHASE + 1)), rng.uniform(0.1, 0.5))
+            for name in ("replace_red_box", "replace_green_box")
+        }
+        self.hold_at = rng.uniform(1.0, 4.0)
+        self.stick_at = rng.uniform(1.0, 3.0)
 
     def parameters(self) -> dict:
         """The true object poses (the sensors may add noise)."""
@@ -101,12 +159,14 @@ class PushingExperimenter:
             "red_box": self.red.copy(),
             "green_box": self.green.copy(),
             "obstacle": self.obstacle.copy(),
+            "obstacle_stick": self.obstacle_stick.copy(),
         }
 
     def intervene(self, time: float, report: CycleReport | None) -> list[dict]:
         applied = []
         if report is None:
             return applied
+        self.clock.update(time, report.phase)
         if report.phase == PUSH_PHASE and self._push_started is None:
             self._push_started = time
         if "move_red_box" in self.pending and self._push_started is not None:
@@ -147,10 +207,77 @@ class PushingExperimenter:
             if np.linalg.norm(candidate[:2] - self.red[:2]) > 0.15:
                 self.green = candidate
                 applied.append({"time": time, "kind": "move_green_box"})
+        for name, (phase, delay) in self.replace_at.items():
+            since = self.clock.since_reached(phase, time)
+            if name in self.pending and since is not None and since >= delay:
+                pose = self._replace(name)
+                if pose is not None:
+                    self.pending.remove(name)
+                    applied.append(
+                        {"time": time, "kind": name, "phase": report.phase, "pose": pose}
+                    )
+        if "hold_arm" in self.pending and time >= self.hold_at:
+            self.pending.remove("hold_arm")
+            anchor = self.hold_arm(time)
+            applied.append({"time": time, "kind": "hold_arm", "anchor": list(anchor)})
+        if self._stick_until is not None and time >= self._stick_until:
+            self.obstacle_stick = pushing.NO_OBSTACLE_STICK.copy()
+            self._stick_until = None
+        if "obstacle_stick" in self.pending and time >= self.stick_at:
+            stick = self._place_stick(time, report)
+            if stick is not None:
+                self.pending.remove("obstacle_stick")
+                applied.append({"time": time, "kind": "obstacle_stick", **stick})
         return applied
+
+    def _replace(self, name: str) -> list | None:
+        """Put a box down elsewhere (see the module docstring); ``None`` if no place was
+        found this cycle."""
+        red = name == "replace_red_box"
+        pose = self.red if red else self.green
+        distance = (0.05, 0.1) if red else (0.08, 0.12)
+        for _ in range(100):
+            candidate = moved_pose(self.rng, pose, distance, (0.2, 0.6))
+            layout = (candidate, self.green) if red else (self.red, candidate)
+            if feasible_layout(*layout) and self.is_clear(
+                "red_box" if red else "green_box", candidate
+            ):
+                if red:
+                    self.red = candidate
+                else:
+                    self.green = candidate
+                return candidate.tolist()
+        return None
+
+    def _place_stick(self, time: float, report: CycleReport) -> dict | None:
+        """The obstacle stick across the path of the stick's middle (module docstring)."""
+        middle = [0.0, 0.0, 0.5 * self.scene.stick_length]
+        for lead in STICK_LEAD_S:
+            points = [
+                self.kinematics.frame_pose("panda_hand_tcp", report.path.position(time + t))
+                for t in (lead, lead + 0.05)
+            ]
+            here, ahead = (position + rotation @ middle for position, rotation in points)
+            stick = stick_across(here, ahead - here, STICK_LENGTH, STICK_RADIUS)
+            if self.is_clear("obstacle_stick", stick):
+                self.obstacle_stick = stick
+                self._stick_until = time + STICK_HELD_S
+                return {"stick": stick.tolist(), "lead_s": lead}
+        return None
 
     def push_arm(self, time: float) -> None:
         """The experimenter shoves the arm (world-specific)."""
+        raise NotImplementedError
+
+    def hold_arm(self, time: float) -> np.ndarray:
+        """The experimenter holds the hand still for :data:`HOLD_S` (world-specific);
+        returns where."""
+        raise NotImplementedError
+
+    def is_clear(self, name: str, value: np.ndarray) -> bool:
+        """Whether object ``name`` (``red_box``, ``green_box``, ``obstacle_stick``) put
+        at ``value`` would be clear of the robot and the other objects
+        (world-specific)."""
         raise NotImplementedError
 
     def task_error(self) -> float:
@@ -177,7 +304,9 @@ class KinematicPushingWorld(PushingExperimenter):
         self.red = np.array(parameters["red_box"], dtype=float)
         self.green = np.array(parameters["green_box"], dtype=float)
         self.obstacle = np.array(parameters["obstacle"], dtype=float)
+        self.obstacle_stick = np.array(parameters["obstacle_stick"], dtype=float)
         self.substeps = substeps
+        self._held_until: float | None = None  # hold_arm: the robot stands still
         self.q = np.asarray(pushing.INITIAL_CONFIGURATION, dtype=float).copy()
         self.qdot = np.zeros_like(self.q)
         self._path = None
@@ -197,8 +326,40 @@ class KinematicPushingWorld(PushingExperimenter):
         first two joints (the robot then tracks from there)."""
         self._shove = np.array([0.1, -0.1, 0, 0, 0, 0, 0])
 
+    def hold_arm(self, time: float) -> np.ndarray:
+        """Kinematic stand-in for a hold: the robot stands still for :data:`HOLD_S`."""
+        self._held_until = time + HOLD_S
+        return self.kinematics.frame_position("panda_hand", self.q)
+
+    def is_clear(self, name: str, value: np.ndarray) -> bool:
+        """Geometric check against the stick (the segment from the hand to the tip):
+        boxes by their bounding spheres, 3 cm clear; the obstacle stick 3 cm clear of
+        the pushing stick and 5 mm of the boxes and the table."""
+        hand = self.kinematics.frame_position("panda_hand_tcp", self.q)
+        tip = self.kinematics.frame_position("stick_tip", self.q)
+        scene = self.scene
+        if name == "obstacle_stick":
+            a, b, radius = value[:3], value[3:6], value[6]
+            gaps = [float(distances.capsule_capsule(hand, tip, scene.tip_radius, a, b, radius))]
+            gaps[0] -= 0.03
+            for box, half in ((self.red, scene.red_half), (self.green, scene.green_half)):
+                reach = math.sqrt(3) * half
+                gaps.append(float(distances.point_segment(box[:3], a, b)) - radius - reach - 0.005)
+            gaps.append(min(a[2], b[2]) - radius - 0.005)
+            return min(gaps) >= 0
+        half = scene.red_half if name == "red_box" else scene.green_half
+        reach = math.sqrt(3) * half
+        return (
+            float(distances.point_segment(value[:3], hand, tip)) - reach - scene.tip_radius >= 0.03
+        )
+
     def step(self, time: float, duration: float) -> None:
         path, end = self._path, time + duration
+        if self._held_until is not None:
+            if end <= self._held_until:
+                self.qdot = np.zeros_like(self.q)
+                return
+            self._held_until = None
         shove = self._shove
         if shove is not None:
             self._shove = None

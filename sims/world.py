@@ -14,6 +14,12 @@ A *world* is what the controller acts on: a MuJoCo simulation, a kinematic stand
 
 :meth:`World.task_holds` and :meth:`World.task_error` judge the task;
 :meth:`World.render` returns a camera frame for videos.
+
+A world that simulates contacts also satisfies :class:`SensesContacts`: after every
+:meth:`World.step` the run loop asks it for the robot's clearance from the obstacles and
+for the unintended contacts of that step (``min_clearance_m`` and ``collisions`` in the
+run's summary). Worlds without contact physics (the kinematic ones) do not; their runs
+report no clearance and no collisions.
 """
 
 from __future__ import annotations
@@ -103,4 +109,19 @@ class World(Protocol):
 
     def task_error(self) -> float:
         """A scalar measure of how far the task is from its goal (for plots)."""
+        ...
+
+
+@runtime_checkable
+class SensesContacts(Protocol):
+    """The optional contact sensing of a world (see the module docstring)."""
+
+    def clearance(self) -> float | None:
+        """The smallest distance now between the robot (or what it carries) and an
+        obstacle or the table [m], negative when penetrating; ``None`` if unknown."""
+        ...
+
+    def unintended_contacts(self) -> tuple[str, ...]:
+        """The contact pairs the task did not intend since the last call (e.g.
+        ``"obstacle–panda_hand"``), each named once."""
         ...

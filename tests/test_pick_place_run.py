@@ -29,8 +29,8 @@ def test_static_pick_and_place_stacks_the_box(mpc):
 
 
 def test_stolen_box_is_picked_again(mpc):
-    outcome, _, world = run_pick_place(1, ("steal_box",), 30.0, mpc=mpc, clock=IDEAL)
-    assert [item["kind"] for item in outcome.interventions] == ["steal_box"]
+    outcome, _, world = run_pick_place(1, ("steal_carried_box",), 30.0, mpc=mpc, clock=IDEAL)
+    assert [item["kind"] for item in outcome.interventions] == ["steal_carried_box"]
     log = outcome.log
     stolen = outcome.interventions[0]["time"]
     backtracked = log.column("time")[log.column("event_backtracked")]
@@ -47,7 +47,7 @@ def test_physical_pick_and_place_with_a_stolen_box():
 
     controller = SecMPC(pick_place.build(), options(kinematic=False))
     outcome, _, world = run_pick_place(
-        0, ("steal_box",), 25.0, mpc=controller, kinematic=False, clock=IDEAL
+        0, ("steal_carried_box",), 25.0, mpc=controller, kinematic=False, clock=IDEAL
     )
     assert outcome.backtracks >= 1
     assert outcome.success, outcome.summary()
