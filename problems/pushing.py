@@ -240,24 +240,25 @@ NO_OBSTACLE_STICK = obstacles.NO_OBSTACLE_STICK
 def collision_model(
     kinematics: Kinematics, scene: PushingScene = PushingScene(), links=COLLISION_LINKS
 ):
-    """Spheres fitted to the meshes of ``links`` (the forearm, wrist and hand), plus five
-    along the stick."""
+    """Spheres fitted to the meshes of ``links`` (the forearm, wrist and hand), plus six
+    along the stick, 7 cm apart from 10 cm to 45 cm (the tip's sphere is added where
+    it is needed)."""
     model = CollisionModel.from_urdf(
         example_robot_urdf("panda"), kinematics, spheres_per_link=links, links=list(links)
     )
-    for distance in np.linspace(0.1, scene.stick_length - 0.1, 5):
+    for distance in np.linspace(0.1, scene.stick_length - 0.05, 6):
         model.add_sphere("panda_hand_tcp", [0.0, 0.0, distance], scene.tip_radius + 0.01)
     return model
 
 
 def _collision_constraints(kinematics: Kinematics, scene: PushingScene):
-    """Every collision sphere at least ``obstacle_margin`` from the obstacle sphere and
-    from the obstacle stick, and ``box_margin`` from the green box; the stick and its
-    tip ``table_margin`` above the table."""
-    model = collision_model(kinematics, scene)
+    """Every collision sphere (the tip's included) at least ``obstacle_margin`` from the
+    obstacle sphere and from the obstacle stick, and ``box_margin`` from the green box;
+    the stick and its tip ``table_margin`` above the table."""
     with_tip = collision_model(kinematics, scene).add_sphere(
         "stick_tip", [0.0, 0.0, 0.0], scene.tip_radius
     )
+    model = with_tip
     stick = collision_model(kinematics, scene, links={}).add_sphere(
         "stick_tip", [0.0, 0.0, 0.0], scene.tip_radius
     )

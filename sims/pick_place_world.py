@@ -37,8 +37,8 @@ time and distance is drawn from the run's seed:
 
 An object is only put where it is clear of the robot (3 cm) and of the other objects,
 with the box centres at least 20 cm apart when the red box is on the table (as in the
-sampled scenes); when no such place is drawn, the intervention waits for a later cycle. ``default`` is
-``steal_carried_box``; ``all`` is every one.
+sampled scenes); when no such place is drawn, the intervention waits for a later cycle.
+``default`` is ``steal_carried_box``; ``all`` is every one.
 """
 
 from __future__ import annotations

@@ -29,7 +29,8 @@ times, phases and distances marked *drawn* come from the run's seed:
   ``--kinematic`` mode the robot stands still for 2 s);
 - ``obstacle_stick``, at a drawn time 1–3 s in: a stick (a capsule of 1.5 cm radius and
   40 cm length) is held horizontally across the path of the middle of the pushing
-  stick, through where it would be 0.6 s later, for 3 s.
+  stick, through where it would be 1 s later (or 1.2 or 0.8 s, where it is 8 cm clear
+  of the robot), for 3 s.
 
 An object is only put where it is clear of the robot (3 cm) and of the other objects;
 when no such place is drawn, the intervention waits for a later cycle. ``default`` is
@@ -63,7 +64,8 @@ DEFAULT_INTERVENTIONS = ("move_red_box",)
 PUSH_PHASE = 4
 STICK_LENGTH, STICK_RADIUS = 0.4, 0.015  # the obstacle stick [m]
 STICK_HELD_S = 3.0  # how long the obstacle stick stays [s]
-STICK_LEAD_S = (0.6, 0.8, 0.5, 1.0, 0.4)  # where along the path it may be put [s ahead]
+STICK_LEAD_S = (1.0, 1.2, 0.8)  # where along the path it may be put [s ahead]
+STICK_ROBOT_CLEARANCE = 0.08  # how far from the robot it is put [m]
 HOLD_S = 2.0  # how long the arm is held [s]
 
 
@@ -259,7 +261,7 @@ class PushingExperimenter:
             ]
             here, ahead = (position + rotation @ middle for position, rotation in points)
             stick = stick_across(here, ahead - here, STICK_LENGTH, STICK_RADIUS)
-            if self.is_clear("obstacle_stick", stick):
+            if self.is_clear("obstacle_stick", stick, STICK_ROBOT_CLEARANCE):
                 self.obstacle_stick = stick
                 self._stick_until = time + STICK_HELD_S
                 return {"stick": stick.tolist(), "lead_s": lead}
@@ -274,10 +276,10 @@ class PushingExperimenter:
         returns where."""
         raise NotImplementedError
 
-    def is_clear(self, name: str, value: np.ndarray) -> bool:
+    def is_clear(self, name: str, value: np.ndarray, robot_margin: float = 0.03) -> bool:
         """Whether object ``name`` (``red_box``, ``green_box``, ``obstacle_stick``) put
-        at ``value`` would be clear of the robot and the other objects
-        (world-specific)."""
+        at ``value`` would be ``robot_margin`` [m] clear of the robot (and clear of the
+        other objects); a world puts it there when it is (world-specific)."""
         raise NotImplementedError
 
     def task_error(self) -> float:
@@ -331,17 +333,17 @@ class KinematicPushingWorld(PushingExperimenter):
         self._held_until = time + HOLD_S
         return self.kinematics.frame_position("panda_hand", self.q)
 
-    def is_clear(self, name: str, value: np.ndarray) -> bool:
+    def is_clear(self, name: str, value: np.ndarray, robot_margin: float = 0.03) -> bool:
         """Geometric check against the stick (the segment from the hand to the tip):
-        boxes by their bounding spheres, 3 cm clear; the obstacle stick 3 cm clear of
-        the pushing stick and 5 mm of the boxes and the table."""
+        boxes by their bounding spheres and the obstacle stick ``robot_margin`` clear of
+        it, the obstacle stick 5 mm clear of the boxes and the table."""
         hand = self.kinematics.frame_position("panda_hand_tcp", self.q)
         tip = self.kinematics.frame_position("stick_tip", self.q)
         scene = self.scene
         if name == "obstacle_stick":
             a, b, radius = value[:3], value[3:6], value[6]
             gaps = [float(distances.capsule_capsule(hand, tip, scene.tip_radius, a, b, radius))]
-            gaps[0] -= 0.03
+            gaps[0] -= robot_margin
             for box, half in ((self.red, scene.red_half), (self.green, scene.green_half)):
                 reach = math.sqrt(3) * half
                 gaps.append(float(distances.point_segment(box[:3], a, b)) - radius - reach - 0.005)
