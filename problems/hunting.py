@@ -13,7 +13,7 @@ import enum
 
 import numpy as np
 
-from secmpc_casadi.exceptions import InvalidInputError
+import secmpc_casadi as sm
 
 NUM_WAYPOINTS = 5
 DIMENSION = 3
@@ -34,7 +34,7 @@ def sample_waypoints(
         layout = Layout(layout)
     except ValueError:
         valid = ", ".join(item.value for item in Layout)
-        raise InvalidInputError(f"unknown layout {layout!r}; choose one of {valid}") from None
+        raise sm.InvalidInputError(f"unknown layout {layout!r}; choose one of {valid}") from None
     if layout is Layout.RANDOM:
         return rng.uniform(-1.0, 1.0, (num_waypoints, DIMENSION))
     line = np.zeros((num_waypoints, DIMENSION))

@@ -6,8 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from secmpc_casadi.kinematics import Kinematics
-from secmpc_casadi.robots import example_robot_urdf
+import secmpc_casadi as sm
 
 #: Panda "ready" pose, the home (and start) of every Panda task [rad].
 PANDA_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
@@ -21,6 +20,8 @@ FINGERS_OPEN = {"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04}
 TCP = "panda_hand_tcp"
 
 
-def panda_kinematics(locked_fingers: Mapping[str, float]) -> Kinematics:
+def panda_kinematics(locked_fingers: Mapping[str, float]) -> sm.Kinematics:
     """The 7-dof arm from example-robot-data's URDF, the fingers locked at these openings."""
-    return Kinematics.from_urdf(example_robot_urdf("panda"), locked_joints=dict(locked_fingers))
+    return sm.Kinematics.from_urdf(
+        sm.example_robot_urdf("panda"), locked_joints=dict(locked_fingers)
+    )

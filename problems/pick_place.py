@@ -32,16 +32,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from secmpc_casadi.constraints import Scope, equality, inequality
-from secmpc_casadi.features import constancy, frames, geometry
-from secmpc_casadi.kinematics import Kinematics
-from secmpc_casadi.problem import (
-    GripperAction,
-    ManipulationDof,
-    Parameter,
-    Phase,
-    SequenceProblem,
-)
+import secmpc_casadi as sm
 from secmpc_casadi.problems.panda import FINGERS_OPEN, PANDA_HOME, TCP, panda_kinematics
 
 INITIAL_CONFIGURATION = PANDA_HOME
@@ -69,35 +60,35 @@ class PickPlaceScene:
     hold_tolerance: float = 0.02
 
 
-def hand_kinematics() -> Kinematics:
+def hand_kinematics() -> sm.Kinematics:
     """Panda with the fingers locked open."""
     return panda_kinematics(FINGERS_OPEN)
 
 
 def _held_box_centre(s) -> ca.SX:
-    return frames.point_in_frame(s, TCP, s.dof("grasp"))
+    return sm.frames.point_in_frame(s, TCP, s.dof("grasp"))
 
 
 def _pointing_down() -> tuple:
     """TCP z axis straight down: its horizontal part is zero (two rows) and z < 0."""
     return (
-        equality("tcp_points_down", lambda s: frames.axis(s, TCP, "z")[:2]),
-        inequality("tcp_not_upside_down", lambda s: frames.axis(s, TCP, "z")[2] + 0.5),
+        sm.equality("tcp_points_down", lambda s: sm.frames.axis(s, TCP, "z")[:2]),
+        sm.inequality("tcp_not_upside_down", lambda s: sm.frames.axis(s, TCP, "z")[2] + 0.5),
     )
 
 
 def _fingers_across(box: str):
     def rows(s) -> ca.SX:
-        fingers = frames.axis(s, TCP, "y")
-        rotation = geometry.yaw_rotation(s.param(box)[3])
-        return geometry.scalar_product(fingers, rotation[:, 0]) * geometry.scalar_product(
+        fingers = sm.frames.axis(s, TCP, "y")
+        rotation = sm.geometry.yaw_rotation(s.param(box)[3])
+        return sm.geometry.scalar_product(fingers, rotation[:, 0]) * sm.geometry.scalar_product(
             fingers, rotation[:, 1]
         )
 
-    return equality(f"fingers_across_{box}", rows)
+    return sm.equality(f"fingers_across_{box}", rows)
 
 
-def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
+def build(scene: PickPlaceScene = PickPlaceScene()) -> sm.SequenceProblem:
     """The four-phase pick-and-place problem for ``scene``."""
     kinematics = hand_kinematics()
     up = ca.DM([0.0, 0.0, scene.approach_height])
@@ -106,76 +97,80 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
     def place_target(s) -> ca.SX:
         return s.param("green_box")[:3] + ca.DM([0.0, 0.0, stack_offset])
 
-    keep_grasp = constancy("grasp_constant", lambda s: s.dof("grasp"))
+    keep_grasp = sm.constancy("grasp_constant", lambda s: s.dof("grasp"))
     # Monitored while carrying: the measured box is where the grasp says it is; if it is
     # taken from the hand, the cycle backtracks (the scenario's table returns to phase 1).
-    box_in_hand = inequality(
+    box_in_hand = sm.inequality(
         "red_box_in_hand",
         lambda s: ca.norm_2(_held_box_centre(s) - s.param("red_box")[:3]) - scene.hold_tolerance,
-        scope=Scope.MONITOR,
+        scope=sm.Scope.MONITOR,
     )
     down = _pointing_down()
     phases = (
-        Phase(
+        sm.Phase(
             "pre_grasp",
             (
-                equality(
+                sm.equality(
                     "tcp_above_red_box",
-                    lambda s: frames.position(s, TCP) - s.param("red_box")[:3] - up,
+                    lambda s: sm.frames.position(s, TCP) - s.param("red_box")[:3] - up,
                 ),
                 *down,
                 _fingers_across("red_box"),
             ),
-            gripper=GripperAction.OPEN,
+            gripper=sm.GripperAction.OPEN,
         ),
-        Phase(
+        sm.Phase(
             "grasp",
             (
-                equality(
+                sm.equality(
                     "hand_holds_red_box", lambda s: _held_box_centre(s) - s.param("red_box")[:3]
                 ),
                 *down,
                 _fingers_across("red_box"),
             ),
-            gripper=GripperAction.OPEN,
+            gripper=sm.GripperAction.OPEN,
         ),
-        Phase(
+        sm.Phase(
             "pre_place",
             (
-                equality(
+                sm.equality(
                     "red_box_above_green_box",
                     lambda s: _held_box_centre(s) - place_target(s) - up,
                 ),
                 *down,
             ),
             (keep_grasp, box_in_hand),
-            gripper=GripperAction.CLOSE,
+            gripper=sm.GripperAction.CLOSE,
         ),
-        Phase(
+        sm.Phase(
             "place",
             (
-                equality("red_box_on_green_box", lambda s: _held_box_centre(s) - place_target(s)),
+                sm.equality(
+                    "red_box_on_green_box", lambda s: _held_box_centre(s) - place_target(s)
+                ),
                 *down,
             ),
             (keep_grasp, box_in_hand),
-            gripper=GripperAction.CLOSE,
+            gripper=sm.GripperAction.CLOSE,
         ),
     )
     r = scene.grasp_range
-    return SequenceProblem(
+    return sm.SequenceProblem(
         "pick_place",
         kinematics,
         phases,
         dofs=(
-            ManipulationDof("grasp", 3, lower=[-r, -0.005, -r], upper=[r, 0.005, r], shared=False),
+            sm.ManipulationDof(
+                "grasp", 3, lower=[-r, -0.005, -r], upper=[r, 0.005, r], shared=False
+            ),
         ),
         parameters=(
-            Parameter("red_box", 4, "red box centre x, y, z [m] and yaw [rad]"),
-            Parameter("green_box", 4, "green box centre x, y, z [m] and yaw [rad]"),
+            sm.Parameter("red_box", 4, "red box centre x, y, z [m] and yaw [rad]"),
+            sm.Parameter("green_box", 4, "green box centre x, y, z [m] and yaw [rad]"),
         ),
         home=PANDA_HOME,
         joint_limit_margin=0.05,
-        gripper_when_done=GripperAction.OPEN,
+        gripper_when_done=sm.GripperAction.OPEN,
     )
 
 

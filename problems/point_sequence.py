@@ -12,11 +12,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from secmpc_casadi.constraints import Scope, equality, inequality
-from secmpc_casadi.features import distances, frames
-from secmpc_casadi.kinematics import Kinematics
-from secmpc_casadi.problem import Parameter, Phase, SequenceProblem
-from secmpc_casadi.robots import point_robot_model
+import secmpc_casadi as sm
 
 INITIAL_CONFIGURATION = np.zeros(3)
 #: targets of the default scene, one per row [m].
@@ -28,22 +24,22 @@ def _target(s, k: int) -> ca.SX:
     return s.param("targets")[3 * (k - 1) : 3 * k]
 
 
-def build(num_phases: int = 3, band: float = 0.1, obstacle: bool = False) -> SequenceProblem:
+def build(num_phases: int = 3, band: float = 0.1, obstacle: bool = False) -> sm.SequenceProblem:
     """The point task with ``num_phases`` targets, corridors of half width ``band``."""
-    kinematics = Kinematics.from_pinocchio(point_robot_model(3))
+    kinematics = sm.Kinematics.from_pinocchio(sm.point_robot_model(3))
     phases = []
     for k in range(1, num_phases + 1):
-        reach = equality(
-            f"at_target_{k}", lambda s, k=k: frames.position(s, "point") - _target(s, k)
+        reach = sm.equality(
+            f"at_target_{k}", lambda s, k=k: sm.frames.position(s, "point") - _target(s, k)
         )
         running = []
         if k >= 2:
             running.append(
-                inequality(
+                sm.inequality(
                     f"in_corridor_{k}",
                     lambda s, k=k: (
-                        distances.point_segment(
-                            frames.position(s, "point"), _target(s, k - 1), _target(s, k)
+                        sm.distances.point_segment(
+                            sm.frames.position(s, "point"), _target(s, k - 1), _target(s, k)
                         )
                         - band
                     ),
@@ -51,24 +47,24 @@ def build(num_phases: int = 3, band: float = 0.1, obstacle: bool = False) -> Seq
             )
         if obstacle:
             running.append(
-                inequality(
+                sm.inequality(
                     "avoid_obstacle",
                     lambda s: (
-                        -distances.sphere_sphere(
-                            frames.position(s, "point"),
+                        -sm.distances.sphere_sphere(
+                            sm.frames.position(s, "point"),
                             0.0,
                             s.param("obstacle")[:3],
                             s.param("obstacle")[3],
                         )
                     ),
-                    scope=Scope.SHORT_PATH,
+                    scope=sm.Scope.SHORT_PATH,
                 )
             )
-        phases.append(Phase(f"target_{k}", (reach,), tuple(running)))
-    parameters = [Parameter("targets", 3 * num_phases, "target positions, stacked [m]")]
+        phases.append(sm.Phase(f"target_{k}", (reach,), tuple(running)))
+    parameters = [sm.Parameter("targets", 3 * num_phases, "target positions, stacked [m]")]
     if obstacle:
-        parameters.append(Parameter("obstacle", 4, "sphere centre x, y, z and radius [m]"))
-    return SequenceProblem(
+        parameters.append(sm.Parameter("obstacle", 4, "sphere centre x, y, z and radius [m]"))
+    return sm.SequenceProblem(
         "point_sequence" + ("_obstacle" if obstacle else ""),
         kinematics,
         tuple(phases),

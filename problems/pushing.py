@@ -39,13 +39,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from secmpc_casadi.collision import CollisionModel
-from secmpc_casadi.constraints import Scope, equality, inequality
-from secmpc_casadi.features import distances, frames, geometry
-from secmpc_casadi.kinematics import Kinematics
-from secmpc_casadi.problem import ManipulationDof, Parameter, Phase, SequenceProblem
+import secmpc_casadi as sm
 from secmpc_casadi.problems.panda import FINGERS_ON_STICK, PANDA_HOME, panda_kinematics
-from secmpc_casadi.robots import example_robot_urdf
 
 INITIAL_CONFIGURATION = PANDA_HOME
 
@@ -89,14 +84,14 @@ class PushingScene:
     arrival_tolerance: float = 0.005
 
 
-def stick_kinematics(scene: PushingScene = PushingScene()) -> Kinematics:
+def stick_kinematics(scene: PushingScene = PushingScene()) -> sm.Kinematics:
     """Panda (fingers locked) with a ``stick_tip`` frame along the hand's z axis."""
     kinematics = panda_kinematics(FINGERS_ON_STICK)
     return kinematics.add_frame("stick_tip", "panda_hand_tcp", [0.0, 0.0, scene.stick_length])
 
 
 def _direction(s) -> ca.SX:
-    return geometry.planar_direction(s.dof("placement")[2])
+    return sm.geometry.planar_direction(s.dof("placement")[2])
 
 
 def contact_offset(scene: PushingScene, push_yaw, box_yaw):
@@ -120,7 +115,7 @@ def red_extent(scene: PushingScene, red_yaw, normal):
     Along the green cube's face normals this makes the touch exact; near its corners,
     where the closest points are a green corner and a red face, it stops up to ~6 mm
     short (seed 1 of the tests)."""
-    rotation = geometry.yaw_rotation(red_yaw)
+    rotation = sm.geometry.yaw_rotation(red_yaw)
     smooth = [ca.sqrt(ca.dot(normal, rotation[:2, i]) ** 2 + 0.05**2) for i in (0, 1)]
     return scene.red_half * (smooth[0] + smooth[1])
 
@@ -135,11 +130,11 @@ def box_gap(red, red_half: float, green, green_half: float) -> ca.SX:
         (red, red_half, green, green_half),
         (green, green_half, red, red_half),
     ):
-        rotation_a, rotation_b = geometry.yaw_rotation(a[3]), geometry.yaw_rotation(b[3])
+        rotation_a, rotation_b = sm.geometry.yaw_rotation(a[3]), sm.geometry.yaw_rotation(b[3])
         for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1)):
             corner = a[:3] + rotation_a @ ca.vertcat(sx * half_a, sy * half_a, 0)
             corner = ca.vertcat(corner[:2], b[2])  # compare in the plane of b's centre
-            gaps.append(distances.point_box(corner, b[:3], rotation_b, [half_b] * 3))
+            gaps.append(sm.distances.point_box(corner, b[:3], rotation_b, [half_b] * 3))
     return ca.mmin(ca.vertcat(*gaps))
 
 
@@ -150,7 +145,7 @@ def _tip_target(scene: PushingScene, back: float, up: float):
         red = s.param("red_box")
         offset = contact_offset(scene, s.dof("placement")[2], red[3])
         target = red[:2] - (offset + back) * _direction(s)[:2]
-        return frames.position(s, "stick_tip") - ca.vertcat(target, scene.push_height + up)
+        return sm.frames.position(s, "stick_tip") - ca.vertcat(target, scene.push_height + up)
 
     return rows
 
@@ -159,20 +154,20 @@ def _stick_pose(scene: PushingScene):
     """The stick points forward (a⊤d ≥ 0.2) and at least 24° below horizontal."""
 
     def rows(s) -> ca.SX:
-        stick = frames.axis(s, "panda_hand_tcp", "z")
-        return ca.vertcat(0.2 - geometry.scalar_product(stick, _direction(s)), stick[2] + 0.4)
+        stick = sm.frames.axis(s, "panda_hand_tcp", "z")
+        return ca.vertcat(0.2 - sm.geometry.scalar_product(stick, _direction(s)), stick[2] + 0.4)
 
-    return inequality("stick_forward_and_down", rows)
+    return sm.inequality("stick_forward_and_down", rows)
 
 
 def _line_constraints(scene: PushingScene, monitor_behind: bool):
     width = scene.line_tolerance
 
     def tip_offset(s) -> ca.SX:
-        return frames.position(s, "stick_tip")[:2] - s.param("red_box")[:2]
+        return sm.frames.position(s, "stick_tip")[:2] - s.param("red_box")[:2]
 
     def on_line(s) -> ca.SX:
-        offset = geometry.cross_2d(_direction(s), tip_offset(s))
+        offset = sm.geometry.cross_2d(_direction(s), tip_offset(s))
         return ca.vertcat(offset - width, -offset - width)
 
     def behind(s) -> ca.SX:
@@ -183,12 +178,12 @@ def _line_constraints(scene: PushingScene, monitor_behind: bool):
         )
 
     return (
-        inequality("tip_on_push_line", on_line, scale=10.0),
-        inequality(
+        sm.inequality("tip_on_push_line", on_line, scale=10.0),
+        sm.inequality(
             "tip_behind_red_box",
             behind,
             scale=10.0,
-            scope=Scope.MONITOR if monitor_behind else Scope.BOTH,
+            scope=sm.Scope.MONITOR if monitor_behind else sm.Scope.BOTH,
         ),
     )
 
@@ -203,14 +198,16 @@ def _placement_constraints(scene: PushingScene):
         return s.dof("placement")[:2] - s.param("red_box")[:2]
 
     return (
-        inequality(
+        sm.inequality(
             "placement_on_push_line",
             lambda s: ca.vertcat(
-                geometry.cross_2d(_direction(s), to_placement(s)) - scene.placement_line_tolerance,
-                -geometry.cross_2d(_direction(s), to_placement(s)) - scene.placement_line_tolerance,
+                sm.geometry.cross_2d(_direction(s), to_placement(s))
+                - scene.placement_line_tolerance,
+                -sm.geometry.cross_2d(_direction(s), to_placement(s))
+                - scene.placement_line_tolerance,
             ),
         ),
-        inequality(
+        sm.inequality(
             "placement_ahead_of_red_box",
             lambda s: -ca.dot(_direction(s)[:2], to_placement(s)) - scene.overshoot_tolerance,
         ),
@@ -223,10 +220,10 @@ COLLISION_LINKS = {"panda_link5": 3, "panda_link6": 2, "panda_link7": 2, "panda_
 NO_OBSTACLE = np.array([0.0, 0.0, -10.0, 0.01])
 
 
-def collision_model(kinematics: Kinematics, scene: PushingScene = PushingScene()):
+def collision_model(kinematics: sm.Kinematics, scene: PushingScene = PushingScene()):
     """Spheres fitted to the forearm, wrist and hand meshes, plus five along the stick."""
-    model = CollisionModel.from_urdf(
-        example_robot_urdf("panda"),
+    model = sm.CollisionModel.from_urdf(
+        sm.example_robot_urdf("panda"),
         kinematics,
         spheres_per_link=COLLISION_LINKS,
         links=list(COLLISION_LINKS),
@@ -236,7 +233,7 @@ def collision_model(kinematics: Kinematics, scene: PushingScene = PushingScene()
     return model
 
 
-def _obstacle_clearance(kinematics: Kinematics, scene: PushingScene):
+def _obstacle_clearance(kinematics: sm.Kinematics, scene: PushingScene):
     """Every collision sphere at least ``obstacle_margin`` from the obstacle sphere."""
     distances_to_obstacle = collision_model(kinematics, scene).sphere_distances_function()
 
@@ -244,10 +241,10 @@ def _obstacle_clearance(kinematics: Kinematics, scene: PushingScene):
         obstacle = s.param("obstacle")
         return scene.obstacle_margin - distances_to_obstacle(s.q, obstacle[:3], obstacle[3])
 
-    return inequality("arm_clear_of_obstacle", rows, scope=Scope.SHORT_PATH)
+    return sm.inequality("arm_clear_of_obstacle", rows, scope=sm.Scope.SHORT_PATH)
 
 
-def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
+def build(scene: PushingScene = PushingScene()) -> sm.SequenceProblem:
     """The four-phase pushing problem for ``scene``."""
     kinematics = stick_kinematics(scene)
 
@@ -255,8 +252,8 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
         placement = s.dof("placement")
         green = s.param("green_box")
         centre = ca.vertcat(placement[:2], scene.red_half)
-        distance = distances.point_box(
-            centre, green[:3], geometry.yaw_rotation(green[3]), [scene.green_half] * 3
+        distance = sm.distances.point_box(
+            centre, green[:3], sm.geometry.yaw_rotation(green[3]), [scene.green_half] * 3
         )
         # Direction of closest approach: the distance's gradient (face normal or radial).
         gradient = ca.gradient(distance, placement)[:2]
@@ -270,36 +267,36 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
         placement = s.dof("placement")
         offset = contact_offset(scene, placement[2], s.param("red_box")[3])
         target = placement[:2] - offset * _direction(s)[:2]
-        return frames.position(s, "stick_tip") - ca.vertcat(target, scene.push_height)
+        return sm.frames.position(s, "stick_tip") - ca.vertcat(target, scene.push_height)
 
     stick_pose = _stick_pose(scene)
     line = _line_constraints(scene, monitor_behind=False)
     pushing_line = _line_constraints(scene, monitor_behind=True)
     back, up = scene.pre_push_distance, scene.approach_height
     phases = (
-        Phase(
+        sm.Phase(
             "approach",
-            (equality("tip_above_pre_push", _tip_target(scene, back, up)), stick_pose),
+            (sm.equality("tip_above_pre_push", _tip_target(scene, back, up)), stick_pose),
         ),
-        Phase(
+        sm.Phase(
             "pre_push",
-            (equality("tip_at_pre_push", _tip_target(scene, back, 0.0)), stick_pose),
+            (sm.equality("tip_at_pre_push", _tip_target(scene, back, 0.0)), stick_pose),
             line,
         ),
-        Phase(
+        sm.Phase(
             "push_contact",
-            (equality("tip_touches_red_box", _tip_target(scene, 0.0, 0.0)), stick_pose),
+            (sm.equality("tip_touches_red_box", _tip_target(scene, 0.0, 0.0)), stick_pose),
             line,
         ),
-        Phase(
+        sm.Phase(
             "push",
             (
-                equality("red_box_touches_green_box", touches_green),
-                equality("tip_at_push_end", tip_at_push_end, scope=Scope.WAYPOINTS),
-                inequality(
+                sm.equality("red_box_touches_green_box", touches_green),
+                sm.equality("tip_at_push_end", tip_at_push_end, scope=sm.Scope.WAYPOINTS),
+                sm.inequality(
                     "measured_red_box_touches_green_box",
                     lambda s: boxes_touch(s) - scene.arrival_tolerance,
-                    scope=Scope.MONITOR,
+                    scope=sm.Scope.MONITOR,
                 ),
                 *_placement_constraints(scene),
                 stick_pose,
@@ -307,12 +304,12 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
             pushing_line,
         ),
     )
-    return SequenceProblem(
+    return sm.SequenceProblem(
         "pushing",
         kinematics,
         phases,
         dofs=(
-            ManipulationDof(
+            sm.ManipulationDof(
                 "placement",
                 3,
                 lower=[0.2, -0.6, -2 * math.pi],
@@ -323,9 +320,9 @@ def build(scene: PushingScene = PushingScene()) -> SequenceProblem:
             ),
         ),
         parameters=(
-            Parameter("red_box", 4, "red box centre x, y, z [m] and yaw [rad]"),
-            Parameter("green_box", 4, "green box centre x, y, z [m] and yaw [rad]"),
-            Parameter("obstacle", 4, "obstacle sphere centre x, y, z and radius [m]"),
+            sm.Parameter("red_box", 4, "red box centre x, y, z [m] and yaw [rad]"),
+            sm.Parameter("green_box", 4, "green box centre x, y, z [m] and yaw [rad]"),
+            sm.Parameter("obstacle", 4, "obstacle sphere centre x, y, z and radius [m]"),
         ),
         home=PANDA_HOME,
         joint_limit_margin=0.05,

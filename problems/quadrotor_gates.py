@@ -28,11 +28,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from secmpc_casadi.constraints import Scope, equality, inequality
-from secmpc_casadi.features import distances, frames, geometry
-from secmpc_casadi.kinematics import Kinematics
-from secmpc_casadi.problem import Parameter, Phase, SequenceProblem
-from secmpc_casadi.robots import example_robot_urdf
+import secmpc_casadi as sm
 
 BODY = "base_link"
 NUM_GATES = 3
@@ -71,14 +67,16 @@ class GatesScene:
         return 2 if self.approach_distance > 0 else 1
 
 
-def quadrotor_kinematics() -> Kinematics:
-    return Kinematics.from_urdf(example_robot_urdf("quadrotor_base"), root_joint="translation")
+def quadrotor_kinematics() -> sm.Kinematics:
+    return sm.Kinematics.from_urdf(
+        sm.example_robot_urdf("quadrotor_base"), root_joint="translation"
+    )
 
 
 def gate_bars(gate, scene: GatesScene) -> list[tuple]:
     """The four bars of a gate as segment end points (CasADi or numpy)."""
     centre = gate[:3]
-    rotation = geometry.yaw_rotation(gate[3])
+    rotation = sm.geometry.yaw_rotation(gate[3])
     lateral, vertical = rotation[:, 1], ca.DM([0, 0, 1.0])
     h = scene.opening_half
     corners = [
@@ -107,8 +105,8 @@ def controller_parameters(
 def _in_frame(k: int, scene: GatesScene):
     def rows(s) -> ca.SX:
         frame = s.param("frames")[FRAME_SIZE * (k - 1) : FRAME_SIZE * k]
-        rotation = geometry.yaw_rotation(frame[3])
-        local = rotation.T @ (frames.position(s, BODY) - frame[:3])
+        rotation = sm.geometry.yaw_rotation(frame[3])
+        local = rotation.T @ (sm.frames.position(s, BODY) - frame[:3])
         return local[0] - frame[4], ca.vertcat(
             local[1] - scene.pass_half,
             -local[1] - scene.pass_half,
@@ -122,49 +120,49 @@ def _in_frame(k: int, scene: GatesScene):
         # ``crossing_margin`` past it, i.e. across it when θ̂ = crossing_margin) and
         # inside the opening. "Near the plane" would let a vehicle that turns away
         # before crossing count as through.
-        equality("in_plane_of_frame", lambda s: rows(s)[0], scope=Scope.WAYPOINTS),
-        inequality(
+        sm.equality("in_plane_of_frame", lambda s: rows(s)[0], scope=sm.Scope.WAYPOINTS),
+        sm.inequality(
             "through_plane_of_frame",
             lambda s: scene.crossing_margin - rows(s)[0],
-            scope=Scope.MONITOR,
+            scope=sm.Scope.MONITOR,
         ),
-        inequality("inside_opening", lambda s: rows(s)[1]),
+        sm.inequality("inside_opening", lambda s: rows(s)[1]),
     )
 
 
 def _clear_of_gates(scene: GatesScene, num_gates: int):
     def rows(s) -> ca.SX:
-        position = frames.position(s, BODY)
+        position = sm.frames.position(s, BODY)
         values = [ca.DM(scene.floor_clearance) - position[2]]
         for k in range(num_gates):
             gate = s.param("gates")[4 * k : 4 * (k + 1)]
             for a, b in gate_bars(gate, scene):
-                distance = distances.sphere_capsule(
+                distance = sm.distances.sphere_capsule(
                     position, scene.vehicle_radius, a, b, scene.bar_radius
                 )
                 values.append(scene.clearance - distance)
         return ca.vertcat(*values)
 
-    return inequality("clear_of_gates_and_floor", rows, scope=Scope.SHORT_PATH)
+    return sm.inequality("clear_of_gates_and_floor", rows, scope=sm.Scope.SHORT_PATH)
 
 
-def build(scene: GatesScene = GatesScene(), num_gates: int = NUM_GATES) -> SequenceProblem:
+def build(scene: GatesScene = GatesScene(), num_gates: int = NUM_GATES) -> sm.SequenceProblem:
     """``phases_per_gate × num_gates`` phases, one per frame, in the order they come."""
     kinematics = quadrotor_kinematics()
     per_gate = scene.phases_per_gate
     count = per_gate * num_gates
     names = ("approach", "gate") if per_gate == 2 else ("gate",)
     phases = tuple(
-        Phase(f"{names[(k - 1) % per_gate]}_{(k - 1) // per_gate + 1}", _in_frame(k, scene))
+        sm.Phase(f"{names[(k - 1) % per_gate]}_{(k - 1) // per_gate + 1}", _in_frame(k, scene))
         for k in range(1, count + 1)
     )
-    return SequenceProblem(
+    return sm.SequenceProblem(
         "quadrotor_gates",
         kinematics,
         phases,
         parameters=(
-            Parameter("gates", 4 * num_gates, "gate centres x, y, z [m], yaw [rad]"),
-            Parameter(
+            sm.Parameter("gates", 4 * num_gates, "gate centres x, y, z [m], yaw [rad]"),
+            sm.Parameter(
                 "frames",
                 FRAME_SIZE * count,
                 "per phase: frame centre x, y, z [m], yaw [rad], offset along the normal [m]",

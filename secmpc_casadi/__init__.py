@@ -8,6 +8,15 @@ The public names live here, so that a task file and a control loop need one impo
                                  phases=[sm.Phase("touch", [sm.equality("at", lambda s: ...)])])
     mpc = sm.SecMPC(problem)
 
+A task file needs nothing else (``casadi`` and ``numpy`` aside): the problem's pieces
+(:class:`SequenceProblem`, :class:`Phase`, :class:`Parameter`, :class:`ManipulationDof`,
+:class:`GripperAction`, :func:`equality`, :func:`inequality`, :class:`Scope`), the
+feature modules :mod:`frames`, :mod:`geometry`, :mod:`distances` and the features
+:func:`constancy` and :func:`joint_limits`, the robots (:class:`Kinematics`,
+:func:`example_robot_urdf`, :func:`point_robot_model`, :class:`CollisionModel`) and the
+controller (:class:`SecMPC`, :class:`SecMPCOptions`). :func:`load_task_module` reads a
+task file as the command line does.
+
 The scenarios, tasks and benchmarks of the paper are the subpackages
 :mod:`secmpc_casadi.problems`, :mod:`secmpc_casadi.sims` and
 :mod:`secmpc_casadi.benchmarks`; the core never imports them.
@@ -39,10 +48,11 @@ from secmpc_casadi.problem import (
     Phase,
     SequenceProblem,
 )
-from secmpc_casadi.robots import available_robots, example_robot_urdf
+from secmpc_casadi.robots import available_robots, example_robot_urdf, point_robot_model
 from secmpc_casadi.short_path import ShortPathOptions, ShortPathResult, ShortPathSolver
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.symbols import Role, Symbols
+from secmpc_casadi.task_module import TaskModule, load_task_module
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult
 from secmpc_casadi.timing_mpc import TimingEvent, TimingMPC, TimingMPCOptions, TimingMPCReport
 from secmpc_casadi.timing_plan import BacktrackTiming, CutoffReference, TimingPlan
@@ -89,6 +99,7 @@ __all__ = [
     "Sphere",
     "SubProblemReport",
     "Symbols",
+    "TaskModule",
     "TimingEvent",
     "TimingMPC",
     "TimingMPCOptions",
@@ -115,4 +126,6 @@ __all__ = [
     "geometry",
     "inequality",
     "joint_limits",
+    "load_task_module",
+    "point_robot_model",
 ]

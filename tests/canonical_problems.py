@@ -17,3 +17,38 @@ def single_piece_objective(tau, x0, v0, x1, time_cost, ctrl_cost):
     distance = (x1 - x0) - tau / 2 * v0
     psi = 12 / tau**3 * np.sum(distance**2, -1, keepdims=True) + np.sum(v0**2) / tau
     return (time_cost * tau + ctrl_cost * psi)[..., 0]
+
+
+#: A complete task file (build, sample_parameters, INITIAL_CONFIGURATION, task_error) with
+#: one import: a point robot through two targets. Its solvers compile in seconds.
+POINT_TASK = '''
+"""Two targets for a point robot."""
+import numpy as np
+
+import secmpc_casadi as sm
+
+INITIAL_CONFIGURATION = np.zeros(3)
+
+
+def build():
+    kinematics = sm.Kinematics.from_pinocchio(sm.point_robot_model(3))
+    phases = [
+        sm.Phase(
+            f"reach_{k}",
+            (sm.equality(f"at_{k}", lambda s, k=k: sm.frames.position(s, "point")
+                         - s.param("targets")[3 * k : 3 * k + 3]),),
+        )
+        for k in range(2)
+    ]
+    return sm.SequenceProblem(
+        "two_targets", kinematics, phases, parameters=(sm.Parameter("targets", 6),)
+    )
+
+
+def sample_parameters(rng):
+    return {"targets": np.array([0.5, 0.0, 0.0, 0.5, 0.5, 0.0]) + rng.normal(0, 0.02, 6)}
+
+
+def task_error(parameters, q):
+    return float(np.linalg.norm(q - parameters["targets"][3:]))
+'''

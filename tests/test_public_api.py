@@ -36,6 +36,20 @@ def test_the_names_a_task_and_a_loop_need_are_at_the_root() -> None:
     assert issubclass(sm.InvalidInputError, sm.SecMPCError)
 
 
+@pytest.mark.parametrize(
+    "path", sorted((ROOT / "problems").glob("[!_]*.py")), ids=lambda path: path.stem
+)
+def test_a_shipped_task_imports_the_library_once(path: Path) -> None:
+    """A task needs ``import secmpc_casadi as sm`` only (and its siblings' constants)."""
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("secmpc_casadi"):
+            assert node.module.startswith("secmpc_casadi.problems"), f"from {node.module} import"
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("secmpc_casadi"):
+                    assert (alias.name, alias.asname) == ("secmpc_casadi", "sm")
+
+
 def test_importing_the_library_loads_no_app_and_no_simulator() -> None:
     code = (
         "import sys, secmpc_casadi; "
