@@ -5,8 +5,10 @@ Sub-commands:
 - ``secmpc timing solve INPUT.json [-o OUT.json]``: solve timing problems from JSON;
 - ``secmpc bench NAME [options] [--json OUT]``: run a benchmark or study;
 - ``secmpc run SCENARIO [options]``: run a scenario end to end with a summary;
-- ``secmpc waypoints TASK [--seed S] [--json OUT]``: solve a task's waypoints problem for a
-  randomized initial scene and report feasibility (the first thing to run on a new task);
+  ``secmpc run TARGET --kinematic [options]``: a task module (yours, by path) in a
+  perfect-tracking world;
+- ``secmpc waypoints TARGET [--seed S] [--json OUT]``: solve a task's waypoints problem for
+  a randomized initial scene and report feasibility (the first thing to run on a new task);
 - ``secmpc codegen TARGET --out DIR``: write a task's C solvers, with a Makefile, a README
   documenting every input and an example program (:func:`secmpc_casadi.export.export_c`).
 """
@@ -14,23 +16,24 @@ Sub-commands:
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
+import contextlib
 import json
+import logging
 import math
 import shlex
 import sys
 import textwrap
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import numpy as np
 
-from secmpc_casadi.exceptions import SecMPCError
+from secmpc_casadi.exceptions import InvalidInputError, SecMPCError
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.task_module import TaskModule, load_task_module
 
 
 class InputError(SecMPCError, ValueError):
@@ -206,23 +209,52 @@ def _bench(args: argparse.Namespace) -> int:
 # -- secmpc run ----------------------------------------------------------------------------
 def _run(args: argparse.Namespace) -> int:
     from secmpc_casadi import sims
+    from secmpc_casadi.sims.scenario import add_run_arguments, run_from_arguments
 
-    scenario = sims.load(args.scenario)
+    if args.scenario in sims.SCENARIOS:
+        scenario = sims.load(args.scenario)
+        parser = argparse.ArgumentParser(
+            prog=f"secmpc run {args.scenario}",
+            description=scenario.__doc__,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        scenario.add_arguments(parser)
+        scenario.run(parser.parse_args(args.options))
+        return 0
+    from secmpc_casadi.sims.task_run import NO_PHYSICS, task_scenario
+
+    scenario = task_scenario(_task_module(args.scenario, sims.SCENARIOS))
     parser = argparse.ArgumentParser(
         prog=f"secmpc run {args.scenario}",
-        description=scenario.__doc__,
+        description=scenario.description,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    scenario.add_arguments(parser)
-    scenario.run(parser.parse_args(args.options))
+    add_run_arguments(parser, scenario)
+    options = parser.parse_args(args.options)
+    if not options.kinematic:
+        raise InvalidInputError(f"TARGET {args.scenario!r}: {NO_PHYSICS}")
+    run_from_arguments(scenario, options)
     return 0
+
+
+def _task_module(target: str, scenarios: Sequence[str] = ()) -> TaskModule:
+    """TARGET as a task module: a registered task name, a file or a module."""
+    from secmpc_casadi import problems
+
+    try:
+        return load_task_module(target, problems.PROBLEMS)
+    except InvalidInputError as error:
+        if not scenarios or ":" in target or "/" in target or target.endswith(".py"):
+            raise
+        raise InvalidInputError(f"{error} or a scenario ({', '.join(scenarios)})") from None
 
 
 # -- secmpc waypoints ---------------------------------------------------------------------
 def waypoints_report(
     task: str, seed: int, backend: str = "default", warm_solves: int = 3
 ) -> dict[str, Any]:
-    """Solve task ``task``'s waypoints problem (phase 1) for the scene of ``seed``.
+    """Solve the waypoints problem (phase 1) of TARGET ``task`` (a registered task, a
+    file or a module, see :mod:`secmpc_casadi.task_module`) for the scene of ``seed``.
 
     Returns the ``secmpc waypoints`` JSON document: ``feasible``, ``max_eq_violation``,
     ``max_ineq_violation``, ``worst_constraint``, ``solve_ms`` (first, cold solve),
@@ -230,19 +262,18 @@ def waypoints_report(
     ``iterations``, ``warm_solve_ms`` (median of re-solves from the solution),
     ``parameters``.
     """
-    from secmpc_casadi import problems
     from secmpc_casadi.waypoints import WaypointsOptions, WaypointsSolver
 
-    module = problems.load(task)
+    module = _task_module(task)
     problem = module.build()
-    parameters = module.sample_parameters(np.random.default_rng(seed))
+    q0 = module.initial_configuration(problem)
+    parameters = module.sample_parameters(np.random.default_rng(seed), problem)
     if backend == "default":
         options = WaypointsOptions()
     else:
         chosen = NlpSolverOptions(backend=SolverBackend(backend), max_iterations=300)
         options = WaypointsOptions(solver=chosen, cold_solver=None)
     solver = WaypointsSolver(problem, options)
-    q0 = np.asarray(module.INITIAL_CONFIGURATION, dtype=float)
     result = solver.solve(1, q0, parameters)
     warm = [solver.solve(1, q0, parameters).solve_ms for _ in range(warm_solves)]
     waypoints = []
@@ -269,11 +300,12 @@ def waypoints_report(
 def _waypoints(args: argparse.Namespace) -> int:
     report = waypoints_report(args.task, args.seed, args.backend, args.warm_solves)
     verdict = "feasible" if report["feasible"] else "INFEASIBLE"
+    warm = report["warm_solve_ms"]
     print(
         f"{args.task} (seed {args.seed}): {verdict}, max eq {report['max_eq_violation']:.2e}, "
         f"max ineq {report['max_ineq_violation']:.2e}, {report['status']} in "
-        f"{report['iterations']} iterations, {report['solve_ms']:.1f} ms "
-        f"(warm re-solve {report['warm_solve_ms']:.2f} ms)"
+        f"{report['iterations']} iterations, {report['solve_ms']:.1f} ms"
+        + (f" (warm re-solve {warm:.2f} ms)" if warm is not None else "")
     )
     if report["worst_constraint"]:
         print(f"worst: {report['worst_constraint']}: {report['worst_violation']:.3g}")
@@ -293,70 +325,23 @@ def _waypoints(args: argparse.Namespace) -> int:
 
 
 # -- secmpc codegen ------------------------------------------------------------------------
-_TARGET_FORMS = "a registered task ({names}), path/to/task.py:build or package.module:build"
+_TARGET_FORMS = "a registered task ({names}), path/to/task.py[:build] or package.module[:build]"
 
 
 def load_task(target: str) -> tuple[Any, ModuleType]:
     """The problem that TARGET's function returns, and the module defining it.
 
     TARGET is a registered task name, ``path/to/task.py[:function]`` or
-    ``package.module[:function]``; the function (default ``build``) is called without
-    arguments and must return a :class:`~secmpc_casadi.problem.SequenceProblem`.
+    ``package.module[:function]`` (see :func:`secmpc_casadi.task_module.load_task_module`);
+    the function (default ``build``) is called without arguments and must return a
+    :class:`~secmpc_casadi.problem.SequenceProblem`.
 
     Raises:
-        InputError: a missing file, module or function, or a bad return value; the
+        InvalidInputError: a missing file, module or function, or a bad return value; the
             message names it.
     """
-    from secmpc_casadi import problems
-    from secmpc_casadi.problem import SequenceProblem
-
-    forms = _TARGET_FORMS.format(names=", ".join(problems.PROBLEMS))
-    if target in problems.PROBLEMS:
-        module, function_name = problems.load(target), "build"
-    else:
-        where, _, function_name = target.rpartition(":") if ":" in target else (target, "", "")
-        function_name = function_name or "build"
-        if not where:
-            raise InputError(f"TARGET {target!r}: give {forms}")
-        module = _import_target(target, where, forms)
-    function = getattr(module, function_name, None)
-    if not callable(function):
-        raise InputError(f"TARGET {target!r}: {module.__name__} has no function {function_name!r}")
-    problem = function()
-    if not isinstance(problem, SequenceProblem):
-        raise InputError(
-            f"TARGET {target!r}: {function_name}() returned {type(problem).__name__}, "
-            "not a SequenceProblem"
-        )
-    return problem, module
-
-
-def _import_target(target: str, where: str, forms: str) -> ModuleType:
-    if where.endswith(".py") or "/" in where or "\\" in where:
-        path = Path(where)
-        if not path.is_file():
-            raise InputError(f"TARGET {target!r}: no file {where}")
-        name = f"secmpc_user_task_{path.stem}"
-        spec = importlib.util.spec_from_file_location(name, path)
-        if spec is None or spec.loader is None:
-            raise InputError(f"TARGET {target!r}: {where} is not a Python file")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        folder = str(path.resolve().parent)
-        sys.path.insert(0, folder)  # the task may import its neighbours
-        try:
-            spec.loader.exec_module(module)
-        finally:
-            sys.path.remove(folder)
-        return module
-    try:
-        return importlib.import_module(where)
-    except ModuleNotFoundError as error:
-        if error.name and where.startswith(error.name):
-            raise InputError(
-                f"TARGET {target!r}: no module named {error.name!r}; give {forms}"
-            ) from None
-        raise
+    task = _task_module(target)
+    return task.build(), task.module
 
 
 def _codegen_description() -> str:
@@ -461,7 +446,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_registry_command(
         commands, "bench", "NAME", benchmarks.BENCHMARKS, "run a benchmark or study", _bench
     )
-    _add_registry_command(commands, "run", "SCENARIO", sims.SCENARIOS, "run a scenario", _run)
+    run = commands.add_parser(
+        "run",
+        help="run a scenario, or a task module with --kinematic",
+        description=f"Choose a scenario ({', '.join(sims.SCENARIOS)}) or a task module: "
+        f"{_TARGET_FORMS.format(names=', '.join(problems.PROBLEMS))}; a task module runs "
+        "with --kinematic in a perfect-tracking world (see secmpc_casadi.task_module for "
+        "what it defines). Use 'secmpc run SCENARIO --help' for the options.",
+    )
+    run.add_argument(
+        "scenario",
+        metavar="SCENARIO|TARGET",
+        help=f"one of: {', '.join(sims.SCENARIOS)}; or path/to/task.py[:build]",
+    )
+    run.add_argument("options", nargs=argparse.REMAINDER, help="options of the run")
+    run.set_defaults(handler=_run)
 
     waypoints = commands.add_parser(
         "waypoints",
@@ -470,14 +469,16 @@ def build_parser() -> argparse.ArgumentParser:
             "Build the task's waypoint problem for its initial state (object poses "
             "randomized by the seed), solve it and report feasible, max_eq_violation, "
             "max_ineq_violation, worst_constraint, solve_ms and the waypoints. Exits 1 "
-            "when the solution is infeasible."
+            "when the solution is infeasible. TARGET: "
+            + _TARGET_FORMS.format(names=", ".join(problems.PROBLEMS))
+            + "; the module defines build(), sample_parameters(rng) and "
+            "INITIAL_CONFIGURATION. A missing name or a bad return value exits 2."
         ),
     )
     waypoints.add_argument(
         "task",
-        choices=list(problems.PROBLEMS),
-        metavar="TASK",
-        help=f"one of: {', '.join(problems.PROBLEMS)}",
+        metavar="TARGET",
+        help=f"one of: {', '.join(problems.PROBLEMS)}; or path/to/task.py[:build]",
     )
     waypoints.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     waypoints.add_argument("--json", metavar="OUT", help="write the report as JSON to OUT")
@@ -512,12 +513,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def _showing_compilation() -> Iterator[None]:
+    """Print each solver compilation on stderr while a command runs (a cold start
+    compiles for tens of seconds; cached solvers print nothing)."""
+    from secmpc_casadi import codegen
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("secmpc: %(message)s"))
+    level = codegen.logger.level
+    codegen.logger.addHandler(handler)
+    if codegen.logger.getEffectiveLevel() > logging.INFO:
+        codegen.logger.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        codegen.logger.removeHandler(handler)
+        codegen.logger.setLevel(level)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``secmpc``; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.handler(args)
+        with _showing_compilation():
+            return args.handler(args)
     except SecMPCError as error:
         print(f"secmpc: error: {error}", file=sys.stderr)
         return 2

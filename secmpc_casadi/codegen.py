@@ -8,16 +8,22 @@ sparsity pattern and solver setting), which makes it the safest key.
 
 Set ``SECMPC_CACHE_DIR`` to move the cache (default ``~/.cache/secmpc-casadi``) and
 ``SECMPC_CC`` to choose the compiler (default ``cc``).
+
+Each compilation is reported on the logger ``secmpc_casadi.codegen`` at level INFO (the
+solver's name and source size before, the time after): the command line shows these
+lines; in Python, ``logging.basicConfig(level=logging.INFO)`` does.
 """
 
 from __future__ import annotations
 
 import ctypes
 import hashlib
+import logging
 import os
 import shutil
 import subprocess
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -31,6 +37,8 @@ from secmpc_casadi.exceptions import CodegenError
 #: taken, a private copy of the library is loaded for the next instance.
 MAX_NUM_THREADS = 8
 COMPILE_FLAGS = ("-O2", "-shared", "-fPIC", f"-DCASADI_MAX_NUM_THREADS={MAX_NUM_THREADS}")
+#: reports every compilation (INFO): a cold start compiles for tens of seconds.
+logger = logging.getLogger(__name__)
 
 
 def cache_dir() -> Path:
@@ -73,6 +81,8 @@ def compile_source(source: str, name: str) -> Path:
     library = cache_dir() / f"{name}_{digest}.so"
     if library.exists():
         return library
+    logger.info("compiling %s (%d kB of C) ...", name, len(source) // 1024)
+    start = time.perf_counter()
     with tempfile.TemporaryDirectory(dir=cache_dir()) as folder:
         source_path = Path(folder) / f"{name}.c"
         source_path.write_text(source)
@@ -85,6 +95,9 @@ def compile_source(source: str, name: str) -> Path:
         if result.returncode != 0:
             raise CodegenError(f"compiling {name} failed:\n{result.stderr[-2000:]}")
         os.replace(output, library)
+    logger.info(
+        "compiled %s in %.1f s (cached in %s)", name, time.perf_counter() - start, library.parent
+    )
     return library
 
 

@@ -3,19 +3,31 @@
 :class:`CycleLog` keeps one row per cycle: time, phase, τ_κ, events, each
 sub-problem's status, iterations and time, the cycle's compute time, the checks of the
 waypoint and running constraints, the measured robot state and any named extra
-quantities a simulator adds (e.g. the task error).
+quantities a simulator adds.
+
+Columns (:meth:`CycleLog.column`, the keys of :meth:`CycleLog.arrays` and of the saved
+``.npz``): ``time``, ``phase``, ``tau_current`` (τ_κ), ``tau_total`` (Σ τ),
+``compute_ms``, ``waypoint_error`` (φ̂_κ at the measured state, NaN when no transition
+was due), ``running_error``, ``waypoints_feasible``, ``q``, ``qdot``, one boolean
+``event_<name>`` per :class:`~secmpc_casadi.cycle_report.CycleEvent`, and per
+sub-problem (``waypoints``, ``timing``, ``short_path``) ``<name>_ms``,
+``<name>_iterations`` and ``<name>_status``. An extra quantity ``name`` passed to
+:meth:`CycleLog.append` is stored as ``extra_<name>``: the run loop of the scenarios
+adds ``extra_task_error`` (the world's task error) and whatever its ``log_extra``
+callback returns.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
 from secmpc_casadi.cycle import CycleEvent, CycleReport
+from secmpc_casadi.exceptions import InvalidInputError
 
 _SUBPROBLEMS = ("waypoints", "timing", "short_path")
 
@@ -36,7 +48,8 @@ class CycleLog:
         qdot: npt.ArrayLike,
         extra: Mapping[str, float | npt.ArrayLike] | None = None,
     ) -> None:
-        """Record one cycle's report, the measured state and extra named quantities."""
+        """Record one cycle's report, the measured state and extra named quantities
+        (each stored as the column ``extra_<name>``)."""
         row = {
             "time": report.time,
             "phase": report.phase,
@@ -79,19 +92,55 @@ class CycleLog:
         np.savez_compressed(path, **self.arrays())
         return path
 
-    def plot(self, path: str | Path, title: str = "", task_error: str | None = None) -> Path:
-        """Phase and τ over time, the task error (an ``extra`` column) and compute times.
+    def resolve(self, name: str) -> str:
+        """The column a plot shows for ``name``: the column itself, or ``extra_<name>``.
+
+        Raises:
+            InvalidInputError: no such column; the message lists the plottable ones.
+        """
+        keys = self._rows[0].keys() if self._rows else ()
+        for key in (name, f"extra_{name}"):
+            if key in keys:
+                return key
+        plottable = sorted(key for key in keys if key not in ("q", "qdot"))
+        raise InvalidInputError(f"no log column {name!r}; the log has {', '.join(plottable)}")
+
+    def plot(
+        self,
+        path: str | Path,
+        title: str = "",
+        columns: Sequence[str] = (),
+        *,
+        task_error: str | None = None,
+    ) -> Path:
+        """Phase and τ over time, one panel per column of ``columns``, compute times.
+
+        Args:
+            path: the image file to write (its folder is created).
+            title: the figure's title.
+            columns: log columns to show, one panel each: a column name
+                (``"running_error"``) or an extra quantity's name (``"task_error"`` for
+                ``extra_task_error``).
+            task_error: an extra column shown as well (the older keyword; the same as
+                putting it first in ``columns``).
 
         Backtracks are marked in the phase panel, events of progression as dots.
+
+        Raises:
+            InvalidInputError: a column the log does not have.
         """
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        names = [columns] if isinstance(columns, str) else list(columns)
+        if task_error and task_error not in names:
+            names.insert(0, task_error)
+        shown = [(name, self.resolve(name)) for name in names]
         arrays = self.arrays()
         time = arrays["time"]
-        panels = 4 if task_error else 3
+        panels = 3 + len(shown)
         figure, axes = plt.subplots(panels, 1, figsize=(9, 2.2 * panels), sharex=True)
         axes[0].step(time, arrays["phase"], where="post", color="k")
         back = arrays["event_backtracked"]
@@ -105,9 +154,9 @@ class CycleLog:
         axes[1].set_ylabel("[s]")
         axes[1].legend(loc="upper right", fontsize=8)
         panel = 2
-        if task_error:
-            axes[panel].plot(time, arrays[f"extra_{task_error}"])
-            axes[panel].set_ylabel(task_error.replace("_", " "))
+        for name, key in shown:
+            axes[panel].plot(time, arrays[key])
+            axes[panel].set_ylabel(name.replace("_", " "))
             panel += 1
         for name in _SUBPROBLEMS:
             axes[panel].plot(time, arrays[f"{name}_ms"], label=name, lw=0.8)

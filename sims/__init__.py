@@ -5,6 +5,10 @@ A run module exposes ``add_arguments(parser)`` and ``run(args) -> dict``; the
 ``secmpc run SCENARIO`` command and the benchmarks read this one registry. Task
 definitions (constraints, waypoint layouts) live in ``secmpc_casadi.problems``. A world
 is anything that satisfies :class:`World` (see :mod:`.world`).
+
+The pieces of a loop of one's own are here too (``docs/loop.md``): :func:`run_loop`,
+:class:`Clock`, :class:`RunOutcome` and :class:`PerfectTrackingWorld`, the world of any
+task.
 """
 
 from __future__ import annotations
@@ -17,9 +21,21 @@ from types import ModuleType
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"
 
+from secmpc_casadi.sims.harness import Clock, RunOutcome, run_loop  # noqa: E402
+from secmpc_casadi.sims.perfect_tracking import PerfectTrackingWorld  # noqa: E402
 from secmpc_casadi.sims.world import Command, Measurement, World  # noqa: E402
 
-__all__ = ["SCENARIOS", "Command", "Measurement", "World", "load"]
+__all__ = [
+    "SCENARIOS",
+    "Clock",
+    "Command",
+    "Measurement",
+    "PerfectTrackingWorld",
+    "RunOutcome",
+    "World",
+    "load",
+    "run_loop",
+]
 
 #: scenario name -> module that runs it.
 SCENARIOS: dict[str, str] = {

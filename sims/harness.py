@@ -28,7 +28,7 @@ from secmpc_casadi.cycle import CycleReport, SecMPC
 from secmpc_casadi.cycle_log import CycleLog
 from secmpc_casadi.cycle_report import FALLBACK_EVENTS, CycleEvent
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.sims.world import Command, World
+from secmpc_casadi.sims.world import Command, Measurement, World
 
 HOLD_FOR_S = 1.0  # the task must hold this long to count as success [s]
 
@@ -162,26 +162,42 @@ def run_loop(
     verbose: bool = False,
     video_every: int = 0,
     observe: Callable[[Mapping[str, np.ndarray]], Mapping[str, np.ndarray]] | None = None,
+    log_extra: Callable[[CycleReport, Measurement], Mapping[str, float]] | None = None,
 ) -> RunOutcome:
     """Cycle ``mpc`` against ``world`` for up to ``duration`` seconds of world time.
 
-    The run ends early once the task has held for :data:`HOLD_FOR_S` after the MPC
-    finished its sequence; ``completion_time`` is when the final holding streak began.
-    With ``video_every`` = k, every k-th cycle the world's ``render()`` frame is kept in
-    ``outcome.frames``. ``observe`` maps what the world measures to the task's
-    parameters (default: they are the same). See the module docstring for the clock.
+    Args:
+        mpc: the controller (prepare it first, or the first cycles compile).
+        world: anything with the :class:`~secmpc_casadi.sims.world.World` calls.
+        duration: time limit [s] of world time.
+        period: the cycle period [s] (default: ``mpc.options.cycle_period_s``).
+        clock: the honest clock (default) or the ideal one, see :class:`Clock`.
+        verbose: print every cycle's report summary.
+        video_every: keep every k-th cycle's ``world.render()`` frame in
+            ``outcome.frames`` (0: none).
+        observe: maps what the world measures to the task's parameters (default: they
+            are the same).
+        log_extra: ``(report, measurement) -> {name: value}``, more columns of the
+            cycle log (stored as ``extra_<name>``, beside ``extra_task_error``).
+
+    Returns:
+        The :class:`RunOutcome`. The run ends early once the task has held for
+        :data:`HOLD_FOR_S` after the MPC finished its sequence; ``completion_time`` is
+        when the final holding streak began. See the module docstring for the clock.
     """
     period = mpc.options.cycle_period_s if period is None else period
     clock = clock or Clock()
     budgets = mpc.time_budgets
     mpc.time_budgets = clock.realtime  # with free compute, budgets would only add noise
     try:
-        return _run(mpc, world, duration, period, clock, verbose, video_every, observe)
+        return _run(mpc, world, duration, period, clock, verbose, video_every, observe, log_extra)
     finally:
         mpc.time_budgets = budgets
 
 
-def _run(mpc, world, duration, period, clock, verbose, video_every, observe) -> RunOutcome:
+def _run(
+    mpc, world, duration, period, clock, verbose, video_every, observe, log_extra
+) -> RunOutcome:
     outcome = RunOutcome(realtime=clock.realtime)
     time, held_since = 0.0, None
     report: CycleReport | None = None
@@ -193,9 +209,10 @@ def _run(mpc, world, duration, period, clock, verbose, video_every, observe) -> 
         parameters = measurement.parameters if observe is None else observe(measurement.parameters)
         report = mpc.step(time, measurement.q, measurement.qdot, parameters)
         _count(outcome, report)
-        outcome.log.append(
-            report, measurement.q, measurement.qdot, {"task_error": world.task_error()}
-        )
+        extra = {"task_error": world.task_error()}
+        if log_extra is not None:
+            extra.update(log_extra(report, measurement))
+        outcome.log.append(report, measurement.q, measurement.qdot, extra)
         if verbose:
             print(report.summary())
         delay = clock.delay_s(report.compute_ms)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 from secmpc_casadi.sims.harness import RunOutcome
@@ -10,7 +11,7 @@ from secmpc_casadi.sims.rendering import save_video
 
 
 def write_outputs(
-    args, summary: dict, outcome: RunOutcome, task_error: str | None, video_every: int
+    args, summary: dict, outcome: RunOutcome, columns: Sequence[str], video_every: int
 ) -> None:
     """Print the summary and write the plot, log, video and JSON the options asked for.
 
@@ -18,7 +19,8 @@ def write_outputs(
         args: the parsed options (``plot``, ``log``, ``json``, ``video``).
         summary: the run's JSON summary.
         outcome: the run (its log and frames).
-        task_error: the log's extra column to plot as the task error, or ``None``.
+        columns: the log columns the plot shows besides phase, τ and compute (e.g.
+            ``("task_error",)`` for ``extra_task_error``).
         video_every: cycles per video frame.
     """
     print_summary(summary)
@@ -27,7 +29,7 @@ def write_outputs(
         print(f"wrote {save_video(outcome.frames, args.video, frame_s)}")
     if args.plot:
         title = f"{summary['scenario']}, seed {summary['seed']}"
-        outcome.log.plot(args.plot, title=title, task_error=task_error)
+        outcome.log.plot(args.plot, title=title, columns=columns)
         print(f"wrote {args.plot}")
     if args.log:
         print(f"wrote {outcome.log.save(args.log)}")

@@ -66,6 +66,10 @@ class Scenario:
         summarize: ``(outcome, world) -> dict``, the JSON summary of a run.
         kinematic_help: what ``--kinematic`` means for this scenario.
         plots_task_error: the plot shows the world's task error (a gap, a distance).
+        plot_columns: more log columns the plot shows (see
+            :meth:`~secmpc_casadi.cycle_log.CycleLog.plot`).
+        log_extra: more log columns of each cycle, see
+            :func:`~secmpc_casadi.sims.harness.run_loop` (given the controller).
         observe: maps what the world measures to the task's parameters (``None``: the
             same), e.g. gate poses to the frames of the phases.
     """
@@ -82,6 +86,8 @@ class Scenario:
     kinematic_help: str = "perfect tracking instead of MuJoCo physics"
     plots_task_error: bool = True
     observe: Callable[[Mapping], Mapping] | None = None
+    plot_columns: tuple[str, ...] = ()
+    log_extra: Callable[[SecMPC], Callable] | None = None
 
     def parse_interventions(self, value: str) -> tuple[str, ...]:
         """``none``, ``default``, ``all`` or a comma-separated list of intervention
@@ -141,6 +147,7 @@ def run_scenario(
         verbose=verbose,
         video_every=video_every,
         observe=scenario.observe,
+        log_extra=None if scenario.log_extra is None else scenario.log_extra(mpc),
     )
     return outcome, mpc, world
 
@@ -211,6 +218,6 @@ def run_from_arguments(scenario: Scenario, args: argparse.Namespace) -> dict:
         "kinematic": args.kinematic,
         **scenario.summarize(outcome, world),
     }
-    task_error = "task_error" if scenario.plots_task_error else None
-    write_outputs(args, summary, outcome, task_error, VIDEO_EVERY)
+    columns = (("task_error",) if scenario.plots_task_error else ()) + scenario.plot_columns
+    write_outputs(args, summary, outcome, columns, VIDEO_EVERY)
     return summary

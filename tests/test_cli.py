@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from secmpc_casadi.cli import main
+from secmpc_casadi.sims.harness import RunOutcome
+from tests.canonical_problems import POINT_TASK
 
 PROBLEM = {
     "waypoints": [[1.0, 0.0], [1.0, 1.0]],
@@ -196,3 +198,72 @@ def test_codegen_target_errors_name_the_problem(tmp_path, task_file, capsys, tar
     assert message.format(**values) in err
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+# -- a user's task file: secmpc waypoints PATH, secmpc run PATH --kinematic ----------------
+@pytest.fixture
+def user_task(tmp_path):
+    path = tmp_path / "two_targets.py"
+    path.write_text(POINT_TASK)
+    return path
+
+
+def test_run_a_task_file_end_to_end(tmp_path, user_task, capsys):
+    plot, log, summary = tmp_path / "run.png", tmp_path / "run.npz", tmp_path / "run.json"
+    arguments = ["--kinematic", "--seed", "2", "--duration", "10", "--ideal-clock"]
+    outputs = ["--json", str(summary), "--plot", str(plot), "--log", str(log)]
+    assert main(["run", str(user_task), *arguments, *outputs]) == 0
+    data = json.loads(summary.read_text())
+    keys = set(RunOutcome().summary())
+    assert keys <= set(data)  # the keys of the scenarios
+    assert data["task"] == str(user_task) and data["seed"] == 2 and data["kinematic"]
+    assert data["success"] and data["phase_progressions"] == 2
+    assert data["final_task_error"] < 0.01  # the module's task_error(parameters, q)
+    assert plot.stat().st_size > 10_000
+    columns = np.load(log)
+    assert "extra_task_error" in columns and "extra_waypoint_violation" in columns
+    assert "SUCCESS" in capsys.readouterr().out
+
+
+def test_waypoints_of_a_task_file(tmp_path, user_task, capsys):
+    out = tmp_path / "waypoints.json"
+    assert main(["waypoints", str(user_task), "--seed", "1", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["feasible"] and len(report["waypoints"]) == 2
+    assert "feasible" in capsys.readouterr().out
+
+
+def test_registered_names_still_run(capsys):
+    assert main(["waypoints", "point_sequence", "--warm-solves", "0"]) == 0
+    assert "point_sequence (seed 0): feasible" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "command, append, message",
+    [
+        ("run", "", "a task module has no physics world: run it with --kinematic"),
+        ("run", "\ndel sample_parameters\n", "has no function 'sample_parameters(rng)'"),
+        ("run", "\nINITIAL_CONFIGURATION = [0.0]\n", "INITIAL_CONFIGURATION must have shape (3,)"),
+        ("waypoints", "\ndel INITIAL_CONFIGURATION\n", "has no INITIAL_CONFIGURATION"),
+        (
+            "waypoints",
+            "\ndef sample_parameters(rng):\n    return {'targets': [0.0]}\n",
+            "parameter 'targets' must have 6 entries",
+        ),
+        ("run", "\ndef build():\n    return None\n", "build() returned NoneType"),
+    ],
+)
+def test_a_bad_task_file_gets_one_line_naming_it(tmp_path, capsys, command, append, message):
+    path = tmp_path / "bad_task.py"
+    path.write_text(POINT_TASK + append)
+    assert main([command, str(path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_an_unknown_run_target_lists_the_scenarios(capsys):
+    assert main(["run", "no_such_thing"]) == 2
+    err = capsys.readouterr().err
+    assert "no module named 'no_such_thing'" in err and "pushing" in err
+    assert len(err.strip().splitlines()) == 1

@@ -266,3 +266,29 @@ def test_log_saves_and_plots(mpc, tmp_path):
     assert data["q"].shape == (len(outcome.log), 3)
     image = outcome.log.plot(tmp_path / "log.png", task_error="task_error")
     assert image.stat().st_size > 10_000
+
+
+def test_the_plot_shows_the_columns_it_is_given(mpc, tmp_path):
+    mpc.reset()
+    world = PerfectTrackingWorld(
+        point_sequence.INITIAL_CONFIGURATION,
+        _parameters(),
+        task_error=lambda parameters, q: float(np.linalg.norm(q - TARGETS[-1])),
+    )
+    outcome = run_loop(
+        mpc,
+        world,
+        1.0,
+        period=PERIOD,
+        clock=IDEAL,
+        log_extra=lambda report, measurement: {"speed": np.linalg.norm(measurement.qdot)},
+    )
+    log = outcome.log
+    assert log.resolve("speed") == "extra_speed" and log.resolve("running_error") == "running_error"
+    # the task error receives the robot state: it falls as the point moves on
+    assert log.column("extra_task_error")[-1] < log.column("extra_task_error")[0]
+    assert log.column("extra_speed")[-1] > 0
+    image = log.plot(tmp_path / "columns.png", columns=("task_error", "speed", "running_error"))
+    assert image.stat().st_size > 10_000
+    with pytest.raises(InvalidInputError, match="no log column 'nothing'.*extra_speed"):
+        log.plot(tmp_path / "bad.png", columns=("nothing",))
