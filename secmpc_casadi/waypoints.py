@@ -151,13 +151,40 @@ class WaypointsResult:
         return self.dofs[:, problem.dof_slice(name)]
 
     def summary(self) -> str:
-        verdict = "feasible" if self.feasible else "INFEASIBLE"
-        worst = f", worst {self.worst_constraint}: {self.worst_violation:.3g}"
-        return (
-            f"{verdict} ({self.status.value}, {self.iterations} it, {self.solve_ms:.2f} ms), "
-            f"max eq {self.max_eq_violation:.2e}, max ineq {self.max_ineq_violation:.2e}"
-            + (worst if self.worst_constraint else "")
+        """One line: the verdict first, then the violations, then how the solver ended.
+
+        The verdict is about the constraints only: ``feasible`` means every row holds
+        within the feasibility tolerance, whatever the solver's status (a solver that
+        stopped early, e.g. ``step_too_small``, can leave feasible waypoints that are
+        not optimal; the cycle acts on them). ``INFEASIBLE`` names the worst row.
+        """
+        violations = f"max eq {self.max_eq_violation:.2e}, max ineq {self.max_ineq_violation:.2e}"
+        if self.feasible:
+            verdict = f"feasible: every constraint holds ({violations})"
+        else:
+            worst = self.worst_constraint or "a constraint"
+            verdict = (
+                f"INFEASIBLE: {worst} is violated by {self.worst_violation:.3g} ({violations})"
+            )
+        ending = _SOLVER_ENDINGS[self.status]
+        line = (
+            f"{verdict}; the solver {ending} after {self.iterations} iterations, "
+            f"{self.solve_ms:.2f} ms"
         )
+        if self.fallback:
+            line += "; the caller keeps the last feasible waypoints"
+        return line
+
+
+#: how :meth:`WaypointsResult.summary` words each solver status.
+_SOLVER_ENDINGS = {
+    SolverStatus.SOLVED: "converged",
+    SolverStatus.ITERATION_LIMIT: "stopped at its iteration cap",
+    SolverStatus.TIME_LIMIT: "stopped at its time budget",
+    SolverStatus.STEP_TOO_SMALL: "stopped early (step_too_small: no further progress)",
+    SolverStatus.INFEASIBLE: "reported local infeasibility",
+    SolverStatus.FAILED: "failed",
+}
 
 
 class WaypointsNlp:
@@ -314,6 +341,11 @@ class WaypointsNlp:
             self.solver(options.solver)
         self.lam_x = np.zeros(z.numel())
         self.lam_g = np.zeros(g.numel())
+
+    def forget_multipliers(self) -> None:
+        """Drop the multipliers the next warm solve would start from."""
+        self.lam_x = np.zeros_like(self.lam_x)
+        self.lam_g = np.zeros_like(self.lam_g)
 
     def solver(self, options: NlpSolverOptions, owner: str = "control") -> NlpSolver:
         """The NLP solver for ``options`` and ``owner``, built (and compiled) on first use."""
@@ -490,7 +522,11 @@ class WaypointsSolver:
         self.reset()
 
     def reset(self) -> None:
-        """Forget all warm starts: every waypoint starts at the home pose."""
+        """Forget all warm starts: every waypoint starts at the home pose, and no NLP
+        keeps the multipliers of an earlier run (a run does not depend on the ones
+        before it)."""
+        for nlp in self._nlps.values():
+            nlp.forget_multipliers()
         K = self.problem.num_phases
         self._q = np.tile(self.problem.home, (K, 1))
         self._dofs = np.tile(self.problem.dof_initial, (K, 1))

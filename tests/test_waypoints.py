@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
+import secmpc_casadi as sm
 from secmpc_casadi import cli
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.features import geometry
@@ -233,3 +235,59 @@ def test_cli_waypoints_contract(tmp_path, capsys):
 def test_cli_waypoints_unknown_task():
     with pytest.raises(SystemExit):
         cli.main(["waypoints", "juggling"])
+
+
+# -- the null space of a redundant waypoint: stale multipliers, the hold -----------------
+def _plane_then_goal():
+    """A point robot: phase 1 on the plane x = 1 (two free coordinates), phase 2 at a goal
+    off the plane. The optimum of waypoint 1 on the plane depends on the robot's q."""
+    kinematics = sm.Kinematics.from_pinocchio(sm.point_robot_model(3))
+
+    def position(s):
+        return sm.frames.position(s, "point")
+
+    phases = (
+        sm.Phase("plane", (sm.equality("on_plane", lambda s: position(s)[0] - 1.0),)),
+        sm.Phase("goal", (sm.equality("at_goal", lambda s: position(s) - s.param("goal")),)),
+    )
+    return sm.SequenceProblem(
+        "plane_then_goal", kinematics, phases, parameters=(sm.Parameter("goal", 3),)
+    )
+
+
+GOAL = {"goal": np.array([2.0, 2.0, 0.0])}
+
+
+def test_reset_forgets_the_multipliers_of_earlier_runs():
+    """A run does not depend on the runs before it: after a progression, the first warm
+    solve of the next phase's NLP must not start from another run's multipliers."""
+    problem = _plane_then_goal()
+
+    def run(solver):
+        solver.solve(1, np.zeros(3), GOAL)
+        return solver.solve(2, np.array([1.0, 0.5, 0.0]), GOAL)  # warm: multipliers reused
+
+    fresh = run(WaypointsSolver(problem))
+    solver = WaypointsSolver(problem)
+    other = {"goal": np.array([1.5, -1.0, 0.3])}
+    solver.solve(1, np.zeros(3), other)
+    solver.solve(2, np.array([1.0, -0.5, 0.2]), other)
+    solver.reset()
+    assert not np.any(solver.nlp(2).lam_x) and not np.any(solver.nlp(2).lam_g)
+    again = run(solver)
+    np.testing.assert_array_equal(again.q, fresh.q)
+    assert again.iterations == fresh.iterations
+
+
+def test_the_summary_says_feasible_first_and_how_the_solver_ended():
+    problem = _plane_then_goal()
+    result = WaypointsSolver(problem).solve(1, np.zeros(3), GOAL)
+    text = result.summary()
+    assert text.startswith("feasible: every constraint holds")
+    assert "the solver converged after" in text
+    stopped = dataclasses.replace(result, status=SolverStatus.STEP_TOO_SMALL)
+    assert "feasible" in stopped.summary() and "stopped early (step_too_small" in stopped.summary()
+    failed = dataclasses.replace(
+        result, feasible=False, worst_constraint="phase 1 waypoint: on_plane", worst_violation=0.2
+    )
+    assert failed.summary().startswith("INFEASIBLE: phase 1 waypoint: on_plane is violated by 0.2")
