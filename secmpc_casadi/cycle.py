@@ -17,8 +17,23 @@ short path. One :meth:`SecMPC.step` call per control cycle, with the measured ro
    :math:`\tau_\text{init}`);
 4. filter: the reference start state is the previous short path at this time, moved
    towards the measured state until it is at most :math:`r` away;
-5. solve the waypoints problem; solve the timing problem unless :math:`\tau_\kappa \le
+5. solve the waypoints problem (held, see below, once :math:`\tau_\kappa \le
+   \tau_\text{hold}` or :math:`\hat\phi_\kappa` holds within :math:`\hat\theta` at the
+   measured state); solve the timing problem unless :math:`\tau_\kappa \le
    \varepsilon` (cutoff); build the spline :math:`\xi^*`; solve the short path.
+
+**Holding the waypoints near a transition** (``hold_within_s``, ``hold_reached_waypoint``;
+not in the paper). A redundant robot satisfies :math:`\hat\phi_\kappa` on a whole
+manifold, and the waypoints problem's optimum on it depends on the measured q: it slides
+through the null space ahead of a robot that approaches it
+(:mod:`secmpc_casadi.waypoints`). The robot chased it with its tool within millimetres of
+the target while τ_κ was re-planned to 0.13–0.24 s every cycle, above the cutoff ε, and
+never reached zero: a Panda touching three points took 13–17 s instead of 6–8 s in 4
+of 10 scenes (issue 14). As the cutoff stops re-planning τ_κ once τ_κ ≤ ε, the cycle
+holds the waypoints' null-space part (a held solve, w_hold for w_q) once τ_κ ≤
+τ_hold, or once the robot already satisfies φ̂_κ within θ̂ (a chase whose τ_κ stays
+above τ_hold); the constraints still move the waypoints where they must. The robot
+arrives at x_κ, and the phase progresses at τ_κ < 0 as in Algorithm 1.
 
 The manipulation dofs of the waypoints are read by the checks of steps 2–3 and by the
 short path as parameters. A sub-problem failure never raises: the last valid result is
@@ -159,6 +174,13 @@ class SecMPCOptions:
             :class:`~secmpc_casadi.timing_plan.BacktrackTiming`.
         background: where the solves without a hard time bound run, see
             :class:`~secmpc_casadi.background.BackgroundMode`.
+        hold_within_s: τ_hold, solve the waypoints held
+            (``WaypointsOptions.held_proximal_weight`` instead of w_q) once τ_κ ≤ τ_hold:
+            their null-space part stays still and a redundant robot arrives at x_κ
+            instead of chasing it (see the module docstring); 0 never holds by time.
+            Not in the paper [s].
+        hold_reached_waypoint: also hold them once φ̂_κ holds within θ̂ at the measured
+            state (whatever τ_κ).
         progress_when_reached: also progress before the expected transition
             (τ_κ ≥ 0) when φ̂_κ already holds within θ̂ at the measured state. Algorithm 1
             checks only once τ_κ < 0, which stalls when the robot satisfies the waypoint
@@ -188,6 +210,8 @@ class SecMPCOptions:
     cutoff_reference: CutoffReference = CutoffReference.KEEP
     backtrack_timing: BacktrackTiming = BacktrackTiming.PAPER
     background: BackgroundMode = BackgroundMode.THREAD
+    hold_within_s: float = 0.3
+    hold_reached_waypoint: bool = True
     progress_when_reached: bool = False
     measurements: MeasurementPolicy = MeasurementPolicy.RAISE
     stale_after_s: float = 0.1
@@ -197,8 +221,10 @@ class SecMPCOptions:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InvalidOptionError(f"{name} must be positive, got {value!r}")
-        if not (math.isfinite(self.cutoff_s) and self.cutoff_s >= 0):
-            raise InvalidOptionError(f"cutoff_s must be ≥ 0 [s], got {self.cutoff_s!r}")
+        for name in ("cutoff_s", "hold_within_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise InvalidOptionError(f"{name} must be ≥ 0 [s], got {value!r}")
         if not (math.isfinite(self.tau_init_s) and self.tau_init_s > self.timing.tau_min):
             raise InvalidOptionError(
                 f"tau_init_s must exceed tau_min={self.timing.tau_min} [s], got {self.tau_init_s!r}"
@@ -390,7 +416,8 @@ class SecMPC:
         measured, waypoint_error = self._shift_and_transit(delta, measured, events)  # 2–8
         backtracks, running = self._backtrack(measured, events)  # lines 9–11
         q_start, v_start = self.filtered_start(time, measured.q, measured.qdot)  # line 12
-        result, waypoints_report = self._solve_waypoints(q_start, measured, events)  # 13
+        hold = self._holds(measured)
+        result, waypoints_report = self._solve_waypoints(q_start, measured, events, hold)  # 13
         if self.sequence.done or self.waypoints.has_solution:
             timing = self._solve_timing(time, q_start, v_start, events)  # lines 14–17
             path = self._solve_short_path(time, q_start, v_start, timing, measured, events)
@@ -590,13 +617,33 @@ class SecMPC:
         weight = radius / distance  # share of the way from measured to reference
         return q + weight * (q_reference - q), qdot + weight * (v_reference - qdot)
 
+    def _holds(self, measured: _Measurement) -> bool:
+        """Whether this cycle holds the waypoints: τ_κ ≤ τ_hold, or (with
+        ``hold_reached_waypoint``) φ̂_κ within θ̂ at the measured state."""
+        if self.sequence.done:
+            return False
+        tau = self.timing_plan.tau
+        if tau is not None and tau.size and tau[0] <= self.options.hold_within_s:
+            return True
+        if not self.options.hold_reached_waypoint:
+            return False
+        error = self.waypoint_error(self.phase, measured.q, measured.vector)
+        return error <= self.options.waypoint_tolerance
+
     def _solve_waypoints(
-        self, q_start: np.ndarray, measured: _Measurement, events: list[CycleEvent]
+        self,
+        q_start: np.ndarray,
+        measured: _Measurement,
+        events: list[CycleEvent],
+        hold: bool = False,
     ) -> tuple[WaypointsResult | None, SubProblemReport]:
-        """Line 13: x_{κ:K}; the cycle keeps its last valid waypoints on a failure."""
+        """Line 13: x_{κ:K} (held when ``hold``); the cycle keeps its last valid
+        waypoints on a failure."""
         if self.sequence.done:
             return None, SubProblemReport(None, 0, 0.0)
-        result = self.waypoints.solve(self.phase, q_start, measured.parameters, home=measured.home)
+        result = self.waypoints.solve(
+            self.phase, q_start, measured.parameters, home=measured.home, hold=hold
+        )
         if not result.feasible:
             events.append(CycleEvent.WAYPOINTS_FALLBACK)
         if result.feasible or result.fallback:  # else keep the cycle's last waypoints

@@ -19,6 +19,17 @@ measured q), and the robot can chase a waypoint that recedes as fast as it appro
 :math:`w_d` keeps e.g. a placement on a circle in place. :math:`w_q` is off on cold
 starts. Shared manipulation dofs are one variable for all waypoints.
 
+**Holding the waypoints.** The proximal term slows the null-space part down, but it does
+not move its optimum, and that optimum depends on the measured q: with squared steps the
+best :math:`q_\kappa` on the manifold :math:`\hat\phi_\kappa = 0` lies between the
+robot and :math:`q_{\kappa+1}`, so it slides ahead of a robot that approaches it and a
+redundant arm can chase it for seconds with its tool millimetres from the target. A
+*held* solve (``hold=True``; the cycle asks for it once the robot satisfies
+:math:`\hat\phi_\kappa` within θ̂) uses the much larger weight
+:math:`w_\text{hold}` (``held_proximal_weight``) instead of :math:`w_q`: the
+constraints still move the waypoints where they must (a moved target), the null space
+stays where it was, and the robot arrives.
+
 One NLP is built per phase count :math:`K - \kappa + 1`; every measured quantity is a
 parameter, and the phase functions of :class:`~secmpc_casadi.problem.SequenceProblem`
 are called (not inlined), so the generated code holds each phase's kinematics once.
@@ -70,6 +81,9 @@ class WaypointsOptions:
             1e-2 the Panda's final push crept on for 5 s instead of 0.7 s).
         waypoint_proximal_weight: w_q, weight of the proximal term on the robot dofs of
             warm-started solves.
+        held_proximal_weight: w_hold, the weight that replaces w_q in a held solve
+            (see the module docstring); a waypoint's null-space part then moves by a
+            share ∝ 1/w_hold of its pull per cycle.
         dof_proximal_weight: w_d, weight of the proximal term on manipulation dofs
             (a :class:`~secmpc_casadi.problem.ManipulationDof` may set its own).
         feasibility_tolerance: largest constraint violation (in the constraints' own
@@ -82,12 +96,18 @@ class WaypointsOptions:
     cold_solver: NlpSolverOptions | None = field(default_factory=_default_cold_solver)
     home_weight: float = 1e-3
     waypoint_proximal_weight: float = 1.0
+    held_proximal_weight: float = 1e3
     dof_proximal_weight: float = 1e-3
     feasibility_tolerance: float = 1e-4
     reseed_after: int = 3
 
     def __post_init__(self) -> None:
-        for name in ("home_weight", "waypoint_proximal_weight", "dof_proximal_weight"):
+        for name in (
+            "home_weight",
+            "waypoint_proximal_weight",
+            "held_proximal_weight",
+            "dof_proximal_weight",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidOptionError(f"{name} must be finite and ≥ 0, got {value!r}")
@@ -125,6 +145,7 @@ class WaypointsResult:
         adopted: this call started from a background solve's result (see
             :mod:`secmpc_casadi.background`).
         background: a background solve for this problem is pending after this call.
+        held: this call held the waypoints' null-space part (w_hold instead of w_q).
     """
 
     phase: int
@@ -145,6 +166,7 @@ class WaypointsResult:
     solved_dofs: np.ndarray | None = None
     adopted: bool = False
     background: bool = False
+    held: bool = False
 
     def dof(self, problem: SequenceProblem, name: str) -> np.ndarray:
         """Values of dof block ``name``, shape (K − κ + 1, size)."""
@@ -315,12 +337,14 @@ class WaypointsNlp:
                 (
                     "q_proximal_weight",
                     q_proximal_weight,
-                    "w_q: 0 on a cold start, waypoint_proximal_weight otherwise",
+                    "w_q: 0 on a cold start, held_proximal_weight in a held solve, "
+                    "waypoint_proximal_weight otherwise",
                 ),
                 ("parameters", parameters, "the task's measured parameters, packed"),
             ]
         )
         self._q_proximal_weight = options.waypoint_proximal_weight
+        self._held_proximal_weight = options.held_proximal_weight
         self.lbx = np.concatenate(
             [
                 np.tile(problem.q_lower, count),
@@ -408,8 +432,10 @@ class WaypointsNlp:
         cold: bool = False,
         owner: str = "control",
         time_budget_s: float | None = None,
+        hold: bool = False,
     ) -> NlpResult:
-        """One solve from the guess; ``cold`` turns the proximal term on q off.
+        """One solve from the guess; ``cold`` turns the proximal term on q off, ``hold``
+        weights it with w_hold.
 
         The control path (``owner="control"``) warm-starts from and keeps the last
         multipliers; any other owner (the background worker) uses its own solver
@@ -425,6 +451,7 @@ class WaypointsNlp:
             parameters,
             warm_multipliers=warm_multipliers and control,
             cold=cold,
+            hold=hold,
         )
         result = self.solver(options, owner).solve(*inputs.values(), time_budget_s=time_budget_s)
         finite = np.all(np.isfinite(result.lam_x)) and np.all(np.isfinite(result.lam_g))
@@ -443,10 +470,13 @@ class WaypointsNlp:
         *,
         warm_multipliers: bool = False,
         cold: bool = False,
+        hold: bool = False,
     ) -> NlpInputs:
         """What :meth:`solve` passes the solver: the guess (clipped to the bounds) is
-        also the proximal reference, ``cold`` turns w_q off, and ``warm_multipliers``
-        passes the last call's multipliers (zeros otherwise)."""
+        also the proximal reference, ``cold`` turns w_q off, ``hold`` replaces it by
+        w_hold, and ``warm_multipliers`` passes the last call's multipliers (zeros
+        otherwise)."""
+        weight = self._held_proximal_weight if hold else self._q_proximal_weight
         p = self._parameter_layout.pack(
             {
                 "q_start": q_start,
@@ -454,7 +484,7 @@ class WaypointsNlp:
                 "home": home,
                 "dofs_reference": dofs_guess,
                 "q_reference": q_guess,
-                "q_proximal_weight": 0.0 if cold else self._q_proximal_weight,
+                "q_proximal_weight": 0.0 if cold else weight,
                 "parameters": parameters,
             }
         )
@@ -600,6 +630,7 @@ class WaypointsSolver:
         home: npt.ArrayLike | None = None,
         dofs_start: npt.ArrayLike | None = None,
         time: float = 0.0,
+        hold: bool = False,
     ) -> WaypointsResult:
         """Solve for x_{κ:K} from the measured configuration.
 
@@ -611,6 +642,8 @@ class WaypointsSolver:
             dofs_start: manipulation dofs of x_{κ−1} (default: the stored waypoint
                 κ−1, or the dofs' initial values for κ = 1).
             time: the caller's clock [s], recorded with a background submission.
+            hold: hold the waypoints' null-space part (w_hold instead of w_q, see the
+                module docstring); ignored without a feasible solution to hold.
 
         Raises:
             InvalidInputError: wrong shapes, NaN/inf or unknown names, before any solve.
@@ -643,7 +676,10 @@ class WaypointsSolver:
         options = cold_solver if use_cold else self.options.solver
         warm = self._warm_multipliers and not use_cold and adopted is None
         budget = None if self.time_budgets else math.inf
-        result = nlp.solve(*guess, *arguments, warm, options, cold=starting, time_budget_s=budget)
+        hold = hold and not starting
+        result = nlp.solve(
+            *guess, *arguments, warm, options, cold=starting, time_budget_s=budget, hold=hold
+        )
         iterations, solve_ms = result.iterations, result.solve_ms
         verdict = self._verdict(nlp, result)
         if not verdict[0] and cold_solver is not None and not use_cold:
@@ -677,6 +713,7 @@ class WaypointsSolver:
             solved_dofs=solved_dofs,
             adopted=adopted is not None,
             background=not inline and self.worker.pending(self.KEY),
+            held=hold,
         )
         if feasible:
             self._failures = 0

@@ -292,3 +292,54 @@ def test_the_plot_shows_the_columns_it_is_given(mpc, tmp_path):
     assert image.stat().st_size > 10_000
     with pytest.raises(InvalidInputError, match="no log column 'nothing'.*extra_speed"):
         log.plot(tmp_path / "bad.png", columns=("nothing",))
+
+
+def test_a_reached_waypoint_is_held(problem):
+    """Without the time trigger, the waypoints solve is held exactly in the cycles whose
+    measured state satisfies the current waypoint constraint within θ̂."""
+    mpc = SecMPC(problem, SecMPCOptions(hold_within_s=0.0))
+    mpc.prepare()
+    world = PerfectTrackingWorld(point_sequence.INITIAL_CONFIGURATION, _parameters())
+    seen = []
+    parameters = mpc.problem.parameter_vector(_parameters())
+
+    def record(report, measurement):
+        result = report.waypoints_result
+        if result is not None and not result.cold and mpc.waypoints.has_solution:
+            error = mpc.waypoint_error(report.phase, measurement.q, parameters)
+            seen.append((result.held, error <= mpc.options.waypoint_tolerance))
+        return {}
+
+    outcome = run_loop(mpc, world, 12.0, period=PERIOD, clock=IDEAL, log_extra=record)
+    mpc.close()
+    assert outcome.success
+    assert any(held for held, _ in seen) and not all(held for held, _ in seen)
+    assert all(held == reached for held, reached in seen[1:])
+
+
+def test_waypoints_are_held_once_their_time_to_go_is_short(problem):
+    """With the time trigger alone, a cycle holds exactly when its shifted τ_κ ≤ τ_hold."""
+    hold_s = 0.3
+    mpc = SecMPC(problem, SecMPCOptions(hold_within_s=hold_s, hold_reached_waypoint=False))
+    mpc.prepare()
+    world = PerfectTrackingWorld(point_sequence.INITIAL_CONFIGURATION, _parameters())
+    reports = []
+    run_loop(
+        mpc, world, 12.0, period=PERIOD, clock=IDEAL, log_extra=lambda r, m: reports.append(r) or {}
+    )
+    mpc.close()
+    transitions = {CycleEvent.PROGRESSED, CycleEvent.MISSED, CycleEvent.BACKTRACKED}
+    checked = 0
+    for previous, report in zip(reports, reports[1:], strict=False):
+        result = report.waypoints_result
+        if result is None or transitions & set(report.events) or not previous.tau.size:
+            continue
+        shifted = previous.tau[0] - PERIOD
+        assert result.held == (shifted <= hold_s + 1e-9), (report.time, shifted)
+        checked += 1
+    assert checked > 100 and any(r.waypoints_result and r.waypoints_result.held for r in reports)
+
+
+def test_hold_within_s_is_validated():
+    with pytest.raises(InvalidOptionError, match="hold_within_s must be ≥ 0"):
+        SecMPCOptions(hold_within_s=-0.1)

@@ -258,6 +258,25 @@ def _plane_then_goal():
 GOAL = {"goal": np.array([2.0, 2.0, 0.0])}
 
 
+def test_a_held_solve_keeps_the_null_space_still():
+    problem = _plane_then_goal()
+    solver = WaypointsSolver(problem)
+    first = solver.solve(1, np.zeros(3), GOAL)
+    assert first.feasible and not first.held
+    # the squared steps y² + (2 − y)² put waypoint 1 half way: y = 1 (the home term aside)
+    np.testing.assert_allclose(first.q[0], [1.0, 1.0, 0.0], atol=1e-3)
+    approached = np.array([0.9, 0.9, 0.0])  # the robot moved towards waypoint 1
+    solver.seed(np.vstack([first.q[0], first.q[1]]))
+    moved = solver.solve(1, approached, GOAL)
+    solver.seed(np.vstack([first.q[0], first.q[1]]))
+    held = solver.solve(1, approached, GOAL, hold=True)
+    assert held.feasible and held.held
+    ahead = moved.q[0, 1] - first.q[0, 1]
+    assert ahead > 0.05  # unheld, the waypoint slides ahead of the approaching robot
+    assert abs(held.q[0, 1] - first.q[0, 1]) < 0.01 * ahead  # held, it stays
+    assert held.q[0, 0] == pytest.approx(1.0, abs=1e-8)  # the constraint still holds
+
+
 def test_reset_forgets_the_multipliers_of_earlier_runs():
     """A run does not depend on the runs before it: after a progression, the first warm
     solve of the next phase's NLP must not start from another run's multipliers."""
