@@ -232,9 +232,10 @@ def test_cli_waypoints_contract(tmp_path, capsys):
     assert "feasible" in capsys.readouterr().out
 
 
-def test_cli_waypoints_unknown_task():
-    with pytest.raises(SystemExit):
-        cli.main(["waypoints", "juggling"])
+def test_cli_waypoints_unknown_task(capsys):
+    assert cli.main(["waypoints", "juggling"]) == 2
+    err = capsys.readouterr().err
+    assert "no module named 'juggling'" in err and "point_sequence" in err
 
 
 # -- the null space of a redundant waypoint: stale multipliers, the hold -----------------
