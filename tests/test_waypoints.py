@@ -10,13 +10,13 @@ import pytest
 
 import secmpc_casadi as sm
 from secmpc_casadi import cli
-from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.features import geometry
 from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problems import pick_place, pushing
 from secmpc_casadi.sims.pushing_world import square_gap
-from secmpc_casadi.waypoints import WaypointsOptions, WaypointsSolver
+from secmpc_casadi.waypoints import WaypointsNlp, WaypointsOptions, WaypointsSolver
 
 SEEDS = (0, 1, 2, 3)
 
@@ -311,3 +311,19 @@ def test_the_summary_says_feasible_first_and_how_the_solver_ended():
         result, feasible=False, worst_constraint="phase 1 waypoint: on_plane", worst_violation=0.2
     )
     assert failed.summary().startswith("INFEASIBLE: phase 1 waypoint: on_plane is violated by 0.2")
+
+
+def test_a_held_solve_passes_the_held_weight():
+    problem = _plane_then_goal()
+    options = WaypointsOptions(held_proximal_weight=500.0)
+    nlp = WaypointsNlp(problem, 1, options, build_solver=False)
+    arguments = (np.zeros((2, 3)), np.zeros((2, 0)), np.zeros(3), np.zeros(0), np.zeros(3))
+    vector = problem.parameter_vector(GOAL)
+    layout = nlp.parameter_layout()
+    weights = [
+        layout.unpack(nlp.solver_inputs(*arguments, vector, **mode).p)["q_proximal_weight"]
+        for mode in ({}, {"hold": True}, {"hold": True, "cold": True})
+    ]
+    assert weights == [options.waypoint_proximal_weight, 500.0, 0.0]
+    with pytest.raises(InvalidOptionError, match="held_proximal_weight"):
+        WaypointsOptions(held_proximal_weight=-1.0)
