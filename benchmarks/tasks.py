@@ -5,7 +5,9 @@ Runs each task file of ``examples/tasks/`` (or the files given with ``--task``) 
 ``sample_parameters(rng)`` per seed 0..N−1, the robot at ``INITIAL_CONFIGURATION`` in a
 perfect-tracking world, the module's controller options (``options()``, default
 ``SecMPCOptions()``). The ideal clock makes every run deterministic (compute is free, the
-time budgets are off); the cycle times are still measured.
+time budgets are off), so the document is the same for any number of workers; the cycle
+times are still measured (with several workers, those of a shared machine: ``secmpc
+bench cycle`` measures compute on one pinned core).
 
 Reported per task, over its scenes:
 
