@@ -32,6 +32,7 @@ BENCHMARKS: dict[str, str] = {
     "scaling": f"{_PACKAGE}.scaling",
     "compile": f"{_PACKAGE}.compile",
     "peers": f"{_PACKAGE}.peers",
+    "tasks": f"{_PACKAGE}.tasks",
 }
 
 #: suites whose modules may not exist yet: name -> module file in this folder.

@@ -21,9 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from secmpc_casadi.exceptions import InvalidInputError
+import secmpc_casadi as sm
 from secmpc_casadi.problems.hunting import DIMENSION, NUM_WAYPOINTS
-from secmpc_casadi.timing import TimingOptions, TimingProblem
 
 
 @dataclass(frozen=True)
@@ -61,11 +60,11 @@ class OpenLoopBound:
         self,
         num_waypoints: int = NUM_WAYPOINTS,
         dimension: int = DIMENSION,
-        timing: TimingOptions | None = None,
+        timing: sm.TimingOptions | None = None,
     ):
-        self.timing = timing or TimingOptions()
-        self.full = TimingProblem(num_waypoints, dimension, self.timing)
-        self.single = TimingProblem(1, dimension, self.timing)
+        self.timing = timing or sm.TimingOptions()
+        self.full = sm.TimingProblem(num_waypoints, dimension, self.timing)
+        self.single = sm.TimingProblem(1, dimension, self.timing)
 
     def evaluate(self, waypoints: ArrayLike, start: ArrayLike | None = None) -> OpenLoopResult:
         """Both optima for x_{1:K} from rest at ``start`` (default the origin).
@@ -76,7 +75,7 @@ class OpenLoopBound:
         """
         waypoints = np.asarray(waypoints, dtype=float)
         if waypoints.shape != (self.full.num_waypoints, self.full.dimension):
-            raise InvalidInputError(
+            raise sm.InvalidInputError(
                 f"waypoints must have shape {(self.full.num_waypoints, self.full.dimension)}, "
                 f"got {waypoints.shape}"
             )

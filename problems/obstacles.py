@@ -26,25 +26,22 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from secmpc_casadi.collision import CollisionModel
-from secmpc_casadi.constraints import Constraint, Scope, inequality
-from secmpc_casadi.features import distances, geometry
-from secmpc_casadi.problem import Parameter
+import secmpc_casadi as sm
 
 #: An obstacle sphere that never matters (far below the table).
 NO_OBSTACLE = np.array([0.0, 0.0, -10.0, 0.01])
 #: An obstacle stick that never matters (far below the table).
 NO_OBSTACLE_STICK = np.array([0.0, 0.0, -10.0, 0.1, 0.0, -10.0, 0.01])
 
-SPHERE_PARAMETER = Parameter("obstacle", 4, "obstacle sphere centre x, y, z and radius [m]")
-STICK_PARAMETER = Parameter(
+SPHERE_PARAMETER = sm.Parameter("obstacle", 4, "obstacle sphere centre x, y, z and radius [m]")
+STICK_PARAMETER = sm.Parameter(
     "obstacle_stick", 7, "obstacle stick: segment end a (3), end b (3) [m], radius [m]"
 )
 
 
 def sphere_clearance(
-    model: CollisionModel, margin: float, name: str = "arm_clear_of_obstacle"
-) -> Constraint:
+    model: sm.CollisionModel, margin: float, name: str = "arm_clear_of_obstacle"
+) -> sm.Constraint:
     """Every sphere of ``model`` at least ``margin`` [m] from the ``obstacle`` sphere
     (short path only)."""
     distance = model.sphere_distances_function()
@@ -53,12 +50,12 @@ def sphere_clearance(
         obstacle = s.param("obstacle")
         return margin - distance(s.q, obstacle[:3], obstacle[3])
 
-    return inequality(name, rows, scope=Scope.SHORT_PATH)
+    return sm.inequality(name, rows, scope=sm.Scope.SHORT_PATH)
 
 
 def stick_clearance(
-    model: CollisionModel, margin: float, name: str = "arm_clear_of_obstacle_stick"
-) -> Constraint:
+    model: sm.CollisionModel, margin: float, name: str = "arm_clear_of_obstacle_stick"
+) -> sm.Constraint:
     """Every sphere of ``model`` at least ``margin`` [m] from the ``obstacle_stick``
     capsule (short path only)."""
     distance = model.capsule_distances_function()
@@ -67,19 +64,19 @@ def stick_clearance(
         stick = s.param("obstacle_stick")
         return margin - distance(s.q, stick[:3], stick[3:6], stick[6])
 
-    return inequality(name, rows, scope=Scope.SHORT_PATH)
+    return sm.inequality(name, rows, scope=sm.Scope.SHORT_PATH)
 
 
 def point_stick_clearance(s, centre: ca.SX, radius: float, margin: float) -> ca.SX:
     """The row ``margin - d`` of a sphere ``(centre, radius)`` (an expression of the
     symbols ``s``, e.g. a carried box) against the ``obstacle_stick`` capsule."""
     stick = s.param("obstacle_stick")
-    return margin - distances.sphere_capsule(centre, radius, stick[:3], stick[3:6], stick[6])
+    return margin - sm.distances.sphere_capsule(centre, radius, stick[:3], stick[3:6], stick[6])
 
 
 def table_clearance(
-    model: CollisionModel, margin: float, name: str = "arm_above_table", scope=Scope.BOTH
-) -> Constraint:
+    model: sm.CollisionModel, margin: float, name: str = "arm_above_table", scope=sm.Scope.BOTH
+) -> sm.Constraint:
     """Every sphere of ``model`` at least ``margin`` [m] above the table top z = 0
     (by default imposed at the waypoints too: a waypoint the short path may not reach
     would stall the robot)."""
@@ -89,18 +86,18 @@ def table_clearance(
     def rows(s) -> ca.SX:
         return margin - (centres(s.q)[2, :].T - radii)
 
-    return inequality(name, rows, scope=scope)
+    return sm.inequality(name, rows, scope=scope)
 
 
 def cube_clearance(
-    model: CollisionModel, margin: float, parameter: str, half: float, name: str
-) -> Constraint:
+    model: sm.CollisionModel, margin: float, parameter: str, half: float, name: str
+) -> sm.Constraint:
     """Every sphere of ``model`` at least ``margin`` [m] from the cube of half width
     ``half`` at the pose parameter ``parameter`` (x, y, z, yaw) (short path only)."""
     distance = model.box_distances_function()
 
     def rows(s) -> ca.SX:
         pose = s.param(parameter)
-        return margin - distance(s.q, pose[:3], geometry.yaw_rotation(pose[3]), [half] * 3)
+        return margin - distance(s.q, pose[:3], sm.geometry.yaw_rotation(pose[3]), [half] * 3)
 
-    return inequality(name, rows, scope=Scope.SHORT_PATH)
+    return sm.inequality(name, rows, scope=sm.Scope.SHORT_PATH)

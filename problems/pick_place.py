@@ -52,20 +52,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from secmpc_casadi.collision import CollisionModel
-from secmpc_casadi.constraints import Scope, equality, inequality
-from secmpc_casadi.features import constancy, distances, frames, geometry
-from secmpc_casadi.kinematics import Kinematics
-from secmpc_casadi.problem import (
-    GripperAction,
-    ManipulationDof,
-    Parameter,
-    Phase,
-    SequenceProblem,
-)
+import secmpc_casadi as sm
 from secmpc_casadi.problems import obstacles
 from secmpc_casadi.problems.panda import FINGERS_OPEN, PANDA_HOME, TCP, panda_kinematics
-from secmpc_casadi.robots import example_robot_urdf
 
 INITIAL_CONFIGURATION = PANDA_HOME
 
@@ -120,7 +109,7 @@ class PickPlaceScene:
     table_tolerance: float = 0.005
 
 
-def hand_kinematics() -> Kinematics:
+def hand_kinematics() -> sm.Kinematics:
     """Panda with the fingers locked open."""
     return panda_kinematics(FINGERS_OPEN)
 
@@ -138,25 +127,28 @@ PAD_RADIUS = 0.015
 NO_OBSTACLE_STICK = obstacles.NO_OBSTACLE_STICK
 
 
-def collision_model(kinematics: Kinematics, links=COLLISION_LINKS) -> CollisionModel:
+def collision_model(kinematics: sm.Kinematics, links=COLLISION_LINKS) -> sm.CollisionModel:
     """Spheres fitted to the meshes of ``links``, plus one per fingertip pad."""
-    model = CollisionModel.from_urdf(
-        example_robot_urdf("panda"), kinematics, spheres_per_link=links, links=list(links)
+    model = sm.CollisionModel.from_urdf(
+        sm.example_robot_urdf("panda"), kinematics, spheres_per_link=links, links=list(links)
     )
     for frame, centre in PAD_SPHERES:
         model.add_sphere(frame, centre, PAD_RADIUS)
     return model
 
 
-def _collision_constraints(kinematics: Kinematics, scene: PickPlaceScene) -> tuple:
+def _collision_constraints(kinematics: sm.Kinematics, scene: PickPlaceScene) -> tuple:
     """Hand and pads above the table; every sphere clear of the obstacle stick; the
     forearm and the wrist clear of the green box (the hand's spheres, which bound its
     20 cm width, would keep it from grasping a box next to the green one; while
     carrying, the pads and the box keep clear of it instead)."""
     hand = collision_model(kinematics, {"panda_hand": COLLISION_LINKS["panda_hand"]})
     arm_links = {link: count for link, count in COLLISION_LINKS.items() if link != "panda_hand"}
-    arm = CollisionModel.from_urdf(
-        example_robot_urdf("panda"), kinematics, spheres_per_link=arm_links, links=list(arm_links)
+    arm = sm.CollisionModel.from_urdf(
+        sm.example_robot_urdf("panda"),
+        kinematics,
+        spheres_per_link=arm_links,
+        links=list(arm_links),
     )
     return (
         obstacles.table_clearance(hand, scene.table_margin, "hand_above_table"),
@@ -173,9 +165,9 @@ def _descent(scene: PickPlaceScene):
     ``descent_face_width`` along the pads."""
 
     def rows(s) -> ca.SX:
-        offset = frames.position(s, TCP) - s.param("red_box")[:3]
-        across = geometry.scalar_product(frames.axis(s, TCP, "y"), offset)
-        along = geometry.scalar_product(frames.axis(s, TCP, "x"), offset)
+        offset = sm.frames.position(s, TCP) - s.param("red_box")[:3]
+        across = sm.geometry.scalar_product(sm.frames.axis(s, TCP, "y"), offset)
+        along = sm.geometry.scalar_product(sm.frames.axis(s, TCP, "x"), offset)
         return ca.vertcat(
             across - scene.descent_width,
             -across - scene.descent_width,
@@ -183,25 +175,25 @@ def _descent(scene: PickPlaceScene):
             -along - scene.descent_face_width,
         )
 
-    return inequality("tcp_over_red_box", rows, scale=10.0)
+    return sm.inequality("tcp_over_red_box", rows, scale=10.0)
 
 
-def _approach_to_green_box(kinematics: Kinematics, scene: PickPlaceScene) -> tuple:
+def _approach_to_green_box(kinematics: sm.Kinematics, scene: PickPlaceScene) -> tuple:
     """On the way to pre-place, the fingertip pads and the carried box (its bounding
     sphere) stay ``box_margin`` clear of the green box (they reach it only when
     placing)."""
-    pads = CollisionModel(kinematics)
+    pads = sm.CollisionModel(kinematics)
     for frame, centre in PAD_SPHERES:
         pads.add_sphere(frame, centre, PAD_RADIUS)
     radius = math.sqrt(3.0) * scene.red_half
 
     def box_rows(s) -> ca.SX:
         green = s.param("green_box")
-        distance = distances.sphere_box(
+        distance = sm.distances.sphere_box(
             _held_box_centre(s),
             radius,
             green[:3],
-            geometry.yaw_rotation(green[3]),
+            sm.geometry.yaw_rotation(green[3]),
             [scene.green_half] * 3,
         )
         return scene.box_margin - distance
@@ -210,7 +202,7 @@ def _approach_to_green_box(kinematics: Kinematics, scene: PickPlaceScene) -> tup
         obstacles.cube_clearance(
             pads, scene.box_margin, "green_box", scene.green_half, "pads_clear_of_green_box"
         ),
-        inequality("carried_box_clear_of_green_box", box_rows, scope=Scope.SHORT_PATH),
+        sm.inequality("carried_box_clear_of_green_box", box_rows, scope=sm.Scope.SHORT_PATH),
     )
 
 
@@ -218,45 +210,45 @@ def _carried_box_constraints(scene: PickPlaceScene) -> tuple:
     """The carried box clear of the obstacle stick and not into the table."""
     radius = math.sqrt(3.0) * scene.red_half
     return (
-        inequality(
+        sm.inequality(
             "carried_box_clear_of_obstacle_stick",
             lambda s: obstacles.point_stick_clearance(
                 s, _held_box_centre(s), radius, scene.obstacle_margin
             ),
-            scope=Scope.SHORT_PATH,
+            scope=sm.Scope.SHORT_PATH,
         ),
-        inequality(
+        sm.inequality(
             "carried_box_above_table",
             lambda s: scene.red_half - scene.table_tolerance - _held_box_centre(s)[2],
-            scope=Scope.SHORT_PATH,
+            scope=sm.Scope.SHORT_PATH,
         ),
     )
 
 
 def _held_box_centre(s) -> ca.SX:
-    return frames.point_in_frame(s, TCP, s.dof("grasp"))
+    return sm.frames.point_in_frame(s, TCP, s.dof("grasp"))
 
 
 def _pointing_down() -> tuple:
     """TCP z axis straight down: its horizontal part is zero (two rows) and z < 0."""
     return (
-        equality("tcp_points_down", lambda s: frames.axis(s, TCP, "z")[:2]),
-        inequality("tcp_not_upside_down", lambda s: frames.axis(s, TCP, "z")[2] + 0.5),
+        sm.equality("tcp_points_down", lambda s: sm.frames.axis(s, TCP, "z")[:2]),
+        sm.inequality("tcp_not_upside_down", lambda s: sm.frames.axis(s, TCP, "z")[2] + 0.5),
     )
 
 
 def _fingers_across(box: str):
     def rows(s) -> ca.SX:
-        fingers = frames.axis(s, TCP, "y")
-        rotation = geometry.yaw_rotation(s.param(box)[3])
-        return geometry.scalar_product(fingers, rotation[:, 0]) * geometry.scalar_product(
+        fingers = sm.frames.axis(s, TCP, "y")
+        rotation = sm.geometry.yaw_rotation(s.param(box)[3])
+        return sm.geometry.scalar_product(fingers, rotation[:, 0]) * sm.geometry.scalar_product(
             fingers, rotation[:, 1]
         )
 
-    return equality(f"fingers_across_{box}", rows)
+    return sm.equality(f"fingers_across_{box}", rows)
 
 
-def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
+def build(scene: PickPlaceScene = PickPlaceScene()) -> sm.SequenceProblem:
     """The four-phase pick-and-place problem for ``scene``."""
     kinematics = hand_kinematics()
     up = ca.DM([0.0, 0.0, scene.approach_height])
@@ -265,7 +257,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
     def place_target(s) -> ca.SX:
         return s.param("green_box")[:3] + ca.DM([0.0, 0.0, stack_offset])
 
-    keep_grasp = constancy("grasp_constant", lambda s: s.dof("grasp"))
+    keep_grasp = sm.constancy("grasp_constant", lambda s: s.dof("grasp"))
 
     def grasp_as_measured(s) -> ca.SX:
         previous = s.previous
@@ -274,7 +266,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
         error = s.dof("grasp") - measured
         return ca.vertcat(error - scene.grasp_tolerance, -error - scene.grasp_tolerance)
 
-    follow_grasp = inequality("grasp_as_measured", grasp_as_measured, scope=Scope.WAYPOINTS)
+    follow_grasp = sm.inequality("grasp_as_measured", grasp_as_measured, scope=sm.Scope.WAYPOINTS)
 
     def planned_grasp(s) -> ca.SX:
         grasp = s.dof("grasp")[[0, 2]]
@@ -282,68 +274,70 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
 
     # Monitored while carrying: the measured box is where the grasp says it is; if it is
     # taken from the hand, the cycle backtracks (the scenario's table returns to phase 1).
-    box_in_hand = inequality(
+    box_in_hand = sm.inequality(
         "red_box_in_hand",
         lambda s: ca.norm_2(_held_box_centre(s) - s.param("red_box")[:3]) - scene.hold_tolerance,
-        scope=Scope.MONITOR,
+        scope=sm.Scope.MONITOR,
     )
     down = _pointing_down()
     carried = _carried_box_constraints(scene)
     phases = (
-        Phase(
+        sm.Phase(
             "pre_grasp",
             (
-                equality(
+                sm.equality(
                     "tcp_above_red_box",
-                    lambda s: frames.position(s, TCP) - s.param("red_box")[:3] - up,
+                    lambda s: sm.frames.position(s, TCP) - s.param("red_box")[:3] - up,
                 ),
                 *down,
                 _fingers_across("red_box"),
             ),
-            gripper=GripperAction.OPEN,
+            gripper=sm.GripperAction.OPEN,
         ),
-        Phase(
+        sm.Phase(
             "grasp",
             (
-                equality(
+                sm.equality(
                     "hand_holds_red_box", lambda s: _held_box_centre(s) - s.param("red_box")[:3]
                 ),
-                inequality("grasp_within_range", planned_grasp),
+                sm.inequality("grasp_within_range", planned_grasp),
                 *down,
                 _fingers_across("red_box"),
             ),
             (_descent(scene),),
-            gripper=GripperAction.OPEN,
+            gripper=sm.GripperAction.OPEN,
         ),
-        Phase(
+        sm.Phase(
             "pre_place",
             (
-                equality(
+                sm.equality(
                     "red_box_above_green_box",
                     lambda s: _held_box_centre(s) - place_target(s) - up,
                 ),
                 *down,
             ),
             (follow_grasp, box_in_hand, *carried, *_approach_to_green_box(kinematics, scene)),
-            gripper=GripperAction.CLOSE,
+            gripper=sm.GripperAction.CLOSE,
         ),
-        Phase(
+        sm.Phase(
             "place",
             (
-                equality("red_box_on_green_box", lambda s: _held_box_centre(s) - place_target(s)),
+                sm.equality(
+                    "red_box_on_green_box", lambda s: _held_box_centre(s) - place_target(s)
+                ),
                 *down,
             ),
             (keep_grasp, box_in_hand, *carried),
-            gripper=GripperAction.CLOSE,
+            gripper=sm.GripperAction.CLOSE,
         ),
     )
     r = scene.slip_range
-    return SequenceProblem(
+    return sm.SequenceProblem(
         "pick_place",
         kinematics,
         phases,
         dofs=(
-            ManipulationDof(
+            sm.ManipulationDof(
                 "grasp",
                 3,
                 lower=[-r, -scene.grasp_centring, -r],
@@ -352,14 +346,14 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> SequenceProblem:
             ),
         ),
         parameters=(
-            Parameter("red_box", 4, "red box centre x, y, z [m] and yaw [rad]"),
-            Parameter("green_box", 4, "green box centre x, y, z [m] and yaw [rad]"),
+            sm.Parameter("red_box", 4, "red box centre x, y, z [m] and yaw [rad]"),
+            sm.Parameter("green_box", 4, "green box centre x, y, z [m] and yaw [rad]"),
             obstacles.STICK_PARAMETER,
         ),
         home=PANDA_HOME,
         joint_limit_margin=0.05,
         running=_collision_constraints(kinematics, scene),
-        gripper_when_done=GripperAction.OPEN,
+        gripper_when_done=sm.GripperAction.OPEN,
     )
 
 

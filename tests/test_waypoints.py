@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
+import secmpc_casadi as sm
 from secmpc_casadi import cli
-from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.features import geometry
 from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problems import pick_place, pushing
 from secmpc_casadi.sims.pushing_world import square_gap
-from secmpc_casadi.waypoints import WaypointsOptions, WaypointsSolver
+from secmpc_casadi.waypoints import WaypointsNlp, WaypointsOptions, WaypointsSolver
 
 SEEDS = (0, 1, 2, 3)
 
@@ -230,6 +232,98 @@ def test_cli_waypoints_contract(tmp_path, capsys):
     assert "feasible" in capsys.readouterr().out
 
 
-def test_cli_waypoints_unknown_task():
-    with pytest.raises(SystemExit):
-        cli.main(["waypoints", "juggling"])
+def test_cli_waypoints_unknown_task(capsys):
+    assert cli.main(["waypoints", "juggling"]) == 2
+    err = capsys.readouterr().err
+    assert "no module named 'juggling'" in err and "point_sequence" in err
+
+
+# -- the null space of a redundant waypoint: stale multipliers, the hold -----------------
+def _plane_then_goal():
+    """A point robot: phase 1 on the plane x = 1 (two free coordinates), phase 2 at a goal
+    off the plane. The optimum of waypoint 1 on the plane depends on the robot's q."""
+    kinematics = sm.Kinematics.from_pinocchio(sm.point_robot_model(3))
+
+    def position(s):
+        return sm.frames.position(s, "point")
+
+    phases = (
+        sm.Phase("plane", (sm.equality("on_plane", lambda s: position(s)[0] - 1.0),)),
+        sm.Phase("goal", (sm.equality("at_goal", lambda s: position(s) - s.param("goal")),)),
+    )
+    return sm.SequenceProblem(
+        "plane_then_goal", kinematics, phases, parameters=(sm.Parameter("goal", 3),)
+    )
+
+
+GOAL = {"goal": np.array([2.0, 2.0, 0.0])}
+
+
+def test_a_held_solve_keeps_the_null_space_still():
+    problem = _plane_then_goal()
+    solver = WaypointsSolver(problem)
+    first = solver.solve(1, np.zeros(3), GOAL)
+    assert first.feasible and not first.held
+    # the squared steps y² + (2 − y)² put waypoint 1 half way: y = 1 (the home term aside)
+    np.testing.assert_allclose(first.q[0], [1.0, 1.0, 0.0], atol=1e-3)
+    approached = np.array([0.9, 0.9, 0.0])  # the robot moved towards waypoint 1
+    solver.seed(np.vstack([first.q[0], first.q[1]]))
+    moved = solver.solve(1, approached, GOAL)
+    solver.seed(np.vstack([first.q[0], first.q[1]]))
+    held = solver.solve(1, approached, GOAL, hold=True)
+    assert held.feasible and held.held
+    ahead = moved.q[0, 1] - first.q[0, 1]
+    assert ahead > 0.05  # unheld, the waypoint slides ahead of the approaching robot
+    assert abs(held.q[0, 1] - first.q[0, 1]) < 0.01 * ahead  # held, it stays
+    assert held.q[0, 0] == pytest.approx(1.0, abs=1e-8)  # the constraint still holds
+
+
+def test_reset_forgets_the_multipliers_of_earlier_runs():
+    """A run does not depend on the runs before it: after a progression, the first warm
+    solve of the next phase's NLP must not start from another run's multipliers."""
+    problem = _plane_then_goal()
+
+    def run(solver):
+        solver.solve(1, np.zeros(3), GOAL)
+        return solver.solve(2, np.array([1.0, 0.5, 0.0]), GOAL)  # warm: multipliers reused
+
+    fresh = run(WaypointsSolver(problem))
+    solver = WaypointsSolver(problem)
+    other = {"goal": np.array([1.5, -1.0, 0.3])}
+    solver.solve(1, np.zeros(3), other)
+    solver.solve(2, np.array([1.0, -0.5, 0.2]), other)
+    solver.reset()
+    assert not np.any(solver.nlp(2).lam_x) and not np.any(solver.nlp(2).lam_g)
+    again = run(solver)
+    np.testing.assert_array_equal(again.q, fresh.q)
+    assert again.iterations == fresh.iterations
+
+
+def test_the_summary_says_feasible_first_and_how_the_solver_ended():
+    problem = _plane_then_goal()
+    result = WaypointsSolver(problem).solve(1, np.zeros(3), GOAL)
+    text = result.summary()
+    assert text.startswith("feasible: every constraint holds")
+    assert "the solver converged after" in text
+    stopped = dataclasses.replace(result, status=SolverStatus.STEP_TOO_SMALL)
+    assert "feasible" in stopped.summary() and "stopped early (step_too_small" in stopped.summary()
+    failed = dataclasses.replace(
+        result, feasible=False, worst_constraint="phase 1 waypoint: on_plane", worst_violation=0.2
+    )
+    assert failed.summary().startswith("INFEASIBLE: phase 1 waypoint: on_plane is violated by 0.2")
+
+
+def test_a_held_solve_passes_the_held_weight():
+    problem = _plane_then_goal()
+    options = WaypointsOptions(held_proximal_weight=500.0)
+    nlp = WaypointsNlp(problem, 1, options, build_solver=False)
+    arguments = (np.zeros((2, 3)), np.zeros((2, 0)), np.zeros(3), np.zeros(0), np.zeros(3))
+    vector = problem.parameter_vector(GOAL)
+    layout = nlp.parameter_layout()
+    weights = [
+        layout.unpack(nlp.solver_inputs(*arguments, vector, **mode).p)["q_proximal_weight"]
+        for mode in ({}, {"hold": True}, {"hold": True, "cold": True})
+    ]
+    assert weights == [options.waypoint_proximal_weight, 500.0, 0.0]
+    with pytest.raises(InvalidOptionError, match="held_proximal_weight"):
+        WaypointsOptions(held_proximal_weight=-1.0)
