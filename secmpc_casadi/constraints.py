@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.exceptions import InvalidInputError, SecMPCError
 from secmpc_casadi.symbols import Symbols
 
 Expression = Callable[[Symbols], ca.SX]
@@ -133,6 +133,12 @@ class Constraint:
             value = self.expression(symbols)
         except InvalidInputError as error:
             raise InvalidInputError(f"constraint {self.name!r}: {error}") from None
+        except SecMPCError:
+            raise  # names what is wrong itself (an unknown frame)
+        except Exception as error:  # the task's own code failed: say where
+            raise InvalidInputError(
+                f"constraint {self.name!r}: the expression raised {type(error).__name__}: {error}"
+            ) from error
         if isinstance(value, int | float):
             value = ca.SX(value)
         if not isinstance(value, ca.SX | ca.DM):
@@ -163,6 +169,8 @@ def inequality(name: str, expression: Expression, scale: float = 1.0, scope: Sco
 
 def check_unique(constraints: Sequence[Constraint], where: str) -> tuple[Constraint, ...]:
     """Return the constraints as a tuple; raise if two share a name."""
+    if isinstance(constraints, Constraint) or not isinstance(constraints, Sequence):
+        raise InvalidInputError(f"{where}: expected a sequence of Constraint, got {constraints!r}")
     constraints = tuple(constraints)
     for constraint in constraints:
         if not isinstance(constraint, Constraint):

@@ -39,6 +39,7 @@ does not run in real time hands the controller its idle time with :meth:`SecMPC.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time as _time
 from collections.abc import Mapping
@@ -165,6 +166,9 @@ class SecMPCOptions:
             reject it and go on with the last valid values.
         stale_after_s: under ``REJECT``, measurements older than this make the cycle
             hold the robot still [s].
+        hold_brake_s: how long a hold takes to brake from the commanded velocity to rest
+            (rounded up to whole short-path steps; default one step) [s]: within what the
+            robot can follow (a vehicle needs longer than an arm).
     """
 
     waypoints: WaypointsOptions = field(default_factory=_default_waypoints)
@@ -186,6 +190,7 @@ class SecMPCOptions:
     progress_when_reached: bool = False
     measurements: MeasurementPolicy = MeasurementPolicy.RAISE
     stale_after_s: float = 0.1
+    hold_brake_s: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("waypoint_tolerance", "running_tolerance", "cycle_period_s", "stale_after_s"):
@@ -202,6 +207,15 @@ class SecMPCOptions:
             math.isfinite(self.filter_radius) and self.filter_radius >= 0
         ):
             raise InvalidOptionError(f"filter_radius must be None or ≥ 0, got {self.filter_radius}")
+        if self.hold_brake_s is not None and not (
+            isinstance(self.hold_brake_s, int | float)
+            and math.isfinite(self.hold_brake_s)
+            and 0 < self.hold_brake_s <= self.short_path.horizon_s
+        ):
+            raise InvalidOptionError(
+                f"hold_brake_s must be None or in (0, horizon_s={self.short_path.horizon_s}] "
+                f"[s], got {self.hold_brake_s!r}"
+            )
         if self.backtracking is not None:
             table = dict(self.backtracking)
             for source, target in table.items():
@@ -286,6 +300,7 @@ class SecMPC:
         self._dofs = np.tile(self.problem.dof_initial, (K, 1))
         self._last_time: float | None = None
         self._valid_since: dict[str, float] = {}  # sub-problem → time of its last own solution
+        self._commanded: ShortPathResult | None = None  # the last cycle's path
 
     def prepare(self) -> None:
         """Build and compile every sub-problem this controller can need."""
@@ -374,7 +389,7 @@ class SecMPC:
                 is solved then. Under ``REJECT`` the cycle never raises for its input.
         """
         start = _time.perf_counter()
-        checked = self.gate.check(time, q, qdot, parameters, measured_at)
+        checked = self._estimated(self.gate.check(time, q, qdot, parameters, measured_at))
         time = checked.time
         events: list[CycleEvent] = [CycleEvent.REJECTED] if checked.rejected else []
         if not checked.complete or checked.age_s > self.options.stale_after_s:
@@ -391,11 +406,12 @@ class SecMPC:
             path = self._solve_short_path(time, q_start, v_start, timing, measured, events)
         else:  # no feasible waypoints yet: hold still rather than drive anywhere
             timing = self.timing_plan.idle()
-            path = self.short_path.hold(time, q_start)
+            path = self.short_path.hold(time, q_start, v_start, self.options.hold_brake_s)
             events.append(CycleEvent.HOLD)
         stale = self._stale(time, events)
         remaining = slice(min(self.phase, self.problem.num_phases + 1) - 1, None)
         events = tuple(events)
+        self._commanded = path
         return CycleReport(
             time=time,
             phase=self.phase,
@@ -425,12 +441,18 @@ class SecMPC:
     def _hold_cycle(
         self, start: float, checked: CheckedMeasurement, events: list[CycleEvent]
     ) -> CycleReport:
-        """A cycle without usable measurements: hold still at the last valid q. The plan
-        is left as it is (the next valid cycle shifts it by the time that passed), but the
-        path is forgotten, so the filter does not pull the robot back to it."""
+        """A cycle without usable measurements: brake and hold still, from the state the
+        last command puts the robot in now (else the last valid q). The plan is left as
+        it is (the next valid cycle shifts it by the time that passed), but the path is
+        forgotten, so the filter does not pull the robot back to it."""
         events += [CycleEvent.STALE_MEASUREMENT, CycleEvent.HOLD]
         self.short_path.reset()
-        path = self.short_path.hold(checked.time, checked.q)
+        q, qdot = checked.q, checked.qdot
+        stale_state = checked.ages_s.get("q", math.inf) > self.options.stale_after_s
+        if self._commanded is not None and stale_state:  # the commanded state is newer
+            q, qdot = self._commanded_state(checked.time)
+        path = self.short_path.hold(checked.time, q, qdot, self.options.hold_brake_s)
+        self._commanded = path
         remaining = slice(min(self.phase, self.problem.num_phases + 1) - 1, None)
         idle = SubProblemReport(None, 0, 0.0)
         tau = self.timing_plan.tau
@@ -458,6 +480,27 @@ class SecMPC:
             background=self._pending(),
             gripper=self.problem.gripper(self.phase),
             rejected=checked.rejected,
+        )
+
+    def _commanded_state(self, time: float) -> tuple[np.ndarray, np.ndarray]:
+        """Where the last command puts a tracking robot at ``time``: the estimate of its
+        state when the measured one is not this cycle's (within the joint limits)."""
+        command = self._commanded
+        q = np.clip(command.position(time), self.problem.q_lower, self.problem.q_upper)
+        return q, np.asarray(command.velocity(time), dtype=float)
+
+    def _estimated(self, checked: CheckedMeasurement) -> CheckedMeasurement:
+        """The checked input with a robot state that was rejected or did not arrive
+        replaced by the commanded state (the last valid one is older: the robot moved
+        on since, and a path planned from it would jump back)."""
+        stale = {"q", "qdot"} & checked.replaced
+        if not stale or self._commanded is None:
+            return checked
+        q, qdot = self._commanded_state(checked.time)
+        return dataclasses.replace(
+            checked,
+            q=q if "q" in stale else checked.q,
+            qdot=qdot if "qdot" in stale else checked.qdot,
         )
 
     def _stale(self, time: float, events: list[CycleEvent]) -> dict[str, float]:

@@ -10,7 +10,14 @@ time that does not go backwards) and, by :class:`MeasurementPolicy`:
   and the cycle reports what it rejected. A field that has never been valid, or data
   older than ``stale_after_s`` (by the caller's ``measured_at`` time stamps, or because
   the last valid value is that old), makes the cycle hold the robot still instead of
-  planning on it. ``q=None`` or a parameter left out is "no new measurement".
+  planning on it. ``q=None`` or a parameter left out is "no new measurement", and so is
+  a value whose time stamp is not newer than the last valid one's (a sensor repeating
+  its last message).
+
+Where the robot state is not this cycle's, the cycle (:class:`~secmpc_casadi.cycle.SecMPC`)
+does not plan from the last valid state, which the robot has since left: it estimates
+the state by the command the robot is tracking (the last short path at this time), and a
+hold brakes from there.
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -46,6 +53,9 @@ class CheckedMeasurement:
             ``"qdot"``, parameter names), with the reason.
         age_s: how old the oldest value in use is [s] (0 when everything is fresh).
         complete: every field has a valid value (else the cycle can only hold).
+        replaced: the fields whose value is not this cycle's (rejected or missing: the
+            last valid value, or none).
+        ages_s: how old each field's value in use is [s] (by its time stamp).
     """
 
     time: float
@@ -55,6 +65,8 @@ class CheckedMeasurement:
     rejected: tuple[str, ...]
     age_s: float
     complete: bool
+    replaced: frozenset[str] = frozenset()
+    ages_s: Mapping[str, float] = field(default_factory=dict)
 
 
 class MeasurementGate:
@@ -104,10 +116,7 @@ class MeasurementGate:
             self.problem.parameter_vector(parameters)
         rejected: list[str] = []
         time = self._time(time, rejected)
-        stamp = time if measured_at is None else float(measured_at)
-        if not math.isfinite(stamp):
-            rejected.append(f"measured_at: not finite ({measured_at!r})")
-            stamp = -math.inf
+        stamp = self._stamp(time, measured_at, rejected)
         fields = [
             ("q", q, lambda value: self.problem.check_configuration(value, "measured q")),
             ("qdot", qdot, lambda value: self.problem.check_configuration(value, "measured qdot")),
@@ -131,12 +140,14 @@ class MeasurementGate:
                     lambda value, p=parameter: self.problem.check_parameter(p.name, value),
                 )
             )
-        values = {}
+        values, replaced = {}, set()
         for name, value, validate in fields:
-            values[name] = self._field(name, value, validate, stamp, rejected)
+            values[name], fresh = self._field(name, value, validate, stamp, rejected)
+            if not fresh:
+                replaced.add(name)
         complete = all(value is not None for value in values.values())
-        ages = [time - self._valid[name][1] for name in values if name in self._valid]
-        age = max([0.0, *ages]) if ages else math.inf
+        ages = {name: time - self._valid[name][1] for name in values if name in self._valid}
+        age = max([0.0, *ages.values()]) if ages else math.inf
         nq = self.problem.nq
         return CheckedMeasurement(
             time,
@@ -146,7 +157,24 @@ class MeasurementGate:
             tuple(rejected),
             age,
             complete,
+            frozenset(replaced),
+            ages,
         )
+
+    def _stamp(self, time: float, measured_at, rejected: list[str]) -> float:
+        """When the measurement was taken: ``measured_at``, else the cycle's time; a bad
+        one makes every field as old as can be (and raises under ``RAISE``)."""
+        if measured_at is None:
+            return time
+        reason = None
+        if isinstance(measured_at, bool) or not isinstance(measured_at, int | float | np.number):
+            reason = f"measured_at must be a number, got {measured_at!r}"
+        elif not math.isfinite(measured_at):
+            reason = f"measured_at must be finite, got {measured_at!r}"
+        if reason is None:
+            return float(measured_at)
+        self._fail(reason, rejected)
+        return -math.inf
 
     def _time(self, time: float, rejected: list[str]) -> float:
         reason = None
@@ -163,6 +191,8 @@ class MeasurementGate:
         return self._last_time if self._last_time is not None else 0.0
 
     def _field(self, name, value, validate, stamp: float, rejected: list[str]):
+        """The field's value and whether it is this cycle's (else the last valid one, or
+        ``None`` when there never was one)."""
         if value is None:
             reason = "no new measurement"
             if self.policy is MeasurementPolicy.RAISE:
@@ -175,11 +205,14 @@ class MeasurementGate:
                     raise
                 reason = str(error)
             else:
+                last = self._valid.get(name)
+                if last is not None and stamp <= last[1] < self._last_time:
+                    return last[0].copy(), False  # the same message again: nothing new
                 self._valid[name] = (checked, stamp)
-                return checked
+                return checked, True
         rejected.append(f"{name}: {reason}")
         last = self._valid.get(name)
-        return None if last is None else last[0].copy()
+        return (None if last is None else last[0].copy()), False
 
     def _fail(self, reason: str, rejected: list[str], name: str | None = None) -> None:
         if self.policy is MeasurementPolicy.RAISE:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import enum
 import math
+import reprlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -51,6 +52,18 @@ def _vector(value: npt.ArrayLike | None, size: int, default: float, what: str) -
     if np.any(np.isnan(array)):
         raise InvalidInputError(f"{what} contains NaN: {array}")
     return array
+
+
+def _items(values: Any, kind: type, what: str) -> tuple:
+    """``values`` as a tuple of ``kind`` objects, or raise naming ``what``."""
+    if isinstance(values, kind) or not isinstance(values, Sequence) or isinstance(values, str):
+        raise InvalidInputError(
+            f"{what} must be a sequence of {kind.__name__} objects, got {values!r}"
+        )
+    for value in values:
+        if not isinstance(value, kind):
+            raise InvalidInputError(f"{what} must be {kind.__name__} objects, got {value!r}")
+    return tuple(values)
 
 
 @dataclass(frozen=True)
@@ -92,6 +105,10 @@ class ManipulationDof:
             )
         if not isinstance(self.size, int) or self.size < 1:
             raise InvalidInputError(f"ManipulationDof {self.name!r}: size must be ≥ 1")
+        if not isinstance(self.shared, bool):
+            raise InvalidInputError(
+                f"ManipulationDof {self.name!r}: shared must be True or False, got {self.shared!r}"
+            )
         lower = _vector(self.lower, self.size, -math.inf, f"dof {self.name!r} lower")
         upper = _vector(self.upper, self.size, math.inf, f"dof {self.name!r} upper")
         if np.any(lower > upper):
@@ -269,14 +286,11 @@ class SequenceProblem:
         if not isinstance(kinematics, Kinematics):
             raise InvalidInputError(f"kinematics must be a Kinematics, got {kinematics!r}")
         self.kinematics = kinematics
-        self.phases = tuple(phases)
+        self.phases = _items(phases, Phase, "phases")
         if not self.phases:
             raise InvalidInputError("a problem needs at least one phase")
-        for phase in self.phases:
-            if not isinstance(phase, Phase):
-                raise InvalidInputError(f"phases must be Phase objects, got {phase!r}")
-        self.dofs = tuple(dofs)
-        self.parameters = tuple(parameters)
+        self.dofs = _items(dofs, ManipulationDof, "dofs")
+        self.parameters = _items(parameters, Parameter, "parameters")
         self.running = check_unique(running, "problem running")
         for constraint in self.running:
             if constraint.scope is Scope.MONITOR:
@@ -307,6 +321,12 @@ class SequenceProblem:
         )
         if not np.all(np.isfinite(self.home)):
             raise InvalidInputError(f"home must be finite, got {self.home}")
+        if isinstance(joint_limit_margin, bool) or not isinstance(
+            joint_limit_margin, int | float | np.floating
+        ):
+            raise InvalidInputError(
+                f"joint_limit_margin must be a number ≥ 0, got {joint_limit_margin!r}"
+            )
         if not (math.isfinite(joint_limit_margin) and joint_limit_margin >= 0):
             raise InvalidInputError(f"joint_limit_margin must be ≥ 0, got {joint_limit_margin}")
         self.q_lower = kinematics.lower_limits + joint_limit_margin
@@ -445,7 +465,11 @@ class SequenceProblem:
 
     def check_configuration(self, q: npt.ArrayLike, what: str = "q") -> np.ndarray:
         """Return q as a finite (nq,) array or raise naming ``what``."""
-        array = np.asarray(q, dtype=float)
+        try:
+            array = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            shown = reprlib.repr(q).replace("\n", " ")
+            raise InvalidInputError(f"{what} must be {self.nq} numbers, got {shown}") from None
         if array.shape != (self.nq,):
             raise InvalidInputError(f"{what} must have shape ({self.nq},), got {array.shape}")
         if not np.all(np.isfinite(array)):

@@ -347,14 +347,36 @@ class ShortPathSolver:
             time, q, v, phases, result.status, iterations, solve_ms, violation, worst
         )
 
-    def hold(self, time: float, q: np.ndarray) -> ShortPathResult:
-        """A path that holds ``q`` from ``time`` on (no solve; nothing valid to track)."""
-        N = self.options.num_steps
-        positions = np.tile(q, (N + 1, 1))
+    def hold(
+        self,
+        time: float,
+        q: np.ndarray,
+        velocity: np.ndarray | None = None,
+        brake_s: float | None = None,
+    ) -> ShortPathResult:
+        r"""A path that holds still from ``time`` on (no solve; nothing valid to track).
+
+        From ``(q, velocity)`` it brakes at a constant rate to rest within ``brake_s``
+        (default: one step Δ; rounded up to whole steps, T), along
+        :math:`q + v t - v t^2 / (2T)`, and holds :math:`q + vT/2` (within the joint
+        limits) from then on; without a velocity (or at rest) it holds ``q``."""
+        N, dt = self.options.num_steps, self.options.step_s
+        brake = dt if brake_s is None else max(float(brake_s), dt)
+        brake = min(dt * math.ceil(brake / dt - 1e-9), dt * N)
+        q = np.asarray(q, dtype=float)
+        v = np.zeros_like(q) if velocity is None else np.asarray(velocity, dtype=float)
+        if not np.all(np.isfinite(v)):
+            v = np.zeros_like(q)
+        stop = np.clip(q + 0.5 * brake * v, self.problem.q_lower, self.problem.q_upper)
+        stop = np.where(np.isfinite(stop), stop, q)
+        v = (stop - q) * 2.0 / brake  # v, unless a joint limit is that close
+        offsets = np.minimum(dt * np.arange(N + 1), brake)[:, None]
+        positions = q + v * offsets - v * offsets**2 / (2 * brake)
+        velocities = v * (1.0 - offsets / brake)
         return ShortPathResult(
-            time + self.options.step_s * np.arange(N + 1),
+            time + dt * np.arange(N + 1),
             positions,
-            np.zeros_like(positions),
+            velocities,
             np.ones(N, dtype=int),
             None,
             0,

@@ -3,6 +3,8 @@ waypoints, backtracking, temporal consistency, fallbacks and bad input."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -249,6 +251,10 @@ def test_filter_keeps_the_reference_within_radius(problem):
         ({"running_tolerance": -1.0}, "running_tolerance"),
         ({"filter_radius": -0.1}, "filter_radius"),
         ({"backtracking": {2: 3}}, "earlier one"),
+        ({"hold_brake_s": 0.0}, "hold_brake_s"),
+        ({"hold_brake_s": 5.0}, "hold_brake_s"),
+        ({"stale_after_s": math.nan}, "stale_after_s"),
+        ({"measurements": "ignore"}, "measurements must be one of"),
     ],
 )
 def test_bad_options(options, match):

@@ -780,3 +780,209 @@ def test_one_phase_without_dofs_or_parameters(kinematics: Kinematics) -> None:
     assert problem.violations(1, "running_short_path", []) == (0.0, 0.0, None, 0.0)
     with pytest.raises(InvalidInputError, match=r"unknown \['red_box'\]"):
         problem.parameter_vector({"red_box": np.zeros(4)})
+
+
+# ----------------------------------------------------------------------------------------
+# Property tests: any input to the building API gives a valid object or a SecMPCError
+# ----------------------------------------------------------------------------------------
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from secmpc_casadi.robots import point_robot_model  # noqa: E402
+
+PROPERTY = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+IDENTIFIER = st.from_regex(r"[A-Za-z_][A-Za-z0-9_]{0,6}", fullmatch=True)
+NAMES = st.one_of(IDENTIFIER, IDENTIFIER, st.text(max_size=4), st.none(), st.integers(-1, 1))
+NUMBERS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-3, 3),
+    st.booleans(),
+    st.none(),
+    st.text(max_size=2),
+    st.lists(st.floats(-2, 2), max_size=3),
+    st.just([[1.0, 2.0], [3.0]]),
+    st.just(object()),
+)
+SIZES = st.one_of(
+    st.integers(-2, 4), st.floats(-1, 3), st.booleans(), st.none(), st.text(max_size=1)
+)
+
+
+def _point(s):
+    return frames.position(s, "point")
+
+
+EXPRESSIONS = st.sampled_from(
+    [
+        lambda s: _point(s) - 1.0,  # valid, three rows
+        lambda s: _point(s)[0],  # valid, one row
+        lambda s: ca.SX(0, 1),  # no rows
+        lambda s: 0.5,  # a number
+        lambda s: "rows",  # not an expression
+        lambda s: np.zeros(3),  # numpy, not CasADi
+        lambda s: ca.MX.sym("m", 2),  # MX, not SX
+        lambda s: ca.SX.sym("free", 2, 2),  # a matrix
+        lambda s: frames.position(s, "no_such_frame"),
+        lambda s: s.param("no_such_parameter"),
+        lambda s: s.dof("no_such_dof"),
+        lambda s: 1 / 0,  # the user's code raises
+        lambda s: {}["key"],
+        lambda s: ca.vertcat(_point(s), "x"),
+    ]
+)
+KINDS = st.one_of(st.sampled_from(list(ConstraintKind)), st.sampled_from(["eq", None, 1]))
+SCOPES = st.one_of(st.sampled_from(list(Scope)), st.sampled_from(["both", None]))
+
+
+def _built(factory, *args, **kwargs):
+    """``factory(...)``, or ``None`` when it raised a SecMPCError (any other exception
+    fails the test)."""
+    try:
+        return factory(*args, **kwargs)
+    except SecMPCError as error:
+        assert str(error), "an error must say what is wrong"
+        return None
+
+
+CONSTRAINT_ARGS = st.tuples(
+    NAMES, KINDS, EXPRESSIONS, st.one_of(NUMBERS, st.floats(0.1, 10)), SCOPES
+)
+DOF_ARGS = st.fixed_dictionaries(
+    {
+        "name": NAMES,
+        "size": SIZES,
+        "lower": NUMBERS,
+        "upper": NUMBERS,
+        "initial": NUMBERS,
+        "shared": st.one_of(st.booleans(), st.just("yes"), st.none()),
+        "proximal_weight": st.one_of(st.none(), NUMBERS),
+    }
+)
+PARAMETER_ARGS = st.tuples(NAMES, SIZES, st.one_of(st.text(max_size=3), st.none()))
+
+
+@pytest.fixture(scope="module")
+def point_kinematics() -> Kinematics:
+    return Kinematics.from_pinocchio(point_robot_model(3))
+
+
+@PROPERTY
+@given(CONSTRAINT_ARGS)
+def test_any_constraint_is_valid_or_a_clear_error(arguments):
+    constraint = _built(Constraint, *arguments)
+    if constraint is not None:
+        assert isinstance(constraint.kind, ConstraintKind) and constraint.scale > 0
+
+
+@PROPERTY
+@given(DOF_ARGS)
+def test_any_manipulation_dof_is_valid_or_a_clear_error(arguments):
+    dof = _built(ManipulationDof, **arguments)
+    if dof is not None:
+        assert dof.lower.shape == dof.upper.shape == dof.initial.shape == (dof.size,)
+        assert np.all(dof.lower <= dof.initial) and np.all(dof.initial <= dof.upper)
+        assert isinstance(dof.shared, bool)
+
+
+@PROPERTY
+@given(PARAMETER_ARGS)
+def test_any_parameter_is_valid_or_a_clear_error(arguments):
+    parameter = _built(Parameter, *arguments)
+    if parameter is not None:
+        assert isinstance(parameter.size, int) and parameter.size >= 1
+
+
+@PROPERTY
+@given(
+    name=NAMES,
+    phases=st.lists(
+        st.tuples(
+            NAMES,
+            st.one_of(st.lists(CONSTRAINT_ARGS, max_size=3), st.none(), st.just("x")),
+            st.one_of(st.lists(CONSTRAINT_ARGS, max_size=2), st.none()),
+            st.one_of(st.none(), st.sampled_from(["open", "close", "bad", 3])),
+        ),
+        max_size=3,
+    ),
+    dofs=st.one_of(st.lists(DOF_ARGS, max_size=2), st.none(), st.just([1])),
+    parameters=st.one_of(st.lists(PARAMETER_ARGS, max_size=2), st.none(), st.just(["p"])),
+    home=st.one_of(st.none(), NUMBERS),
+    margin=st.one_of(st.just(0.0), NUMBERS),
+    running=st.one_of(st.lists(CONSTRAINT_ARGS, max_size=2), st.none()),
+    gripper=st.one_of(st.none(), st.sampled_from(["open", "shut", 0])),
+)
+def test_any_problem_is_valid_or_a_clear_error(
+    point_kinematics, name, phases, dofs, parameters, home, margin, running, gripper
+):
+    def constraints(items):
+        if not isinstance(items, list):
+            return items  # garbage passed on as is
+        built = [_built(Constraint, *item) for item in items]
+        return [item for item in built if item is not None]
+
+    built_phases = []
+    for phase_name, waypoint, phase_running, phase_gripper in phases:
+        phase = _built(
+            Phase, phase_name, constraints(waypoint), constraints(phase_running), phase_gripper
+        )
+        if phase is not None:
+            built_phases.append(phase)
+    if isinstance(dofs, list) and dofs and isinstance(dofs[0], dict):
+        dofs = [d for d in (_built(ManipulationDof, **item) for item in dofs) if d is not None]
+    if isinstance(parameters, list) and parameters and isinstance(parameters[0], tuple):
+        parameters = [p for p in (_built(Parameter, *item) for item in parameters) if p]
+    problem = _built(
+        SequenceProblem,
+        name,
+        point_kinematics,
+        built_phases,
+        dofs=dofs,
+        parameters=parameters,
+        home=home,
+        joint_limit_margin=margin,
+        running=constraints(running),
+        gripper_when_done=gripper,
+    )
+    if problem is not None:
+        assert problem.num_phases == len(built_phases) >= 1
+        assert problem.home.shape == (problem.nq,) and np.all(np.isfinite(problem.home))
+        for k in range(1, problem.num_phases + 1):
+            assert problem.waypoint_function(k).size1_out(0) >= 1
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"phases": None}, "phases must be a sequence of Phase"),
+        ({"dofs": [1]}, "dofs must be ManipulationDof objects"),
+        ({"parameters": "targets"}, "parameters must be a sequence of Parameter"),
+        ({"running": None}, "expected a sequence of Constraint"),
+        ({"joint_limit_margin": "0.1"}, "joint_limit_margin must be a number"),
+    ],
+)
+def test_problem_arguments_of_the_wrong_type_are_named(point_kinematics, change, match):
+    phase = Phase("reach", (equality("at", lambda s: _point(s) - 1.0),))
+    arguments = {"phases": (phase,), **change}
+    phases = arguments.pop("phases")
+    with pytest.raises(InvalidInputError, match=match):
+        SequenceProblem("reach", point_kinematics, phases, **arguments)
+
+
+def test_an_expression_that_raises_is_reported_with_its_constraint(point_kinematics):
+    phase = Phase("reach", (equality("divides_by_zero", lambda s: 1 / 0),))
+    with pytest.raises(InvalidInputError, match="divides_by_zero.*ZeroDivisionError"):
+        SequenceProblem("reach", point_kinematics, (phase,))
+
+
+def test_a_dof_shared_flag_must_be_a_bool():
+    with pytest.raises(InvalidInputError, match="shared must be True or False"):
+        ManipulationDof("grip", 1, shared="yes")
+
+
+def test_a_configuration_that_is_not_numbers_is_named(point_kinematics):
+    problem = SequenceProblem(
+        "reach", point_kinematics, (Phase("reach", (equality("at", lambda s: _point(s)),)),)
+    )
+    for value in ("abc", {"x": 1}, [[1.0], [2.0, 3.0]]):
+        with pytest.raises(InvalidInputError, match="measured q must be 3 numbers"):
+            problem.check_configuration(value, "measured q")

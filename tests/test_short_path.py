@@ -125,3 +125,31 @@ def test_running_constraints_switch_with_the_phase_of_each_step(solver, problem)
 def test_bad_options(options, match):
     with pytest.raises(InvalidOptionError, match=match):
         ShortPathOptions(**options)
+
+
+@pytest.mark.parametrize("brake_s", [None, 0.35])
+def test_a_hold_brakes_from_the_state_at_a_constant_rate_then_stands(solver, brake_s):
+    q, v = np.array([0.1, 0.2, 0.3]), np.array([1.0, -0.5, 0.0])
+    path = solver.hold(2.0, q, v, brake_s)
+    step = solver.options.step_s
+    brake = step if brake_s is None else 4 * step  # rounded up to whole steps
+    np.testing.assert_allclose(path.position(2.0), q)
+    np.testing.assert_allclose(path.velocity(2.0), v)
+    middle = 2.0 + brake / 2
+    np.testing.assert_allclose(path.velocity(middle), v / 2, atol=1e-12)  # linear in time
+    np.testing.assert_allclose(path.position(2.0 + brake), q + v * brake / 2, atol=1e-12)
+    for t in (2.0 + brake, 2.0 + brake + 0.05, 4.0):
+        np.testing.assert_allclose(path.velocity(t), 0.0, atol=1e-12)
+        np.testing.assert_allclose(path.position(t), q + v * brake / 2, atol=1e-12)
+    assert path.hold and path.fallback
+
+
+def test_a_hold_stops_at_a_joint_limit_and_holds_without_a_velocity(solver, problem):
+    upper = problem.q_upper
+    q = upper - 0.01
+    path = solver.hold(0.0, q, np.full(3, 5.0))
+    assert np.all(path.positions <= upper + 1e-12)
+    np.testing.assert_allclose(path.positions[-1], upper)
+    still = solver.hold(0.0, q, None)
+    np.testing.assert_allclose(still.positions, np.tile(q, (len(still.times), 1)))
+    np.testing.assert_allclose(solver.hold(0.0, q, [np.nan] * 3).velocities, 0.0)
