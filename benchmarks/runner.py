@@ -22,16 +22,15 @@ its own.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from collections.abc import Sequence
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import numpy as np
 
-from secmpc_casadi import benchmarks
+from secmpc_casadi import benchmarks, json_output
+from secmpc_casadi.arguments import OneLineParser
 from secmpc_casadi.benchmarks import report, timing_speed
 from secmpc_casadi.benchmarks.trials import Executor, default_workers
 
@@ -67,7 +66,7 @@ def add_shared_arguments(parser: argparse.ArgumentParser, module: ModuleType) ->
 def parser(name: str) -> argparse.ArgumentParser:
     """The argument parser of suite ``name``: its own options and the shared ones."""
     module = benchmarks.load(name)
-    result = argparse.ArgumentParser(
+    result = OneLineParser(
         prog=f"secmpc bench {name}",
         description=module.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -102,13 +101,9 @@ def run(name: str, argv: Sequence[str] = ()) -> dict[str, Any]:
 
 
 def write_json(data: dict, path: str | os.PathLike[str] | None) -> None:
-    """``data`` as indented JSON to ``path`` (stdout for ``None`` or ``-``)."""
-    text = json.dumps(data, indent=2, default=json_default)
-    if path is None or path == "-":
-        print(text)
-    else:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(text + "\n")
+    """``data`` as indented, standard JSON to ``path`` (stdout for ``None`` or ``-``):
+    non-finite numbers are written as null."""
+    json_output.write_json(data, path)
 
 
 def json_default(value: Any) -> Any:

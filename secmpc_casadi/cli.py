@@ -5,6 +5,8 @@ Sub-commands:
 - ``secmpc timing solve INPUT.json [-o OUT.json]``: solve timing problems from JSON;
 - ``secmpc bench NAME [options] [--json OUT]``: run a benchmark or study;
 - ``secmpc run SCENARIO [options]``: run a scenario end to end with a summary;
+- ``secmpc replay LOG.npz``: re-run the controller on a logged run, report the first
+  divergence;
 - ``secmpc waypoints TASK [--seed S] [--json OUT]``: solve a task's waypoints problem for a
   randomized initial scene and report feasibility (the first thing to run on a new task).
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,7 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from secmpc_casadi.arguments import OneLineParser, non_negative_int, positive_float
 from secmpc_casadi.exceptions import SecMPCError
+from secmpc_casadi.json_output import write_json
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 
 
@@ -35,7 +40,9 @@ _PROBLEM_FIELDS = {"waypoints", "x0", "v0", "time_cost", "ctrl_cost", "tau_min"}
 
 def _matrix(value: Any, field: str) -> np.ndarray:
     if not isinstance(value, list) or not value:
-        raise InputError(f"{field}: need a non-empty list of rows (K ≥ 1 waypoints), got {value!r}")
+        raise InputError(
+            f"{field}: need a non-empty list of rows (K ≥ 1 waypoints), got {_shown(value)}"
+        )
     if not all(isinstance(row, list) for row in value):
         raise InputError(f"{field}: every waypoint must be a list of numbers")
     lengths = sorted({len(row) for row in value})
@@ -48,7 +55,7 @@ def _matrix(value: Any, field: str) -> np.ndarray:
 
 def _vector(value: Any, field: str, size: int) -> np.ndarray:
     if not isinstance(value, list) or any(isinstance(item, list) for item in value):
-        raise InputError(f"{field}: need a flat list of {size} numbers, got {value!r}")
+        raise InputError(f"{field}: need a flat list of {size} numbers, got {_shown(value)}")
     if len(value) != size:
         raise InputError(f"{field}: need {size} entries (the waypoint dimension), got {len(value)}")
     return _finite(np.array(value, dtype=object), field)
@@ -57,7 +64,10 @@ def _vector(value: Any, field: str, size: int) -> np.ndarray:
 def _finite(array: np.ndarray, field: str) -> np.ndarray:
     if not all(isinstance(item, int | float) and not isinstance(item, bool) for item in array.flat):
         raise InputError(f"{field}: entries must be numbers")
-    array = array.astype(float)
+    try:
+        array = array.astype(float)
+    except OverflowError:  # an integer beyond the floats
+        raise InputError(f"{field}: contains a number too large for a float") from None
     if not np.all(np.isfinite(array)):
         raise InputError(f"{field}: contains NaN or infinity")
     return array
@@ -65,12 +75,29 @@ def _finite(array: np.ndarray, field: str) -> np.ndarray:
 
 def _scalar(problem: dict, key: str, default: float, field: str, positive: bool) -> float:
     value = problem.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise InputError(f"{field}.{key}: need a finite number, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int | float) or not _is_finite(value):
+        raise InputError(f"{field}.{key}: need a finite number, got {_shown(value)}")
     if value < 0 or (positive and value == 0):
         kind = "positive" if positive else "non-negative"
         raise InputError(f"{field}.{key}: must be {kind}, got {value!r}")
     return float(value)
+
+
+def _is_finite(value: int | float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer beyond the floats
+        return False
+
+
+def _shown(value: Any) -> str:
+    text = repr(value) if not isinstance(value, int) or abs(value) < 10**20 else "a huge integer"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+#: The largest timing problem ``timing solve`` builds: waypoints K and dimension d (the
+#: generated solver grows with K·d, and compiling a larger one takes minutes).
+MAX_WAYPOINTS, MAX_DIMENSION = 50, 50
 
 
 def parse_timing_problems(document: Any) -> list[dict]:
@@ -96,7 +123,12 @@ def parse_timing_problems(document: Any) -> list[dict]:
         if "waypoints" not in problem:
             raise InputError(f"{dotted}waypoints: missing")
         waypoints = _matrix(problem["waypoints"], f"{dotted}waypoints")
-        d = waypoints.shape[1]
+        K, d = waypoints.shape
+        if K > MAX_WAYPOINTS or d > MAX_DIMENSION:
+            raise InputError(
+                f"{dotted}waypoints: at most {MAX_WAYPOINTS} waypoints of at most "
+                f"{MAX_DIMENSION} coordinates, got {K} × {d}"
+            )
         if "x0" not in problem:
             raise InputError(f"{dotted}x0: missing")
         x0 = _vector(problem["x0"], f"{dotted}x0", d)
@@ -157,13 +189,17 @@ def solve_timing_problems(problems: list[dict], backend: SolverBackend) -> list[
 
 def _timing_solve(args: argparse.Namespace) -> int:
     try:
-        text = Path(args.input).read_text()
+        text = Path(args.input).read_text(encoding="utf-8")
     except OSError as error:
         raise InputError(f"INPUT: cannot read {args.input}: {error.strerror}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"INPUT: {args.input} is not UTF-8 text") from None
     try:
         document = json.loads(text)
     except json.JSONDecodeError as error:
         raise InputError(f"INPUT: not valid JSON ({error.msg} at line {error.lineno})") from None
+    except (ValueError, RecursionError) as error:  # too deep, or a too long integer
+        raise InputError(f"INPUT: not usable JSON ({type(error).__name__})") from None
     problems = parse_timing_problems(document)
     solutions = solve_timing_problems(problems, SolverBackend(args.backend))
     _write_json({"solutions": solutions}, args.output)
@@ -171,20 +207,8 @@ def _timing_solve(args: argparse.Namespace) -> int:
 
 
 def _write_json(data: dict, path: str | None) -> None:
-    text = json.dumps(data, indent=2, default=_json_default)
-    if path is None or path == "-":
-        print(text)
-    else:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(text + "\n")
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not JSON serializable: {type(value).__name__}")
+    """Standard JSON: a non-finite number (the τ of a diverged solve) is written as null."""
+    write_json(data, path)
 
 
 # -- secmpc bench ----------------------------------------------------------------------------
@@ -200,7 +224,7 @@ def _run(args: argparse.Namespace) -> int:
     from secmpc_casadi import sims
 
     scenario = sims.load(args.scenario)
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog=f"secmpc run {args.scenario}",
         description=scenario.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -208,6 +232,17 @@ def _run(args: argparse.Namespace) -> int:
     scenario.add_arguments(parser)
     scenario.run(parser.parse_args(args.options))
     return 0
+
+
+# -- secmpc replay ------------------------------------------------------------------------
+def _replay(args: argparse.Namespace) -> int:
+    from secmpc_casadi.sims import replay
+
+    result = replay.replay_file(args.log, args.tolerance)
+    print(result.summary())
+    if args.json:
+        _write_json(result.document(), args.json)
+    return 0 if result.divergence is None else 1
 
 
 # -- secmpc waypoints ---------------------------------------------------------------------
@@ -261,11 +296,13 @@ def waypoints_report(
 def _waypoints(args: argparse.Namespace) -> int:
     report = waypoints_report(args.task, args.seed, args.backend, args.warm_solves)
     verdict = "feasible" if report["feasible"] else "INFEASIBLE"
+    warm = report["warm_solve_ms"]
+    warm_text = "no warm re-solve" if warm is None else f"warm re-solve {warm:.2f} ms"
     print(
         f"{args.task} (seed {args.seed}): {verdict}, max eq {report['max_eq_violation']:.2e}, "
         f"max ineq {report['max_ineq_violation']:.2e}, {report['status']} in "
         f"{report['iterations']} iterations, {report['solve_ms']:.1f} ms "
-        f"(warm re-solve {report['warm_solve_ms']:.2f} ms)"
+        f"({warm_text})"
     )
     if report["worst_constraint"]:
         print(f"worst: {report['worst_constraint']}: {report['worst_violation']:.3g}")
@@ -307,7 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``secmpc`` argument parser."""
     from secmpc_casadi import benchmarks, problems, sims
 
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="secmpc", description="Sequence-of-Constraints MPC: solvers, scenarios, benchmarks."
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -338,6 +375,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_registry_command(commands, "run", "SCENARIO", sims.SCENARIOS, "run a scenario", _run)
 
+    replay = commands.add_parser(
+        "replay",
+        help="re-run the controller on a run's logged measurements",
+        description=(
+            "Rebuild the controller of a log written by 'secmpc run SCENARIO --log LOG.npz', "
+            "feed it the logged measurements and report the first cycle whose outputs "
+            "(phase, status, tau, the short path) differ by more than the tolerance. Replays "
+            "use the ideal clock's semantics (budgets off, background results at the next "
+            "cycle): an honest-clock log diverges where that mattered. Exits 1 on a "
+            "divergence."
+        ),
+    )
+    replay.add_argument("log", metavar="LOG.npz", help="a log of secmpc run --log")
+    replay.add_argument(
+        "--tolerance",
+        type=positive_float,
+        default=1e-12,
+        help="largest difference that counts as identical (default %(default)g)",
+    )
+    replay.add_argument("--json", metavar="OUT", help="write the result as JSON to OUT")
+    replay.set_defaults(handler=_replay)
+
     waypoints = commands.add_parser(
         "waypoints",
         help="solve a task's waypoints problem for a random initial scene",
@@ -354,7 +413,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="TASK",
         help=f"one of: {', '.join(problems.PROBLEMS)}",
     )
-    waypoints.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
+    waypoints.add_argument(
+        "--seed", type=non_negative_int, default=0, help="scene seed (default 0)"
+    )
     waypoints.add_argument("--json", metavar="OUT", help="write the report as JSON to OUT")
     waypoints.add_argument(
         "--backend",
@@ -364,7 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
         "backend for every solve (default %(default)s)",
     )
     waypoints.add_argument(
-        "--warm-solves", type=int, default=3, help="warm re-solves timed (default 3)"
+        "--warm-solves", type=non_negative_int, default=3, help="warm re-solves timed (default 3)"
     )
     waypoints.set_defaults(handler=_waypoints)
     return parser
@@ -377,8 +438,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.handler(args)
     except SecMPCError as error:
-        print(f"secmpc: error: {error}", file=sys.stderr)
+        print(f"secmpc: error: {_one_line(error)}", file=sys.stderr)
         return 2
+    except OSError as error:  # a path given on the command line
+        where = f" {error.filename}" if error.filename else ""
+        print(f"secmpc: error: cannot use{where}: {error.strerror or error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("secmpc: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # a bug: one line for the user, the traceback on request
+        if os.environ.get("SECMPC_DEBUG"):
+            raise
+        print(
+            f"secmpc: internal error: {type(error).__name__}: {_one_line(error)} "
+            "(a bug; SECMPC_DEBUG=1 shows the traceback)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split())
 
 
 if __name__ == "__main__":

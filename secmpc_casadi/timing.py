@@ -544,10 +544,12 @@ def _solve_single_piece(x0, v0, waypoints, time_cost, ctrl_cost, tau_min) -> Tim
         return time_cost * tau + ctrl_cost * (12 * dd / tau**3 - 12 * dv / tau**2 + 4 * vv / tau)
 
     candidates = [tau_min]
+    coefficients = [time_cost, 0.0, -4 * ctrl_cost * vv, 24 * ctrl_cost * dv, -36 * ctrl_cost * dd]
+    status = SolverStatus.SOLVED
+    if not np.all(np.isfinite(coefficients)):  # |Δ|² overflowed: no usable answer
+        status, ctrl_cost, candidates = SolverStatus.FAILED, 0.0, [math.nan]
     if ctrl_cost > 0:
-        roots = np.roots(
-            [time_cost, 0.0, -4 * ctrl_cost * vv, 24 * ctrl_cost * dv, -36 * ctrl_cost * dd]
-        )
+        roots = np.roots(coefficients)
         candidates += [
             r.real for r in roots if abs(r.imag) < 1e-9 * max(1, abs(r)) and r.real > tau_min
         ]
@@ -561,7 +563,7 @@ def _solve_single_piece(x0, v0, waypoints, time_cost, ctrl_cost, tau_min) -> Tim
         np.array([tau]),
         np.zeros((0, len(x0))),
         objective(tau),
-        SolverStatus.SOLVED,
+        status,
         0,
         solve_ms,
         np.array([tau]),

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
 
+from secmpc_casadi import arguments
+from secmpc_casadi.json_output import write_json
 from secmpc_casadi.problems.hunting import Layout, sample_waypoints
 from secmpc_casadi.sims.point_mass import HuntingOutcome, run_hunting
 from secmpc_casadi.timing_mpc import TimingMPC, TimingMPCOptions
@@ -28,7 +29,12 @@ _SCRIPTED_STEP = 0.3
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``secmpc run hunting``."""
-    parser.add_argument("--seed", type=int, default=0, help="seed of waypoints and interventions")
+    parser.add_argument(
+        "--seed",
+        type=arguments.non_negative_int,
+        default=0,
+        help="seed of waypoints and interventions",
+    )
     parser.add_argument("--layout", choices=[item.value for item in Layout], default="random")
     parser.add_argument(
         "--interventions",
@@ -36,9 +42,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="default",
         help="perturbations of the approached waypoint (default %(default)s)",
     )
-    parser.add_argument("--rate", type=float, default=10.0, help="poisson rate λ [1/s]")
-    parser.add_argument("--sigma", type=float, default=0.02, help="poisson step σ")
-    parser.add_argument("--duration", type=float, default=60.0, help="time limit [s]")
+    parser.add_argument(
+        "--rate", type=arguments.non_negative_float, default=10.0, help="poisson rate λ [1/s]"
+    )
+    parser.add_argument(
+        "--sigma", type=arguments.non_negative_float, default=0.02, help="poisson step σ"
+    )
+    parser.add_argument(
+        "--duration", type=arguments.duration_s, default=60.0, help="time limit [s]"
+    )
     parser.add_argument("--plot", metavar="OUT.png", help="write a plot of both runs")
     parser.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")
 
@@ -111,8 +123,7 @@ def run(args: argparse.Namespace) -> dict:
         plot(traces, args.plot)
         print(f"wrote {args.plot}")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
+        write_json(summary, args.json)  # standard JSON: no NaN literals
         print(f"wrote {args.json}")
     return summary
 

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
+from secmpc_casadi.json_output import write_json
 from secmpc_casadi.sims.harness import RunOutcome
 from secmpc_casadi.sims.rendering import save_video
 
@@ -32,8 +30,7 @@ def write_outputs(
     if args.log:
         print(f"wrote {outcome.log.save(args.log)}")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
+        write_json(summary, args.json)  # standard JSON: a NaN task error is null
         print(f"wrote {args.json}")
 
 
@@ -55,10 +52,14 @@ def print_summary(summary: dict) -> None:
     for item in summary["interventions"]:
         print(f"  intervention {item['kind']} at {item['time']:.2f} s")
     cycle = summary["cycle_ms"]
-    print(
-        f"  cycle {cycle['median']:.2f} ms median, {cycle['p99']:.2f} p99, {cycle['max']:.1f} max"
-        f" over {summary['cycles']} cycles; final task error {summary['final_task_error']:.3g}"
-    )
+    if cycle["median"] is None:
+        print(f"  no cycle ran; final task error {summary['final_task_error']:.3g}")
+    else:
+        print(
+            f"  cycle {cycle['median']:.2f} ms median, {cycle['p99']:.2f} p99, "
+            f"{cycle['max']:.1f} max over {summary['cycles']} cycles; "
+            f"final task error {summary['final_task_error']:.3g}"
+        )
     if summary.get("realtime"):
         print(
             f"  honest clock: {summary['late_cycles']} late cycles, "

@@ -130,3 +130,215 @@ def test_run_hunting_writes_summary_and_plot(tmp_path, capsys):
     assert len(data["interventions"]) == 2
     assert plot.stat().st_size > 10_000
     assert "full sequence" in capsys.readouterr().out
+
+
+# -- bad input at the command line: property tests ----------------------------------------
+import argparse  # noqa: E402
+import math  # noqa: E402
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from secmpc_casadi import arguments  # noqa: E402
+from secmpc_casadi.json_output import to_json  # noqa: E402
+
+PROPERTY = settings(
+    max_examples=50,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+
+
+def _strict_json(text: str):
+    """Parse standard JSON only: NaN and Infinity literals are refused."""
+
+    def refuse(literal):
+        raise AssertionError(f"non-standard JSON literal {literal}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def _one_line_error(err: str, field: str | None = None) -> None:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err and "error" in lines[0]
+    if field is not None:
+        assert field in lines[0]
+
+
+JSON_SCALARS = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**400), 10**400),
+    st.floats(allow_nan=False, allow_infinity=False),
+    st.sampled_from([1e300, -1e300, 1e-300, 0.0]),
+    st.text(max_size=3),
+)
+JSON_VALUES = st.recursive(
+    JSON_SCALARS,
+    lambda children: st.one_of(
+        st.lists(children, max_size=4), st.dictionaries(st.text(max_size=6), children, max_size=4)
+    ),
+    max_leaves=12,
+)
+FIELDS = ("waypoints", "x0", "v0", "time_cost", "ctrl_cost", "tau_min")
+
+
+@st.composite
+def timing_documents(draw):
+    """A valid 2-waypoint 2-d problem with fields replaced, removed or added."""
+    problem = dict(PROBLEM)
+    for field in draw(st.lists(st.sampled_from(FIELDS), max_size=2, unique=True)):
+        if draw(st.booleans()):
+            del problem[field]
+        else:
+            problem[field] = draw(JSON_VALUES)
+    if draw(st.booleans()):
+        problem[draw(st.text(min_size=1, max_size=5))] = draw(JSON_SCALARS)
+    if draw(st.booleans()):  # huge but finite numbers: a valid document
+        scale = draw(st.sampled_from([1e150, 1e300, -1e300]))
+        problem["waypoints"] = [[scale, 0.0], [scale, scale]]
+    shape = draw(st.sampled_from(["one", "list", "raw"]))
+    if shape == "list":
+        return {"problems": [problem, dict(PROBLEM)]}
+    if shape == "raw":
+        return draw(st.one_of(JSON_VALUES, st.just(problem)))
+    return problem
+
+
+@PROPERTY
+@given(timing_documents())
+def test_timing_solve_gives_standard_json_or_a_one_line_error(tmp_path, capsys, document):
+    code, out, err = run(tmp_path, document, capsys, "--backend", "ipopt")
+    if code == 0:
+        solutions = _strict_json(out)["solutions"]
+        expected = len(document["problems"]) if "problems" in document else 1
+        assert len(solutions) == expected
+        for solution in solutions:
+            assert solution["status"] in {
+                "solved",
+                "failed",
+                "iteration_limit",
+                "time_limit",
+                "step_too_small",
+                "infeasible",
+            }
+            if solution["status"] == "solved":
+                assert all(value is not None for value in solution["tau"])
+    else:
+        assert code == 2 and out == ""
+        _one_line_error(err, "secmpc: error:")
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("[" * 100_000 + "]" * 100_000, "INPUT"),  # too deep for the parser
+        ('{"waypoints": [[1' + "0" * 5000 + ', 0]], "x0": [0, 0]}', "INPUT"),
+        ("\udcff", "INPUT"),
+    ],
+)
+def test_unusable_json_text_is_a_one_line_error(tmp_path, capsys, text, field):
+    path = tmp_path / "input.json"
+    path.write_bytes(text.encode("utf-8", "surrogateescape"))
+    code = main(["timing", "solve", str(path)])
+    _, err = capsys.readouterr()
+    assert code == 2
+    _one_line_error(err, field)
+
+
+def test_a_huge_timing_problem_is_refused_not_built(tmp_path, capsys):
+    document = dict(PROBLEM, waypoints=[[0.0, 0.0]] * 51)
+    code, out, err = run(tmp_path, document, capsys)
+    assert code == 2
+    _one_line_error(err, "at most 50 waypoints")
+
+
+def test_diverged_solutions_are_null_not_infinity(tmp_path, capsys):
+    """Waypoints of magnitude 1e300: the solve fails, and its τ is written as null."""
+    code, out, _ = run(tmp_path, dict(PROBLEM, waypoints=[[1e300, 1e300]]), capsys)
+    assert code == 0
+    solution = _strict_json(out)["solutions"][0]
+    assert solution["status"] == "failed" and solution["tau"] == [None]
+
+
+def test_to_json_maps_non_finite_numbers_to_null():
+    data = {"a": math.nan, "b": [math.inf, 1.0], "c": np.array([-np.inf, 2.0]), "d": np.float32(3)}
+    assert _strict_json(to_json(data)) == {"a": None, "b": [None, 1.0], "c": [None, 2.0], "d": 3.0}
+
+
+VALIDATORS = [
+    (arguments.non_negative_int, lambda v: isinstance(v, int) and v >= 0),
+    (arguments.positive_float, lambda v: math.isfinite(v) and v > 0),
+    (arguments.non_negative_float, lambda v: math.isfinite(v) and v >= 0),
+    (arguments.duration_s, lambda v: 0 < v <= arguments.MAX_DURATION_S),
+]
+
+
+@PROPERTY
+@given(
+    st.one_of(
+        st.text(max_size=12),
+        st.integers(-(10**30), 10**30).map(str),
+        st.floats().map(repr),
+        st.sampled_from(["nan", "inf", "-inf", "1e400", "-0", "0x10", "1_000", " 3 ", "٣"]),
+    )
+)
+def test_argument_values_are_valid_or_an_argparse_error(text):
+    for validator, valid in VALIDATORS:
+        try:
+            value = validator(text)
+        except argparse.ArgumentTypeError as error:
+            assert str(error) and "\n" not in str(error)
+        else:
+            assert valid(value)
+
+
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["run", "pushing", "--seed", "-1"], "--seed"),
+        (["run", "pushing", "--seed", "1.5"], "--seed"),
+        (["run", "pushing", "--duration", "-3"], "--duration"),
+        (["run", "pushing", "--duration", "nan"], "--duration"),
+        (["run", "pushing", "--duration", "1e9"], "--duration"),
+        (["run", "quadrotor_gates", "--noise", "-0.1"], "--noise"),
+        (["run", "pick_place", "--compute-scale", "0"], "--compute-scale"),
+        (["run", "pick_place", "--compute-scale", "inf"], "--compute-scale"),
+        (["run", "hunting", "--seed", "-2"], "--seed"),
+        (["run", "hunting", "--duration", "-1"], "--duration"),
+        (["waypoints", "pushing", "--seed", "-1"], "--seed"),
+        (["waypoints", "pushing", "--warm-solves", "-1"], "--warm-solves"),
+        (["waypoints", "no_such_task"], "TASK"),
+        (["replay", "log.npz", "--tolerance", "-1"], "--tolerance"),
+        (["bench", "faults", "--seed", "-1"], "--seed"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line_naming_the_option(capsys, argv, field):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    _one_line_error(capsys.readouterr().err, field)
+
+
+def test_a_bad_run_option_value_is_a_one_line_error(capsys):
+    code = main(
+        ["run", "pick_place", "--kinematic", "--interventions", "nope", "--duration", "0.1"]
+    )
+    assert code == 2
+    _one_line_error(capsys.readouterr().err, "nope")
+
+
+def test_a_run_shorter_than_a_cycle_prints_a_summary(capsys, tmp_path):
+    out = tmp_path / "summary.json"
+    argv = ["run", "pick_place", "--kinematic", "--duration", "1e-12", "--json", str(out)]
+    assert main(argv) == 0
+    assert "no cycle ran" in capsys.readouterr().out
+    assert _strict_json(out.read_text())["cycles"] == 0
+
+
+def test_replay_of_a_file_that_is_no_log_is_a_one_line_error(tmp_path, capsys):
+    path = tmp_path / "not_a_log.npz"
+    path.write_text("hello")
+    assert main(["replay", str(path)]) == 2
+    _one_line_error(capsys.readouterr().err, "not a cycle log")

@@ -252,3 +252,10 @@ def test_options_are_frozen_and_hashable():
     with pytest.raises(dataclasses.FrozenInstanceError):
         options.tau_min = 1.0  # type: ignore[misc]
     assert hash(options.structure_key())
+
+
+def test_single_piece_that_overflows_fails_instead_of_raising():
+    """|Δ|² beyond the floats (waypoints of 1e300): a FAILED result, not a LinAlgError."""
+    with np.errstate(over="ignore"):
+        result = TimingProblem(1, 2).solve([0.0, 0.0], [0.0, 0.0], [[1e300, 1e300]])
+    assert result.status is SolverStatus.FAILED and np.isnan(result.tau[0])
