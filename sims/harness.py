@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from secmpc_casadi.cycle import CycleReport, SecMPC
-from secmpc_casadi.cycle_log import CycleLog
+from secmpc_casadi.cycle_log import CycleInputs, CycleLog
 from secmpc_casadi.cycle_report import FALLBACK_EVENTS, CycleEvent
 from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.sims.world import Command, World
@@ -42,10 +42,14 @@ class Clock:
             clock, where compute is free.
         compute_scale: factor on every measured compute time, to emulate a slower
             (> 1) or faster (< 1) computer.
+        extra_delay: fault injection: ``time -> seconds`` added to the delay of the
+            cycle that starts at ``time``, on either clock (a compute spike); ``None``:
+            none.
     """
 
     realtime: bool = True
     compute_scale: float = 1.0
+    extra_delay: Callable[[float], float] | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.compute_scale) and self.compute_scale > 0):
@@ -53,9 +57,12 @@ class Clock:
                 f"compute_scale must be positive and finite, got {self.compute_scale!r}"
             )
 
-    def delay_s(self, compute_ms: float) -> float:
-        """How long after its start a cycle's command takes effect [s]."""
-        return self.compute_scale * compute_ms / 1e3 if self.realtime else 0.0
+    def delay_s(self, compute_ms: float, time: float = 0.0) -> float:
+        """How long after its start (at ``time``) a cycle's command takes effect [s]."""
+        delay = self.compute_scale * compute_ms / 1e3 if self.realtime else 0.0
+        if self.extra_delay is not None:
+            delay += max(0.0, float(self.extra_delay(time)))
+        return delay
 
 
 def distribution(values) -> dict:
@@ -162,6 +169,8 @@ def run_loop(
     verbose: bool = False,
     video_every: int = 0,
     observe: Callable[[Mapping[str, np.ndarray]], Mapping[str, np.ndarray]] | None = None,
+    keep_log: bool = True,
+    after_cycle: Callable[[int, CycleReport], None] | None = None,
 ) -> RunOutcome:
     """Cycle ``mpc`` against ``world`` for up to ``duration`` seconds of world time.
 
@@ -169,19 +178,34 @@ def run_loop(
     finished its sequence; ``completion_time`` is when the final holding streak began.
     With ``video_every`` = k, every k-th cycle the world's ``render()`` frame is kept in
     ``outcome.frames``. ``observe`` maps what the world measures to the task's
-    parameters (default: they are the same). See the module docstring for the clock.
+    parameters (default: they are the same). ``keep_log=False`` keeps no per-cycle log
+    (long runs); ``after_cycle(index, report)`` is called after every cycle. See the
+    module docstring for the clock.
     """
     period = mpc.options.cycle_period_s if period is None else period
     clock = clock or Clock()
     budgets = mpc.time_budgets
     mpc.time_budgets = clock.realtime  # with free compute, budgets would only add noise
     try:
-        return _run(mpc, world, duration, period, clock, verbose, video_every, observe)
+        return _run(
+            mpc,
+            world,
+            duration,
+            period,
+            clock,
+            verbose,
+            video_every,
+            observe,
+            keep_log,
+            after_cycle,
+        )
     finally:
         mpc.time_budgets = budgets
 
 
-def _run(mpc, world, duration, period, clock, verbose, video_every, observe) -> RunOutcome:
+def _run(
+    mpc, world, duration, period, clock, verbose, video_every, observe, keep_log, after_cycle
+) -> RunOutcome:
     outcome = RunOutcome(realtime=clock.realtime)
     time, held_since = 0.0, None
     report: CycleReport | None = None
@@ -191,16 +215,19 @@ def _run(mpc, world, duration, period, clock, verbose, video_every, observe) -> 
         outcome.interventions.extend(world.intervene(time, report))
         measurement = world.measure(time)
         parameters = measurement.parameters if observe is None else observe(measurement.parameters)
-        report = mpc.step(time, measurement.q, measurement.qdot, parameters)
-        _count(outcome, report)
-        outcome.log.append(
-            report, measurement.q, measurement.qdot, {"task_error": world.task_error()}
+        measured_at = measurement.measured_at
+        report = mpc.step(
+            time, measurement.q, measurement.qdot, parameters, measured_at=measured_at
         )
+        _count(outcome, report)
+        if keep_log:
+            inputs = CycleInputs(time, measurement.q, measurement.qdot, parameters, measured_at)
+            outcome.log.append(report, extra={"task_error": world.task_error()}, inputs=inputs)
         if verbose:
             print(report.summary())
-        delay = clock.delay_s(report.compute_ms)
-        if tracked is None:
-            tracked = HoldPath(measurement.q)
+        delay = clock.delay_s(report.compute_ms, time)
+        if tracked is None:  # until the first command takes effect, hold where it starts
+            tracked = HoldPath(report.path.position(time))
         path = report.path if delay <= 0 else DelayedPath(tracked, report.path, time + delay)
         world.apply(Command(path, report.gripper, time + delay))
         tracked = report.path
@@ -215,6 +242,8 @@ def _run(mpc, world, duration, period, clock, verbose, video_every, observe) -> 
         if video_every and cycles % video_every == 0:
             outcome.frames.append(world.render())
         time += step
+        if after_cycle is not None:
+            after_cycle(cycles - 1, report)
         if report.done and world.task_holds():
             held_since = time if held_since is None else held_since
             if time - held_since >= HOLD_FOR_S - 1e-9:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from secmpc_casadi import arguments
 from secmpc_casadi.cycle import SecMPC
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.sims.harness import Clock, RunOutcome, run_loop
@@ -122,9 +123,13 @@ def run_scenario(
     noise: float = 0.0,
     verbose: bool = False,
     video_every: int = 0,
+    wrap_world: Callable[[World], World] | None = None,
 ) -> tuple[RunOutcome, SecMPC, World]:
     """One run of ``scenario``; returns the outcome, the controller (reuse it: its
-    solvers are built) and the world. ``clock`` defaults to the honest clock."""
+    solvers are built) and the world. ``clock`` defaults to the honest clock;
+    ``wrap_world`` decorates the scenario's world (e.g. with faults,
+    :class:`~secmpc_casadi.sims.fault_injection.FaultyWorld`), and the world returned
+    is the decorated one."""
     if mpc is None:
         mpc = scenario.controller(kinematic)
         mpc.prepare()
@@ -133,22 +138,61 @@ def run_scenario(
     parameters = scenario.sample_parameters(rng)
     chosen = scenario.default_interventions if interventions is None else tuple(interventions)
     world = scenario.world(WorldRequest(parameters, chosen, rng, kinematic, noise, mpc))
+    if wrap_world is not None:
+        world = wrap_world(world)
+    duration = scenario.duration_s if duration is None else duration
+    clock = clock or Clock()
     outcome = run_loop(
         mpc,
         world,
-        scenario.duration_s if duration is None else duration,
+        duration,
         clock=clock,
         verbose=verbose,
         video_every=video_every,
         observe=scenario.observe,
     )
+    outcome.log.metadata.update(
+        run_metadata(scenario, seed, chosen, duration, kinematic, mpc, clock, noise)
+    )
     return outcome, mpc, world
+
+
+def run_metadata(
+    scenario: Scenario,
+    seed: int,
+    interventions: tuple[str, ...],
+    duration: float,
+    kinematic: bool,
+    mpc: SecMPC,
+    clock: Clock,
+    noise: float,
+) -> dict:
+    """What a run's log records to rebuild its controller (``secmpc replay``): the
+    scenario, seed and world, the clock, the measurement policy, and the controller's
+    options as text (a replay checks that the rebuilt controller has the same)."""
+    options = mpc.options
+    return {
+        "scenario": scenario.name,
+        "seed": int(seed),
+        "interventions": list(interventions),
+        "duration_s": float(duration),
+        "kinematic": bool(kinematic),
+        "noise": float(noise),
+        "realtime": bool(clock.realtime),
+        "compute_scale": float(clock.compute_scale),
+        "period_s": float(options.cycle_period_s),
+        "measurements": options.measurements.value,
+        "stale_after_s": float(options.stale_after_s),
+        "options": repr(options),
+    }
 
 
 # -- secmpc run SCENARIO ----------------------------------------------------------------
 def add_run_arguments(parser: argparse.ArgumentParser, scenario: Scenario) -> None:
     """The options of ``secmpc run`` for a scenario."""
-    parser.add_argument("--seed", type=int, default=0, help="scene and intervention seed")
+    parser.add_argument(
+        "--seed", type=arguments.non_negative_int, default=0, help="scene and intervention seed"
+    )
     parser.add_argument(
         "--interventions",
         default="default",
@@ -156,7 +200,10 @@ def add_run_arguments(parser: argparse.ArgumentParser, scenario: Scenario) -> No
         + ", ".join(scenario.interventions),
     )
     parser.add_argument(
-        "--duration", type=float, default=scenario.duration_s, help="time limit [s]"
+        "--duration",
+        type=arguments.duration_s,
+        default=scenario.duration_s,
+        help=f"time limit [s] (at most {arguments.MAX_DURATION_S:g})",
     )
     parser.add_argument("--kinematic", action="store_true", help=scenario.kinematic_help)
     parser.add_argument("--plot", metavar="OUT.png", help="plot phase, τ, task error, compute")
@@ -180,13 +227,16 @@ def add_run_arguments(parser: argparse.ArgumentParser, scenario: Scenario) -> No
     )
     parser.add_argument(
         "--compute-scale",
-        type=float,
+        type=arguments.positive_float,
         default=1.0,
         metavar="F",
         help="multiply measured compute times by F, to emulate a slower computer (default 1)",
     )
     parser.add_argument(
-        "--noise", type=float, default=0.0, help="std of measured object positions [m]"
+        "--noise",
+        type=arguments.non_negative_float,
+        default=0.0,
+        help="std of measured object positions [m]",
     )
 
 

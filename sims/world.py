@@ -45,12 +45,16 @@ class Measurement:
     Attributes:
         q: robot configuration (nq,).
         qdot: robot velocity (nq,).
-        parameters: measured task parameters by name (object poses, obstacles, gates).
+        parameters: measured task parameters by name (object poses, obstacles, gates);
+            a field may be ``None`` or left out when no new value arrived.
+        measured_at: when the sensors took it [s] (``None``: at the cycle's time), for
+            the controller's staleness check (``SecMPC.step(..., measured_at=...)``).
     """
 
-    q: np.ndarray
-    qdot: np.ndarray
+    q: np.ndarray | None
+    qdot: np.ndarray | None
     parameters: Mapping[str, np.ndarray]
+    measured_at: float | None = None
 
 
 @dataclass(frozen=True)
