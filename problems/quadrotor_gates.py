@@ -96,8 +96,17 @@ def gate_frames(gates: np.ndarray, scene: GatesScene = GatesScene()) -> np.ndarr
 def controller_parameters(
     measured: Mapping[str, np.ndarray], scene: GatesScene = GatesScene()
 ) -> dict:
-    """The task's parameters from what the world measures (the gate poses)."""
-    gates = np.asarray(measured["gates"], dtype=float)
+    """The task's parameters from what the world measures (the gate poses). Gates that
+    are missing, or not numbers in rows of four, are passed on as measured and without
+    frames: the controller's measurement check rejects them (or raises, by its policy)."""
+    if "gates" not in measured or measured["gates"] is None:
+        return {}
+    try:
+        gates = np.asarray(measured["gates"], dtype=float)
+    except (TypeError, ValueError):
+        return {"gates": measured["gates"]}
+    if gates.size % 4:
+        return {"gates": measured["gates"]}
     return {"gates": gates.ravel(), "frames": gate_frames(gates, scene).ravel()}
 
 

@@ -31,6 +31,10 @@ from secmpc_casadi.sims.scenario import (
 )
 from secmpc_casadi.timing import TimingOptions
 
+#: A hold (no valid measurement) brakes the vehicle to rest within this time [s]: about
+#: 4 m/s² from the fastest flight; a 0.1 s stop asks 20 m/s² that the rotors cannot give.
+VEHICLE_BRAKE_S = 0.5
+
 
 def gates_options() -> SecMPCOptions:
     """Never-done sequence through the rolling frames (an approach waypoint and the gate,
@@ -47,6 +51,7 @@ def gates_options() -> SecMPCOptions:
         waypoint_tolerance=0.05,
         cyclic_parameters={"frames": quadrotor_gates.FRAME_SIZE},
         progress_when_reached=True,
+        hold_brake_s=VEHICLE_BRAKE_S,
     )
 
 

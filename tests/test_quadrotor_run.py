@@ -65,3 +65,20 @@ def test_cli_quadrotor_contract(tmp_path):
         "gate_misses",
     ):
         assert key in summary
+
+
+@pytest.mark.parametrize(
+    "measured",
+    [
+        {},
+        {"gates": None},
+        {"gates": [1.0, 2.0, 3.0]},
+        {"gates": "broken"},
+        {"gates": [[1, 2], [3]]},
+    ],
+)
+def test_controller_parameters_pass_bad_gates_on_for_the_measurement_check(measured):
+    """Missing or malformed gates never raise here: the controller's check rejects them
+    (or raises InvalidInputError under its RAISE policy)."""
+    parameters = quadrotor_gates.controller_parameters(measured)
+    assert "frames" not in parameters
