@@ -17,11 +17,12 @@ spike (:attr:`~.harness.Clock.extra_delay`). The faults:
 - ``COMPUTE_SPIKE``: the cycle at the fault's start takes ``magnitude`` extra periods;
 - ``ITERATION_CAP``: every solver call is capped at ``magnitude`` iterations (the
   generated SQP; IPOPT retries ignore the cap);
-- ``UNREACHABLE``: the object is held off the table, out of reach (a gate: under the
-  floor), then put back where it was;
+- ``UNREACHABLE``: the object is held off the table, out of reach (the next gate: under
+  the floor), then put back where it was;
 - ``ARM_HELD``: the robot is held where it is, by a stiff spring force on its joints
   (MuJoCo), or by not moving at all (kinematic worlds);
-- ``TELEPORT``: the object jumps ``magnitude`` metres sideways, and back at the end.
+- ``TELEPORT``: the object jumps ``magnitude`` metres (a box: in a seeded direction; a
+  gate, the one after the next: sideways), and back at the end.
 
 A fault starts ``start_s`` after the run's start, or after the controller first reports
 phase ``after_phase`` (the experimenter watches the public report, as the scripted
@@ -311,10 +312,14 @@ class FaultyWorld:
         elif kind is FaultKind.UNREACHABLE:
             if first:
                 window.saved = self._object_pose()
-            self._set_object(self._unreachable(window.saved))  # held there every cycle
+            index, pose = window.saved
+            self._set_object(index, self._unreachable(pose))  # held there every cycle
         elif kind is FaultKind.TELEPORT:
-            window.saved = self._object_pose()
-            self._set_object(self._teleported(window.saved, fault.magnitude))
+            # a gate: the one after the next, which the vehicle is far from (a gate that
+            # jumps into a vehicle passing it is a collision, not a measurement)
+            window.saved = self._object_pose(ahead=1)
+            index, pose = window.saved
+            self._set_object(index, self._teleported(pose, fault.magnitude))
         elif kind is FaultKind.FROZEN:
             window.saved = self._history[-1] if self._history else None
         else:
@@ -332,7 +337,7 @@ class FaultyWorld:
             self._hold = None
             self._release()
         elif kind in (FaultKind.UNREACHABLE, FaultKind.TELEPORT) and window.saved is not None:
-            self._set_object(window.saved)  # put back where it was
+            self._set_object(*window.saved)  # the same object put back where it was
         return {"time": time, "kind": f"fault_end:{kind.value}"}
 
     def close(self) -> None:
@@ -414,16 +419,19 @@ class FaultyWorld:
         return getattr(self.inner, name)  # the scenario's summary reads its world
 
     # -- the objects and the robot ---------------------------------------------------
-    def _object_pose(self) -> np.ndarray:
+    def _object_pose(self, ahead: int = 0) -> tuple[int | None, np.ndarray]:
+        """The object the faults move, as (gate index or ``None`` for the box, pose):
+        the gate is the next one to pass (``ahead``: the one that many after it), and it
+        stays the one moved (and put back)."""
         world = self.inner
         if hasattr(world, "gates"):
-            return world.gates[self._next_gate()].copy()
-        return np.asarray(world.red, dtype=float).copy()
+            index = (self._next_gate() + ahead) % len(world.gates)
+            return index, world.gates[index].copy()
+        return None, np.asarray(world.red, dtype=float).copy()
 
-    def _set_object(self, pose: np.ndarray) -> None:
+    def _set_object(self, index: int | None, pose: np.ndarray) -> None:
         world = self.inner
-        if hasattr(world, "gates"):
-            index = self._next_gate()
+        if index is not None:
             world.gates[index] = pose
             if not world.kinematic:
                 mocap = world.model.body(f"gate{index}").mocapid[0]
