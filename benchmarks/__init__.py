@@ -29,6 +29,7 @@ BENCHMARKS: dict[str, str] = {
     "scenarios": f"{_PACKAGE}.scenarios",
     "cycle": f"{_PACKAGE}.cycle",
     "scaling": f"{_PACKAGE}.scaling",
+    "long-run": f"{_PACKAGE}.long_run",
 }
 
 #: suites whose modules may not exist yet: name -> module file in this folder.
