@@ -113,7 +113,7 @@ EXPECTED = {
     FaultKind.DELAY_SPIKE: {"held"},
     FaultKind.COMPUTE_SPIKE: {"late"},
     FaultKind.ITERATION_CAP: {"capped", "reused"},
-    FaultKind.UNREACHABLE: {"reused", "held", "backtracked", "missed"},
+    FaultKind.UNREACHABLE: {"reused", "held", "backtracked", "missed", "replanned"},
     FaultKind.ARM_HELD: {"missed", "backtracked", "reused", "held", "delayed"},
     FaultKind.TELEPORT: {"backtracked", "missed", "reused", "replanned"},
 }

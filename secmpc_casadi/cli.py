@@ -357,7 +357,8 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Solve one timing problem {waypoints, x0, v0, time_cost, ctrl_cost, tau_min} or "
             "{problems: [...]} in order, each warm-started from the previous solution. Writes "
-            "{solutions: [{tau, vels, cost, status, iterations, solve_ms}]}."
+            "{solutions: [{tau, vels, cost, status, iterations, solve_ms}]} as standard JSON: a "
+            "number that is not finite (a diverged solve) is null."
         ),
     )
     solve.add_argument("input", metavar="INPUT.json", help="problem file")

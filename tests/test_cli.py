@@ -342,3 +342,8 @@ def test_replay_of_a_file_that_is_no_log_is_a_one_line_error(tmp_path, capsys):
     path.write_text("hello")
     assert main(["replay", str(path)]) == 2
     _one_line_error(capsys.readouterr().err, "not a cycle log")
+
+
+def test_waypoints_without_warm_solves_prints_its_summary(capsys):
+    assert main(["waypoints", "point_sequence", "--warm-solves", "0"]) == 0
+    assert "no warm re-solve" in capsys.readouterr().out
