@@ -25,7 +25,10 @@ short path as parameters. A sub-problem failure never raises: the last valid res
 reused and reported (:class:`CycleEvent`, :class:`CycleStatus`, ``stale_s``), and with
 nothing valid yet (no feasible waypoints since the start) the cycle returns a
 hold-position path. Bad measurements (shapes, NaN, unknown names) raise
-:class:`~secmpc_casadi.exceptions.InvalidInputError` before any solver runs.
+:class:`~secmpc_casadi.exceptions.InvalidInputError` before any solver runs, or, with
+``measurements=MeasurementPolicy.REJECT``, are replaced by their last valid values
+(:mod:`~secmpc_casadi.measurement`; the robot state by the command it tracks), and stale
+data holds the robot, braking from the commanded state.
 
 **Bounded compute.** Every solve on the control path has an iteration cap compiled into
 its generated solver and a time budget (``time_budget_s`` of each sub-problem's solver

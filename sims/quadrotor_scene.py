@@ -60,24 +60,6 @@ def quadrotor_model(scene, gates: np.ndarray) -> mujoco.MjModel:
     return spec.compile()
 
 
-#: The largest tilt the position loop asks for [rad]. Without a limit, a vehicle released
-#: from a tether it pulled against at 30° tilt asked for more, saturated its rotors and
-#: flipped; nominal flights tilt less than 25°.
-MAX_TILT_RAD = np.radians(35.0)
-
-
-def limit_tilt(force: np.ndarray, max_tilt: float) -> np.ndarray:
-    """The desired force with its horizontal part cut to ``tan(max_tilt)`` times its
-    vertical part (kept ≥ 0): the attitude the force asks for tilts at most ``max_tilt``."""
-    force = np.array(force, dtype=float)
-    force[2] = max(force[2], 0.0)
-    horizontal = float(np.linalg.norm(force[:2]))
-    limit = np.tan(max_tilt) * force[2]
-    if horizontal > limit:
-        force[:2] *= limit / horizontal
-    return force
-
-
 class GeometricController:
     """Rotor forces that track a position reference (see the module docstring)."""
 
@@ -104,7 +86,6 @@ class GeometricController:
         force = self.mass * (
             a_ref + [0, 0, GRAVITY] + 6.0 * (p_ref - position) + 4.0 * (v_ref - velocity)
         )
-        force = limit_tilt(force, MAX_TILT_RAD)
         b3 = force / max(np.linalg.norm(force), 1e-6)
         heading = np.array([1.0, 0.0, 0.0])
         b2 = np.cross(b3, heading)

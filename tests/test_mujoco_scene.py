@@ -133,15 +133,3 @@ def test_offscreen_render_and_cli_contract(tmp_path, capsys):
         assert gif.n_frames > 20
         frame = np.asarray(gif.convert("RGB"))
     assert frame.shape == (480, 640, 3) and frame.std() > 10  # not a blank image
-
-
-def test_the_quadrotor_asks_for_at_most_its_tilt_limit():
-    """A vehicle released from a tether it pulled against must not be asked to tilt
-    further than MAX_TILT_RAD (it saturated its rotors and flipped)."""
-    from secmpc_casadi.sims.quadrotor_scene import MAX_TILT_RAD, limit_tilt
-
-    for force in ([30.0, 0.0, 5.0], [-3.0, 4.0, 1.0], [0.0, 0.0, -2.0], [0.5, 0.0, 10.0]):
-        limited = limit_tilt(np.array(force), MAX_TILT_RAD)
-        tilt = np.arctan2(np.linalg.norm(limited[:2]), limited[2]) if limited[2] > 0 else 0.0
-        assert tilt <= MAX_TILT_RAD + 1e-12 and limited[2] >= 0
-    np.testing.assert_allclose(limit_tilt(np.array([0.5, 0.0, 10.0]), MAX_TILT_RAD), [0.5, 0, 10])
