@@ -33,6 +33,7 @@ BENCHMARKS: dict[str, str] = {
     "compile": f"{_PACKAGE}.compile",
     "peers": f"{_PACKAGE}.peers",
     "tasks": f"{_PACKAGE}.tasks",
+    "long-run": f"{_PACKAGE}.long_run",
 }
 
 #: suites whose modules may not exist yet: name -> module file in this folder.

@@ -410,3 +410,10 @@ def test_bad_pieces_per_interval_are_rejected(pieces):
 def test_limits_of_the_wrong_length_are_rejected():
     with pytest.raises(InvalidInputError, match="max_velocity has 2 entries"):
         TimingProblem(2, 3, TimingOptions(max_velocity=(1.0, 2.0)))
+
+
+def test_single_piece_that_overflows_fails_instead_of_raising():
+    """|Δ|² beyond the floats (waypoints of 1e300): a FAILED result, not a LinAlgError."""
+    with np.errstate(over="ignore"):
+        result = TimingProblem(1, 2).solve([0.0, 0.0], [0.0, 0.0], [[1e300, 1e300]])
+    assert result.status is SolverStatus.FAILED and np.isnan(result.tau[0])
