@@ -1,11 +1,15 @@
 """Scenario runs over many seeds: success rate, completion time, backtracks, compute.
 
-Runs ``secmpc run SCENARIO`` (MuJoCo physics, or ``--kinematic``) for seeds 0..N−1 under
-each intervention set, with one controller whose solvers are built (and compiled) before
-the first run, so cycle times exclude compilation. Reports, per intervention set: the
-success rate, completion time (mean ± std over successful runs), backtracks per run, for
-the quadrotor the gates passed and missed, and the distribution over all cycles of the
-whole-cycle and per-sub-problem compute times (median, p99, max).
+Runs ``secmpc run SCENARIO`` (MuJoCo physics, or ``--kinematic``) for seeds S..S+N−1
+(``--first-seed S --seeds N``, default 0..9) under each intervention set, on the honest
+clock (``--ideal-clock``: free compute) with measurement noise ``--noise SIGMA``, with
+one controller whose solvers are built (and compiled) before the first run, so cycle
+times exclude compilation. Reports, per intervention set: the success rate, completion
+time (mean ± std over successful runs), backtracks per run, the unintended collisions
+(summed over runs, and the runs with any), the smallest clearance, the deadline misses,
+for the quadrotor the gates passed and missed, the runs without a miss and the crashes,
+and the distribution over all cycles of the whole-cycle and per-sub-problem compute
+times (median, p99, max).
 
 Every (intervention set, seed) is one trial. This is a success-rate study: the trials
 fan out to all cores by default, and its cycle times are then those of a shared machine
@@ -18,11 +22,12 @@ import argparse
 
 import numpy as np
 
+from secmpc_casadi import arguments
 from secmpc_casadi.benchmarks import report
 from secmpc_casadi.benchmarks.timing_speed import measure_calibration
 from secmpc_casadi.benchmarks.trials import run_trials
 from secmpc_casadi.sims import pick_place_run, pushing_run, quadrotor_run
-from secmpc_casadi.sims.harness import distribution
+from secmpc_casadi.sims.harness import Clock, distribution
 from secmpc_casadi.sims.scenario import run_scenario
 
 DESCRIPTION = "scenarios over seeds: success rate, completion time, backtracks, cycle times"
@@ -43,7 +48,24 @@ SCENARIOS = {
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the study."""
     parser.add_argument("--scenario", choices=list(SCENARIOS), default="pushing")
-    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N−1 (default 10)")
+    parser.add_argument(
+        "--seeds", type=arguments.positive_int, default=10, help="how many seeds N (default 10)"
+    )
+    parser.add_argument(
+        "--first-seed",
+        type=arguments.non_negative_int,
+        default=0,
+        help="the first seed S: seeds S..S+N−1 (default 0)",
+    )
+    parser.add_argument(
+        "--noise",
+        type=arguments.non_negative_float,
+        default=0.0,
+        help="measurement noise σ, as for secmpc run (default 0)",
+    )
+    parser.add_argument(
+        "--ideal-clock", action="store_true", help="free compute (default: the honest clock)"
+    )
     parser.add_argument(
         "--interventions",
         default="none;default;all",
@@ -68,14 +90,17 @@ def controller(name: str, kinematic: bool):
     return _CONTROLLERS[name, kinematic]
 
 
-def trial(spec: tuple[str, str, int, float, bool]) -> dict:
-    """One run ``(scenario, interventions, seed, duration, kinematic)``: its summary and
-    the compute time of every cycle and sub-problem solve."""
-    name, label, seed, duration, kinematic = spec
+def trial(spec: tuple[str, str, int, float, bool, float, bool]) -> dict:
+    """One run ``(scenario, interventions, seed, duration, kinematic, noise, ideal)``:
+    its summary and the compute time of every cycle and sub-problem solve."""
+    name, label, seed, duration, kinematic, noise, ideal = spec
     scenario = SCENARIOS[name]
     mpc = controller(name, kinematic)
     interventions = scenario.parse_interventions(label)
-    outcome, _, world = run_scenario(scenario, seed, interventions, duration, kinematic, mpc)
+    clock = Clock(realtime=not ideal)
+    outcome, _, world = run_scenario(
+        scenario, seed, interventions, duration, kinematic, mpc, clock=clock, noise=noise
+    )
     return {
         "summary": scenario.summarize(outcome, world),
         "cycle_ms": list(outcome.cycle_ms),
@@ -94,10 +119,12 @@ def run(args: argparse.Namespace) -> dict:
     report.status(f"building the {args.scenario} controller (compiled once, then cached)")
     controller(args.scenario, args.kinematic)
     calibration = measure_calibration(args.quick)
+    first = 0 if args.quick else args.first_seed
+    noise = 0.0 if args.quick else args.noise
     specs = [
-        (args.scenario, label, seed, duration, args.kinematic)
+        (args.scenario, label, seed, duration, args.kinematic, noise, args.ideal_clock)
         for label in labels
-        for seed in range(seeds)
+        for seed in range(first, first + seeds)
     ]
     outcomes = run_trials(
         trial, specs, workers=args.workers, executor=args.executor, description=args.scenario
@@ -114,6 +141,10 @@ def run(args: argparse.Namespace) -> dict:
             "completion_time_mean": float(np.mean(times)) if times else None,
             "completion_time_std": float(np.std(times)) if times else None,
             "backtracks_mean": float(np.mean([r["backtracks"] for r in runs])),
+            "collisions_total": int(sum(r.get("collisions", 0) for r in runs)),
+            "runs_with_collisions": int(sum(r.get("collisions", 0) > 0 for r in runs)),
+            "min_clearance_m": _smallest(r.get("min_clearance_m") for r in runs),
+            "deadline_misses_total": int(sum(r.get("deadline_misses", 0) for r in runs)),
             "cycle_ms": distribution(cycles),
             "subproblem_ms": {name: distribution(values) for name, values in sub.items()},
             "runs": runs,
@@ -121,6 +152,8 @@ def run(args: argparse.Namespace) -> dict:
         if args.scenario == "quadrotor_gates":
             item["gates_passed_mean"] = float(np.mean([r["gates_passed"] for r in runs]))
             item["gate_misses_total"] = int(sum(r["gate_misses"] for r in runs))
+            item["runs_without_miss"] = int(sum(r["gate_misses"] == 0 for r in runs))
+            item["crashes"] = int(sum(bool(r.get("crashed")) for r in runs))
         results[label] = item
         time_text = (
             f"{item['completion_time_mean']:.2f} ± {item['completion_time_std']:.2f}"
@@ -128,10 +161,12 @@ def run(args: argparse.Namespace) -> dict:
             else "-"
         )
         gates = (
-            f"{item['gates_passed_mean']:.1f} / {item['gate_misses_total']}"
+            f"{item['gates_passed_mean']:.1f} / {item['gate_misses_total']} / "
+            f"{item['runs_without_miss']} / {item['crashes']}"
             if "gates_passed_mean" in item
             else "-"
         )
+        clearance = item["min_clearance_m"]
         cycle = item["cycle_ms"]
         rows.append(
             [
@@ -139,6 +174,9 @@ def run(args: argparse.Namespace) -> dict:
                 f"{sum(r['success'] for r in runs)}/{len(runs)}",
                 time_text,
                 f"{item['backtracks_mean']:.1f}",
+                f"{item['collisions_total']} / {item['runs_with_collisions']}",
+                "-" if clearance is None else f"{1000 * clearance:.1f}",
+                str(item["deadline_misses_total"]),
                 gates,
                 f"{report.number(cycle['median'])} / {report.number(cycle['p99'], 1)} / "
                 f"{report.number(cycle['max'], 1)}",
@@ -155,7 +193,10 @@ def run(args: argparse.Namespace) -> dict:
             "success",
             "completion [s]",
             "backtracks/run",
-            "gates/run / misses",
+            "collisions / runs with",
+            "min clearance [mm]",
+            "deadline misses",
+            "gates/run / misses / runs without miss / crashes",
             "cycle median / p99 / max [ms]",
             "waypoints median / p99",
             "timing median / p99",
@@ -164,14 +205,19 @@ def run(args: argparse.Namespace) -> dict:
         rows,
     )
     world = "kinematic" if args.kinematic else "MuJoCo"
+    clock_text = "ideal clock" if args.ideal_clock else "honest clock"
     print(
-        f"{args.scenario} ({world}), {seeds} seeds, {duration:g} s per run, "
+        f"{args.scenario} ({world}, {clock_text}, noise {noise:g}), seeds {first}–"
+        f"{first + seeds - 1}, {duration:g} s per run, "
         f"{args.workers} worker(s): cycle times of a shared machine when workers > 1"
     )
     print(table)
     return {
         "scenario": args.scenario,
         "seeds": seeds,
+        "first_seed": first,
+        "noise": noise,
+        "realtime": not args.ideal_clock,
         "kinematic": args.kinematic,
         "duration_s": duration,
         "workers": args.workers,
@@ -179,3 +225,9 @@ def run(args: argparse.Namespace) -> dict:
         "results": results,
         "markdown": table,
     }
+
+
+def _smallest(values) -> float | None:
+    """The smallest of the values that are numbers (None when there is none)."""
+    numbers = [float(value) for value in values if value is not None]
+    return min(numbers) if numbers else None

@@ -45,6 +45,14 @@ def non_negative_int(text: str) -> int:
     return value
 
 
+def positive_int(text: str) -> int:
+    """An integer ≥ 1 (a number of seeds or trials)."""
+    value = non_negative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"need an integer ≥ 1, got {value}")
+    return value
+
+
 def positive_float(text: str) -> float:
     """A finite number > 0 (a scale factor)."""
     value = _number(text)

@@ -43,7 +43,7 @@ from secmpc_casadi.nlp import (
     parallel_builds,
 )
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
-from secmpc_casadi.problem import RowLabel, SequenceProblem, row_violations
+from secmpc_casadi.problem import EVERY_PHASE, RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.symbols import Role
 from secmpc_casadi.vector_layout import VectorLayout, stack
@@ -76,6 +76,14 @@ class ShortPathOptions:
         retry_solver: backend of the retry after a failed solve (``None``: no retry).
         warm_multipliers: start each solve from the last solve's multipliers (the rows
             inactive now at zero); ``False`` starts from zero multipliers.
+        max_acceleration: hard bounds |a_ij| ≤ ā_j on the path's
+            accelerations (the virtual start's included), one number for every dof or
+            one per dof (``inf``: none) [rad/s² or m/s²], as rows of every phase
+            (±a_ij − ā_j) Δ² ≤ 0 (the offset one step of
+            excess acceleration makes [m or rad]). ``None``: no bound (the default; the
+            arm tasks are bounded by their reference). A vehicle whose controller
+            follows the commanded acceleration needs them: a path pulled back to a
+            jittering reference asked 30–180 m/s² of the quadrotor and flipped it.
         cull_margin: drop from the first attempt the inequality rows that the last path
             satisfied, row for row, by more than this margin [constraint units, m for
             distances] (far collision pairs); they are still checked on the result, and
@@ -98,6 +106,7 @@ class ShortPathOptions:
     acceptable_violation: float = 1e-3
     warm_multipliers: bool = True
     cull_margin: float | None = None
+    max_acceleration: float | tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.step_s) and self.step_s > 0):
@@ -117,6 +126,18 @@ class ShortPathOptions:
             raise InvalidOptionError(
                 f"cull_margin must be positive or None, got {self.cull_margin!r}"
             )
+        if self.max_acceleration is not None:
+            bounds = np.atleast_1d(np.asarray(self.max_acceleration, dtype=float))
+            if (
+                bounds.ndim != 1
+                or bounds.size == 0
+                or np.any(np.isnan(bounds))
+                or np.any(bounds <= 0)
+            ):
+                raise InvalidOptionError(
+                    "max_acceleration must be a positive number or one per dof (inf: none), "
+                    f"got {self.max_acceleration!r}"
+                )
         for name in ("acceleration_weight", "home_weight"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -272,6 +293,18 @@ class ShortPathSolver:
             labels.extend(common_labels * N)
             row_phase.extend([0] * (len(common_labels) * N))
             row_step.extend(np.repeat(np.arange(N), len(common_labels)))
+        limits = self._acceleration_limits(problem.nq)
+        if limits is not None:  # every phase: ±a_ij − ā_j ≤ 0 on the limited dofs
+            limited = np.flatnonzero(np.isfinite(limits))
+            absolute = (path[:, 2:] - 2 * path[:, 1:-1] + path[:, :-2]) / dt**2
+            bound = ca.repmat(ca.DM(limits[limited]), 1, N)
+            chosen = absolute[limited.tolist(), :]
+            rows = ca.vertcat(chosen - bound, -chosen - bound) * dt**2  # (2 m, N)
+            blocks.append(ca.vec(rows))
+            label = RowLabel(0, EVERY_PHASE, Role.COMMON_SHORT_PATH, "max_acceleration", False, 1.0)
+            labels.extend([label] * (2 * limited.size * N))
+            row_phase.extend([0] * (2 * limited.size * N))
+            row_step.extend(np.repeat(np.arange(N), 2 * limited.size))
         self._row_phase = np.array(row_phase, dtype=int)
         self._row_step = np.array(row_step, dtype=int)
         scales = [label.scale for label in labels]
@@ -315,6 +348,19 @@ class ShortPathSolver:
         self._last_rows: np.ndarray | None = None  # unscaled rows of the last path
         #: apply the solver's time budget (off: deterministic runs where compute is free)
         self.time_budgets = True
+
+    def _acceleration_limits(self, nq: int) -> np.ndarray | None:
+        """ā per dof (inf: none), or ``None`` without any bound."""
+        if self.options.max_acceleration is None:
+            return None
+        limits = np.atleast_1d(np.asarray(self.options.max_acceleration, dtype=float))
+        if limits.size == 1:
+            limits = np.full(nq, limits[0])
+        if limits.size != nq:
+            raise InvalidOptionError(
+                f"max_acceleration has {limits.size} entries; the problem has {nq} dofs"
+            )
+        return None if not np.isfinite(limits).any() else limits
 
     def solver(self, options: NlpSolverOptions) -> NlpSolver:
         """The NLP solver for ``options``, built (and compiled) on first use."""

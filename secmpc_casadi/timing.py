@@ -708,6 +708,11 @@ class TimingProblem:
                 inner_positions=inner[0],
                 inner_velocities=inner[1],
             )
+        positions = np.vstack([x0, waypoints])
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = np.all(np.isfinite(np.sum(np.diff(positions, axis=0) ** 2, axis=1)))
+        if not finite:  # |Δ|² overflows (waypoints beyond 1e154): no usable answer
+            return self._failed(x0, v0, waypoints)
         costs = (time_cost, ctrl_cost, tau_min)
         budget = {"time_budget_s": time_budget_s}
         initial, lam_x, lam_g, cold, seed_attempts = self._initial(
@@ -902,6 +907,26 @@ class TimingProblem:
             return None, None
         inner = decision[K + (K - 1) * self._per_knot :].reshape(K, 2, m - 1, d)
         return inner[:, 0].copy(), inner[:, 1].copy()
+
+    def _failed(self, x0: np.ndarray, v0: np.ndarray, waypoints: np.ndarray) -> TimingResult:
+        """The FAILED result of a problem with no usable answer (τ and cost NaN)."""
+        K, d = self.num_waypoints, self.dimension
+        tau, vels = np.full(K, math.nan), np.full((K - 1, d), math.nan)
+        decision = np.concatenate([tau, vels.ravel()])
+        return TimingResult(
+            x0,
+            v0,
+            waypoints,
+            tau,
+            vels,
+            math.nan,
+            SolverStatus.FAILED,
+            0,
+            0.0,
+            decision,
+            np.zeros(decision.size),
+            np.zeros(0),
+        )
 
     def _cold_start(self, x0, v0, waypoints, time_cost, ctrl_cost, tau_min) -> np.ndarray:
         """τ_k from the rest-to-rest optimum of each piece, τ = (36 α |Δ|² / c)^{1/4},

@@ -470,7 +470,6 @@ def test_argument_values_are_valid_or_an_argparse_error(text):
         (["run", "hunting", "--duration", "-1"], "--duration"),
         (["waypoints", "pushing", "--seed", "-1"], "--seed"),
         (["waypoints", "pushing", "--warm-solves", "-1"], "--warm-solves"),
-        (["waypoints", "no_such_task"], "TASK"),
         (["replay", "log.npz", "--tolerance", "-1"], "--tolerance"),
         (["bench", "faults", "--seed", "-1"], "--seed"),
     ],

@@ -451,12 +451,14 @@ PUSHING_SCENE = {
     "red_box": np.array([0.5, 0.0, 0.04, 0.0]),
     "green_box": np.array([0.7, 0.1, 0.05, 0.2]),
     "obstacle": np.array([0.0, 0.0, -10.0, 0.01]),
+    "obstacle_stick": np.array([0.0, 0.0, -10.0, 0.1, 0.0, -10.0, 0.01]),
 }
 
 
 def test_parameter_vector_packs_in_declaration_order(pushing_problem: SequenceProblem) -> None:
     vector = pushing_problem.parameter_vector(
         {
+            "obstacle_stick": PUSHING_SCENE["obstacle_stick"],
             "obstacle": PUSHING_SCENE["obstacle"],
             "green_box": PUSHING_SCENE["green_box"],
             "red_box": PUSHING_SCENE["red_box"].tolist(),
@@ -465,7 +467,7 @@ def test_parameter_vector_packs_in_declaration_order(pushing_problem: SequencePr
     np.testing.assert_array_equal(
         vector,
         np.concatenate(
-            [PUSHING_SCENE["red_box"], PUSHING_SCENE["green_box"], PUSHING_SCENE["obstacle"]]
+            [PUSHING_SCENE[name] for name in ("red_box", "green_box", "obstacle", "obstacle_stick")]
         ),
     )
 
@@ -474,10 +476,10 @@ def test_parameter_vector_missing_entry_raises(pushing_problem: SequenceProblem)
     with pytest.raises(
         InvalidInputError,
         match=r"pushing: parameters missing \['green_box'\], unknown \[\]; "
-        r"expected \['green_box', 'obstacle', 'red_box'\]",
+        r"expected \['green_box', 'obstacle', 'obstacle_stick', 'red_box'\]",
     ):
         pushing_problem.parameter_vector(
-            {"red_box": PUSHING_SCENE["red_box"], "obstacle": PUSHING_SCENE["obstacle"]}
+            {name: value for name, value in PUSHING_SCENE.items() if name != "green_box"}
         )
 
 
@@ -730,11 +732,15 @@ def test_monitor_scoped_constraints_are_only_monitored(pushing_problem: Sequence
 def test_waypoints_scoped_constraints_are_only_in_the_waypoints_problem(
     pick_place_problem: SequenceProblem,
 ) -> None:
-    for k in (3, 4):
-        assert names(pick_place_problem, k, "running_waypoints") == ["grasp_constant"]
-        assert names(pick_place_problem, k, "running_short_path") == []
-        # Only the monitor-scoped "box still in the hand" check; no constancy row.
-        assert names(pick_place_problem, k, "running_monitor") == ["red_box_in_hand"]
+    # While carrying: the grasp follows the measured box (phase 3), then stays constant
+    # (phase 4); these rows couple consecutive waypoints and exist only there.
+    for k, scoped in ((3, "grasp_as_measured"), (4, "grasp_constant")):
+        assert names(pick_place_problem, k, "running_waypoints") == [scoped, "hand_above_table"]
+        assert scoped not in names(pick_place_problem, k, "running_short_path")
+        monitored = names(pick_place_problem, k, "running_monitor")
+        # The monitor-scoped "box still in the hand" check; no waypoint-scoped row.
+        assert "red_box_in_hand" in monitored and scoped not in monitored
+        assert "red_box_in_hand" not in names(pick_place_problem, k, "running_short_path")
 
 
 def test_function_names_and_inputs(pushing_problem: SequenceProblem) -> None:

@@ -152,6 +152,46 @@ def test_a_culled_row_broken_by_the_result_is_solved_again_with_every_row(cullin
     assert distance.min() >= OBSTACLE[3] - 1e-3
 
 
+def _path_accelerations(path, v0):
+    """a_i = (q_{i+1} − 2 q_i + q_{i−1}) / Δ², the virtual q_{−1} = q_0 − Δ v_0."""
+    dt = path.times[1] - path.times[0]
+    knots = np.vstack([path.positions[0] - dt * v0, path.positions])
+    return (knots[2:] - 2 * knots[1:-1] + knots[:-2]) / dt**2
+
+
+@pytest.fixture(scope="module")
+def bounded_solver(problem):
+    # ā = 2 m/s² on x and y, none on z
+    return ShortPathSolver(problem, ShortPathOptions(max_acceleration=(2.0, 2.0, np.inf)))
+
+
+def test_acceleration_bounds_hold_where_the_reference_asks_for_more(
+    bounded_solver, solver, problem
+):
+    # The robot stands at the origin; the reference stands 0.5 m away in x and z: pulled
+    # back to it, the unbounded path accelerates far beyond 2 m/s².
+    far = CubicSpline([0.0, 2.0], [[0.5, 0.0, 0.5], [0.5, 0.0, 0.5]], np.zeros((2, 3)))
+    start, rest = np.zeros(3), np.zeros(3)
+    solver.reset()
+    free = _solve(solver, problem, far, point_sequence.FAR_AWAY, q=start, v=rest)
+    assert np.abs(_path_accelerations(free, rest)[:, 0]).max() > 10.0
+    bounded_solver.reset()
+    path = _solve(bounded_solver, problem, far, point_sequence.FAR_AWAY, q=start, v=rest)
+    assert not path.fallback and path.max_violation <= 1e-3
+    accelerations = _path_accelerations(path, rest)
+    tolerance = 1e-3 / bounded_solver.options.step_s**2  # the acceptable violation, in m/s²
+    assert np.abs(accelerations[:, :2]).max() <= 2.0 + tolerance
+    assert np.abs(accelerations[:, 2]).max() > 10.0  # z is not bounded
+    assert path.positions[-1, 0] > 0.3  # it still heads for the reference
+    rows = [label.constraint for label in bounded_solver.labels]
+    assert rows.count("max_acceleration") == 2 * 2 * bounded_solver.options.num_steps
+
+
+def test_an_acceleration_bound_per_dof_must_match_the_problem(problem):
+    with pytest.raises(InvalidOptionError, match="max_acceleration has 2 entries"):
+        ShortPathSolver(problem, ShortPathOptions(max_acceleration=(1.0, 1.0)), build_solver=False)
+
+
 @pytest.mark.parametrize(
     ("options", "match"),
     [
@@ -160,6 +200,8 @@ def test_a_culled_row_broken_by_the_result_is_solved_again_with_every_row(cullin
         ({"horizon_s": 0.05}, "horizon_s must be"),
         ({"acceleration_weight": -1.0}, "acceleration_weight"),
         ({"cull_margin": 0.0}, "cull_margin must be positive"),
+        ({"max_acceleration": 0.0}, "max_acceleration must be a positive number"),
+        ({"max_acceleration": (1.0, float("nan"))}, "max_acceleration must be"),
     ],
 )
 def test_bad_options(options, match):

@@ -95,9 +95,13 @@ def test_pick_place_waypoints_feasible_with_constant_grasp(pick_problem, pick_so
     result = pick_solver.solve(1, pick_place.INITIAL_CONFIGURATION, parameters)
     assert result.feasible, result.summary()
     grasp = result.dof(pick_problem, "grasp")
-    np.testing.assert_allclose(grasp[2], grasp[1], atol=1e-8)
-    np.testing.assert_allclose(grasp[3], grasp[1], atol=1e-8)
     kinematics = pick_problem.kinematics
+    # Carrying (phase 3) starts from the grasp as measured at the grasp waypoint, within
+    # the grasp tolerance; placing (phase 4) keeps it constant.
+    position, rotation = kinematics.frame_pose(pick_place.TCP, result.q[1])
+    measured = rotation.T @ (parameters["red_box"][:3] - position)
+    assert np.abs(grasp[2] - measured).max() <= scene.grasp_tolerance + 1e-6
+    np.testing.assert_allclose(grasp[3], grasp[2], atol=1e-8)
     held = []
     for q, g in zip(result.q, grasp, strict=True):
         position, rotation = kinematics.frame_pose(pick_place.TCP, q)
@@ -146,13 +150,15 @@ def test_phase_progression_shifts_the_warm_start(pick_problem, pick_solver):
     second = pick_solver.solve(2, first.q[0], parameters)
     assert second.feasible and not second.cold and second.phase == 2
     assert second.q.shape == (3, pick_problem.nq)
-    np.testing.assert_allclose(second.q, first.q[1:], atol=1e-3)
+    # The tail moves little (the carried grasp follows the grasp waypoint's measured
+    # pose, so the later waypoints may shift by some 10 mrad).
+    np.testing.assert_allclose(second.q, first.q[1:], atol=0.03)
     third = pick_solver.solve(3, second.q[0], parameters)
     assert third.feasible
-    # The grasp of the passed waypoint 2 is the start of the constancy chain.
-    np.testing.assert_allclose(
-        third.dof(pick_problem, "grasp")[0], second.dof(pick_problem, "grasp")[0], atol=1e-8
-    )
+    # The carried grasp starts as the grasp measured at the passed waypoint 2.
+    scene = pick_place.PickPlaceScene()
+    carried = third.dof(pick_problem, "grasp")[0] - second.dof(pick_problem, "grasp")[0]
+    assert np.abs(carried).max() <= 2 * scene.grasp_tolerance + 1e-6
 
 
 def test_infeasible_scene_falls_back_then_reseeds(push_problem):
