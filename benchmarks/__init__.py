@@ -34,6 +34,7 @@ BENCHMARKS: dict[str, str] = {
     "peers": f"{_PACKAGE}.peers",
     "tasks": f"{_PACKAGE}.tasks",
     "long-run": f"{_PACKAGE}.long_run",
+    "stills": f"{_PACKAGE}.stills",
 }
 
 #: suites whose modules may not exist yet: name -> module file in this folder.

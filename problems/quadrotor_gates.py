@@ -39,6 +39,11 @@ FRAME_SIZE = 5  # x, y, z, yaw, offset
 class GatesScene:
     """Geometry [m]: gate opening half width, bar radius, vehicle radius, layout.
 
+    ``vehicle_radius`` bounds the hector quadrotor's collision mesh (the URDF's STL
+    reaches 0.396 m from the centre in its plane, at the rotor guards; 0.18 m below and
+    0.04 m above it), and the opening (1.4 m square) leaves its centre a 0.5 m square to
+    pass through.
+
     Attributes:
         approach_distance: how far in front of a gate its approach waypoint lies.
         floor_clearance: lowest height of the vehicle's centre in the short path.
@@ -46,12 +51,12 @@ class GatesScene:
             plane minus the controller's waypoint tolerance θ̂ (equal to θ̂: once across).
     """
 
-    opening_half: float = 0.5
+    opening_half: float = 0.7
     bar_radius: float = 0.03
-    vehicle_radius: float = 0.25
+    vehicle_radius: float = 0.4
     layout_radius: float = 1.5
     height: float = 1.2
-    clearance: float = 0.02
+    clearance: float = 0.06
     approach_distance: float = 0.4
     floor_clearance: float = 0.3
     crossing_margin: float = 0.05

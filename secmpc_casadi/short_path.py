@@ -84,6 +84,11 @@ class ShortPathOptions:
             arm tasks are bounded by their reference). A vehicle whose controller
             follows the commanded acceleration needs them: a path pulled back to a
             jittering reference asked 30–180 m/s² of the quadrotor and flipped it.
+        reference_guess: start the solve from ξ* at the steps, instead of the previous
+            path, whenever ξ* keeps every active row (and the bounds): the optimum is
+            then ξ* or near it. After a progression or a moved waypoint the previous path
+            heads elsewhere, and from it the capped SQP stopped 0.1 m off ξ* with
+            30–50 m/s² of feed-forward on the quadrotor.
         cull_margin: drop from the first attempt the inequality rows that the last path
             satisfied, row for row, by more than this margin [constraint units, m for
             distances] (far collision pairs); they are still checked on the result, and
@@ -107,6 +112,7 @@ class ShortPathOptions:
     warm_multipliers: bool = True
     cull_margin: float | None = None
     max_acceleration: float | tuple[float, ...] | None = None
+    reference_guess: bool = True
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.step_s) and self.step_s > 0):
@@ -340,6 +346,8 @@ class ShortPathSolver:
         self.ubx = np.tile(problem.q_upper, N)
         self.name = f"{problem.name}_short_path_{N}"
         self._family = NlpFamily(self.name, z, p, cost, g)
+        #: g(z, p), evaluated at ξ* to choose the initial guess (``reference_guess``)
+        self._rows = ca.Function(f"{self.name}_rows", [z, p], [g]).expand()
         if build_solver:
             self.solver(options.solver)
         self._lam_x = np.zeros(z.numel())
@@ -451,12 +459,27 @@ class ShortPathSolver:
         )
         lbg, ubg, active = self.constraint_bounds(phases)
         guess = self._warm_guess(times, reference_q)
+        if guess is not reference_q and self._keeps_rows(reference_q, p, lbg, ubg):
+            guess = reference_q
         z0 = np.clip(guess.ravel(), self.lbx, self.ubx)
         # Rows whose phase is not active at their step are free: their multipliers must
         # start at zero, or the QP of the first iteration is built on stale activity.
         lam_x = self._lam_x.copy() if warm else np.zeros(self.lbx.size)
         lam_g = np.where(active, self._lam_g, 0.0) if warm else np.zeros(lbg.size)
         return NlpInputs(z0, p, self.lbx, self.ubx, lbg, ubg, lam_x, lam_g)
+
+    def _keeps_rows(self, positions: np.ndarray, p: np.ndarray, lbg, ubg) -> bool:
+        """Whether ``positions`` (N, nq) keep the bounds and every active row
+        (``reference_guess``; always ``False`` when that option is off)."""
+        if not self.options.reference_guess:
+            return False
+        z = positions.ravel()
+        if np.any(z < self.lbx) or np.any(z > self.ubx):
+            return False
+        if not len(lbg):
+            return True
+        g = np.asarray(self._rows(z, p), dtype=float).ravel()
+        return bool(np.all(np.isfinite(g)) and np.all(g <= ubg) and np.all(g >= lbg - 1e-9))
 
     def culled_rows(self, active: np.ndarray) -> np.ndarray:
         """The active inequality rows the first attempt drops (``cull_margin``): those the

@@ -170,8 +170,7 @@ class PlacesObjects:
         setattr(self, attribute, value)
         mujoco.mj_kinematics(self.model, self.data)
         clear = (
-            self._smallest_distance(geom, self.robot_geoms, ROBOT_CLEARANCE_M)
-            >= (ROBOT_CLEARANCE_M)
+            self._smallest_distance(geom, self.robot_geoms, robot_margin) >= robot_margin
             and self._smallest_distance(geom, others, OBJECT_CLEARANCE_M) >= OBJECT_CLEARANCE_M
         )
         if not clear:

@@ -8,7 +8,7 @@ obstacle stick are mocap bodies (the experimenter moves them).
 **Grasp.** Nothing attaches the box to the hand: no weld, no constraint, no pose written
 into the simulation while it is carried. The gripper follows the cycle's gripper command
 from the command's effective time on (:class:`~secmpc_casadi.sims.panda.Gripper`): on
-*close* both fingers move inwards at 0.1 m/s until the box blocks them, then squeeze it
+*close* both fingers move inwards at 0.2 m/s until the box blocks them, then squeeze it
 with 20 N each; on *open* they return to 4 cm. The box is held by the friction of the
 fingertip pads alone (:data:`GRIP`: μ = 1.2, torsional friction, stiff contacts, an
 elliptic friction cone with ``impratio`` 10 and a no-slip pass), which holds the 100 g

@@ -56,14 +56,18 @@ def gates_options() -> SecMPCOptions:
 
 
 def flight_summary(outcome: RunOutcome, world: QuadrotorWorld) -> dict:
-    """The run summary of an endless task: success means no gate missed, no crash and
-    at least one lap flown; ``completion_time`` is when the first lap was complete."""
+    """The run summary of an endless task: success means no gate missed, no crash, no
+    touch of a bar or the floor and at least one lap flown; ``completion_time`` is when
+    the first lap was complete."""
     summary = outcome.summary()
     laps = world.counter.passed / len(world.gates)
     first_lap = world.counter.lap_times[0] if world.counter.lap_times else None
     summary.update(
         scenario="quadrotor_gates",
-        success=world.counter.missed == 0 and world.crash is None and laps >= 1,
+        success=world.counter.missed == 0
+        and world.crash is None
+        and outcome.collisions == 0
+        and laps >= 1,
         completion_time=first_lap,
         gates_passed=world.counter.passed,
         gate_misses=world.counter.missed,

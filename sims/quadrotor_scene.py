@@ -5,6 +5,10 @@ joint, with four rotor thrust actuators at :data:`ARM` on the body x and y axes,
 force along the body z axis with a reaction torque about it. A geometric tracking
 controller on SE(3) (Lee, Leok, McClamroch 2010) turns a position reference (position,
 velocity, acceleration) into thrust and attitude, then rotor forces.
+
+Contacts: the vehicle's geoms collide with the floor and the gate bars (MuJoCo's
+contact model, the robot's contact bits :data:`ROBOT_COLLIDE`); a flight that touches a
+bar is an unintended contact, counted by the world's contact monitor.
 """
 
 from __future__ import annotations
@@ -13,7 +17,13 @@ import mujoco
 import numpy as np
 
 from secmpc_casadi.problems.quadrotor_gates import gate_bars
-from secmpc_casadi.sims.mujoco_scene import TIMESTEP_S, urdf_for_mujoco, yaw_quaternion
+from secmpc_casadi.sims.mujoco_scene import (
+    COLLIDE,
+    ROBOT_COLLIDE,
+    TIMESTEP_S,
+    urdf_for_mujoco,
+    yaw_quaternion,
+)
 
 GRAVITY = 9.81
 ARM = 0.22  # rotor distance from the centre [m]
@@ -28,7 +38,7 @@ def quadrotor_model(scene, gates: np.ndarray) -> mujoco.MjModel:
     body = spec.body("base_link")
     body.add_freejoint(name="base_free")
     for geom in spec.geoms:
-        geom.contype, geom.conaffinity = 0, 0
+        geom.contype, geom.conaffinity = ROBOT_COLLIDE["contype"], ROBOT_COLLIDE["conaffinity"]
         geom.rgba = [0.2, 0.2, 0.25, 1.0]
     signs = (1.0, -1.0, 1.0, -1.0)  # spin directions: alternate reaction torques
     for index, (x, y) in enumerate(((ARM, 0.0), (0.0, ARM), (-ARM, 0.0), (0.0, -ARM))):
@@ -39,7 +49,11 @@ def quadrotor_model(scene, gates: np.ndarray) -> mujoco.MjModel:
         actuator.ctrllimited = False
     world = spec.worldbody
     world.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[4, 4, 0.1], rgba=[0.5, 0.55, 0.5, 1.0]
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[4, 4, 0.1],
+        rgba=[0.5, 0.55, 0.5, 1.0],
+        **COLLIDE,
     )
     for k, gate in enumerate(np.asarray(gates)):
         frame = world.add_body(
@@ -52,8 +66,7 @@ def quadrotor_model(scene, gates: np.ndarray) -> mujoco.MjModel:
                 fromto=[*np.asarray(a, dtype=float).ravel(), *np.asarray(b, dtype=float).ravel()],
                 size=[scene.bar_radius, 0, 0],
                 rgba=[0.9, 0.5, 0.1, 1.0],
-                contype=0,
-                conaffinity=0,
+                **COLLIDE,
             )
     world.add_light(name="key", pos=[0, 0, 5], dir=[0, 0, -1])
     world.add_camera(name="front", pos=[0.0, -4.5, 3.5], xyaxes=[1, 0, 0, 0, 0.6, 0.8])
@@ -66,12 +79,17 @@ class GeometricController:
     Attributes:
         POSITION_GAIN, VELOCITY_GAIN: the position loop's gains [1/s², 1/s] (ω_n =
             √POSITION_GAIN, damping VELOCITY_GAIN / (2 ω_n)).
+        MIN_LIFT, MAX_TILT: the envelope of the desired force (fraction of the weight
+            upwards, largest angle from the vertical [rad]).
     """
 
     # ω_n ≈ 3.5 rad/s, damping ≈ 0.87: with 6 and 4 (ω_n ≈ 2.4) the displaced gate was
     # missed in 3 of 20 flights (seeds 10–29), with these in 2.
     POSITION_GAIN = 12.0
     VELOCITY_GAIN = 6.0
+    #: the thrust envelope: a quarter of the weight upwards at least, 60° of tilt at most
+    MIN_LIFT = 0.25
+    MAX_TILT = np.radians(60.0)
 
     def __init__(self, model: mujoco.MjModel) -> None:
         self.mass = float(model.body("base_link").mass[0])
@@ -86,6 +104,21 @@ class GeometricController:
             ]
         )
 
+    def _within_envelope(self, force: np.ndarray) -> np.ndarray:
+        """The desired force kept where a vehicle can go: at least
+        :attr:`MIN_LIFT` of its weight upwards, and at most :attr:`MAX_TILT` from the
+        vertical. Without it, a reference accelerating downwards faster than gravity
+        asks for a downward force, and the attitude loop turns the vehicle upside down
+        to give it (as flight stacks do, the thrust direction is limited instead)."""
+        weight = self.mass * GRAVITY
+        vertical = max(float(force[2]), self.MIN_LIFT * weight)
+        horizontal = np.asarray(force[:2], dtype=float)
+        limit = vertical * np.tan(self.MAX_TILT)
+        size = float(np.linalg.norm(horizontal))
+        if size > limit:
+            horizontal = horizontal * (limit / size)
+        return np.array([horizontal[0], horizontal[1], vertical])
+
     def rotor_forces(self, data: mujoco.MjData, p_ref, v_ref, a_ref) -> np.ndarray:
         """Position loop → desired attitude → moments → rotor forces (clipped ≥ 0)."""
         position, velocity = data.qpos[:3], data.qvel[:3]
@@ -99,6 +132,7 @@ class GeometricController:
             + self.POSITION_GAIN * (p_ref - position)
             + self.VELOCITY_GAIN * (v_ref - velocity)
         )
+        force = self._within_envelope(force)
         b3 = force / max(np.linalg.norm(force), 1e-6)
         heading = np.array([1.0, 0.0, 0.0])
         b2 = np.cross(b3, heading)

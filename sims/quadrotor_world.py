@@ -3,12 +3,16 @@ and the interventions.
 
 The gates must be passed in order. A passage counts only through the next gate, through
 its opening; crossing the next gate's plane outside its opening (within three opening
-widths of it) is a miss, and so is a gate skipped: passing through another gate than the
-next one (``gates_passed``, ``gate_misses`` in the JSON).
+half widths of its centre) is a miss, and so is a gate skipped: passing through another
+gate than the next one (``gates_passed``, ``gate_misses`` in the JSON).
 
 A flight crashes when the vehicle's centre comes down to :attr:`QuadrotorWorld.CRASH_HEIGHT`
 above the floor or the vehicle turns upside down (body z axis below the horizon); a
 crashed flight is a failure whatever gates it passed (``crashed``, ``crash_time``).
+
+In MuJoCo the vehicle collides with the gate bars and the floor: every touch is an
+unintended contact (``collisions``, and the clearance from them, ``min_clearance_m``,
+in the JSON), and a flight with one is a failure.
 
 Interventions (``--interventions none|default|all`` or a list): ``displace_gate``, 0.5 s
 into the approach of the second gate: that gate moves 30 cm sideways and turns 0.3 rad.
@@ -24,6 +28,7 @@ from secmpc_casadi.cycle_report import CycleReport
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.features import geometry
 from secmpc_casadi.problems import quadrotor_gates
+from secmpc_casadi.sims.contacts import ContactMonitor, robot_geoms
 from secmpc_casadi.sims.mujoco_scene import yaw_quaternion
 from secmpc_casadi.sims.quadrotor_scene import GeometricController, quadrotor_model
 from secmpc_casadi.sims.rendering import OffscreenCamera
@@ -82,11 +87,12 @@ class QuadrotorWorld:
 
     Attributes:
         CRASH_HEIGHT: height of the vehicle's centre [m] at which its frame hits the
-            floor.
+            floor (the collision mesh reaches 0.18 m below the centre; in MuJoCo the
+            frame then rests on the floor).
         crash: ``None``, or the first crash event (time and reason).
     """
 
-    CRASH_HEIGHT = 0.05
+    CRASH_HEIGHT = 0.2
 
     def __init__(self, scene, parameters, interventions, rng, kinematic: bool) -> None:
         self.scene = scene
@@ -108,6 +114,12 @@ class QuadrotorWorld:
             self.data.qpos[3:7] = [1, 0, 0, 0]
             mujoco.mj_forward(self.model, self.data)
             self.controller = GeometricController(self.model)
+            obstacles = [
+                g
+                for g in range(self.model.ngeom)
+                if self.model.geom(g).name == "floor" or self.model.geom(g).name.startswith("gate")
+            ]
+            self.monitor = ContactMonitor(self.model, robot_geoms(self.model), obstacles)
 
     noise = 0.0  # std of measured gate positions [m] (yaw 10×)
 
@@ -156,6 +168,7 @@ class QuadrotorWorld:
                 data, path.position(t), path.velocity(t), path.acceleration(t)
             )
             mujoco.mj_step(self.model, data)
+            self.monitor.record(data)
             self.counter.update(data.qpos[:3].copy(), self.gates, t)
             self._check_crash(data.qpos[:3], data.xmat[self.model.body("base_link").id][8], t)
         self._position, self._velocity = data.qpos[:3].copy(), data.qvel[:3].copy()
@@ -168,6 +181,15 @@ class QuadrotorWorld:
             self.crash = {"time": float(time), "kind": "crash", "reason": "floor"}
         elif up < 0.0:
             self.crash = {"time": float(time), "kind": "crash", "reason": "upside_down"}
+
+    def clearance(self) -> float | None:
+        """The vehicle's smallest distance from a gate bar or the floor [m] (``None``
+        in the kinematic world)."""
+        return None if self.kinematic else self.monitor.clearance(self.data)
+
+    def unintended_contacts(self) -> tuple[str, ...]:
+        """Every contact of the vehicle since the last call (none are intended)."""
+        return () if self.kinematic else self.monitor.take()
 
     def render(self) -> np.ndarray:
         if self.kinematic:

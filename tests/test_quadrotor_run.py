@@ -63,6 +63,47 @@ def test_a_flight_into_the_floor_is_a_crash(kinematic):
     assert 0.0 < world.crash["time"] < 3.0
 
 
+def test_the_planner_sphere_bounds_the_vehicle_mesh():
+    """The planner's vehicle sphere covers the URDF collision mesh that MuJoCo collides."""
+
+    scene = quadrotor_gates.GatesScene()
+    gates = {"gates": quadrotor_gates.gate_layout().ravel()}
+    world = QuadrotorWorld(scene, gates, (), np.random.default_rng(0), False)
+    model, data = world.model, world.data
+    vehicle = [
+        g for g in range(model.ngeom) if model.body(model.geom_bodyid[g]).name == "base_link"
+    ]
+    assert vehicle and all(model.geom_contype[g] for g in vehicle)  # it collides
+    centre = data.xpos[model.body("base_link").id]
+    farthest = 0.0
+    for g in vehicle:
+        mesh = model.geom_dataid[g]
+        start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        vertices = model.mesh_vert[start : start + count] @ data.geom_xmat[g].reshape(3, 3).T
+        farthest = max(
+            farthest, float(np.linalg.norm(vertices + data.geom_xpos[g] - centre, axis=1).max())
+        )
+    assert 0.3 < farthest <= scene.vehicle_radius
+    assert scene.pass_half > 0.1
+
+
+def test_a_flight_into_a_gate_bar_is_a_collision():
+    scene = quadrotor_gates.GatesScene()
+    layout = quadrotor_gates.gate_layout()
+    world = QuadrotorWorld(scene, {"gates": layout.ravel()}, (), np.random.default_rng(0), False)
+    bars = quadrotor_gates.gate_bars(layout[0], scene)
+    bar_centre = 0.5 * (
+        np.asarray(bars[0][0], float).ravel() + np.asarray(bars[0][1], float).ravel()
+    )
+    world.apply(Command(HoldPath(bar_centre)))  # fly to the middle of a bar
+    contacts = []
+    for step in range(80):
+        world.step(0.05 * step, 0.05)
+        contacts.extend(world.unintended_contacts())
+    assert any("gate0_bar" in pair for pair in contacts), contacts
+    assert world.clearance() < 0.05
+
+
 def test_cli_quadrotor_contract(tmp_path):
     out = tmp_path / "quad.json"
     assert (

@@ -235,3 +235,50 @@ def test_a_hold_stops_at_a_joint_limit_and_holds_without_a_velocity(solver, prob
     still = solver.hold(0.0, q, None)
     np.testing.assert_allclose(still.positions, np.tile(q, (len(still.times), 1)))
     np.testing.assert_allclose(solver.hold(0.0, q, [np.nan] * 3).velocities, 0.0)
+
+
+@pytest.mark.parametrize("reference_guess", [True, False])
+def test_a_new_reference_that_keeps_the_rows_is_the_initial_guess(problem, reference_guess):
+    # A path planned along one reference, then a new reference (a progression, a moved
+    # waypoint): ξ* keeps every row, so the solve starts from it, not from the old path.
+    options = ShortPathOptions(reference_guess=reference_guess)
+    solver = ShortPathSolver(problem, options)
+    solver.reset()
+    old = _solve(solver, problem, _straight_reference(), point_sequence.FAR_AWAY)
+    turned = CubicSpline([0.0, 1.2], [[0, 0, 0], [0.0, 1.0, 0.5]], np.zeros((2, 3)))
+    N = options.num_steps
+    parameters = problem.parameter_vector(
+        {"targets": point_sequence.DEFAULT_TARGETS.ravel(), "obstacle": point_sequence.FAR_AWAY}
+    )
+    inputs = solver.solver_inputs(
+        0.0, np.zeros(3), np.zeros(3), turned, np.ones(N, dtype=int), np.zeros((N, 0)), parameters
+    )
+    expected = turned if reference_guess else old
+    np.testing.assert_allclose(
+        inputs.x0.reshape(N, -1), expected.position(solver.step_times), atol=1e-9
+    )
+    path = _solve(solver, problem, turned, point_sequence.FAR_AWAY, q=np.zeros(3), v=np.zeros(3))
+    assert not path.fallback
+    np.testing.assert_allclose(path.positions, turned.position(path.times), atol=2e-4)
+
+
+def test_the_previous_path_stays_the_guess_where_the_reference_breaks_a_row(solver, problem):
+    solver.reset()
+    reference = _straight_reference()
+    first = _solve(solver, problem, reference, OBSTACLE)  # bends around the obstacle
+    inputs = solver.solver_inputs(
+        0.03,
+        first.position(0.03),
+        first.velocity(0.03),
+        reference,
+        np.ones(solver.options.num_steps, dtype=int),
+        np.zeros((solver.options.num_steps, 0)),
+        problem.parameter_vector(
+            {"targets": point_sequence.DEFAULT_TARGETS.ravel(), "obstacle": OBSTACLE}
+        ),
+    )
+    guess = inputs.x0.reshape(solver.options.num_steps, -1)
+    within = 0.03 + solver.step_times <= first.times[-1]  # beyond it: ξ*
+    np.testing.assert_allclose(
+        guess[within], first.position(0.03 + solver.step_times)[within], atol=1e-9
+    )
