@@ -123,7 +123,7 @@ def long_run(
         world,
         (cycles - 0.5) * period,  # exactly ``cycles`` cycles, unless some are late
         clock=Clock(realtime=realtime),
-        observe=scenario.observe,
+        observe=scenario.observe_run(),
         keep_log=False,
         after_cycle=sampler,
     )

@@ -116,6 +116,54 @@ def controller_parameters(
     return {"gates": gates.ravel(), "frames": gate_frames(gates, scene).ravel()}
 
 
+class GateTracker:
+    r"""Gate poses as a tracker of static objects reports them: the mean of the
+    measurements since the gate last moved.
+
+    A measurement within ``band`` of the current estimate (position [m], and 10 × band
+    for the yaw [rad], per coordinate) is averaged in, with weight
+    :math:`\max(1/n, 1/\text{window})` after n samples; one beyond the band moves the
+    estimate there at once (the experimenter displaced the gate). Without noise the
+    estimate is the measurement. With motion-capture noise (σ = 2 mm, 0.02 rad) fed
+    straight to the controller, the waypoints jittered every cycle, the replanned spline
+    and the short path with them, and the vehicle touched bars in 7 of 10 flights.
+
+    Measurements that are not rows of four finite numbers pass through unchanged (the
+    controller's measurement check deals with them) and reset the tracker.
+    """
+
+    def __init__(self, scene: GatesScene = GatesScene(), band: float = 0.01, window: int = 30):
+        self.scene = scene
+        self.band = np.array([band, band, band, 10.0 * band])
+        self.window = window
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every estimate."""
+        self._estimate: np.ndarray | None = None
+        self._count: np.ndarray | None = None
+
+    def __call__(self, measured: Mapping[str, np.ndarray]) -> dict:
+        """The task's parameters (:func:`controller_parameters`) of the tracked gates."""
+        try:
+            gates = np.asarray(measured.get("gates"), dtype=float).reshape(-1, 4)
+        except (TypeError, ValueError, AttributeError):
+            self.reset()
+            return controller_parameters(measured, self.scene)
+        if not np.all(np.isfinite(gates)) or gates.size == 0:
+            self.reset()
+            return controller_parameters(measured, self.scene)
+        if self._estimate is None or self._estimate.shape != gates.shape:
+            self._estimate, self._count = gates.copy(), np.ones(len(gates))
+        else:
+            moved = np.any(np.abs(gates - self._estimate) > self.band, axis=1)
+            self._count = np.where(moved, 1.0, self._count + 1.0)
+            weight = np.maximum(1.0 / self._count, 1.0 / self.window)[:, None]
+            averaged = self._estimate + weight * (gates - self._estimate)
+            self._estimate = np.where(moved[:, None], gates, averaged)
+        return controller_parameters({"gates": self._estimate.ravel()}, self.scene)
+
+
 def _in_frame(k: int, scene: GatesScene):
     def rows(s) -> ca.SX:
         frame = s.param("frames")[FRAME_SIZE * (k - 1) : FRAME_SIZE * k]

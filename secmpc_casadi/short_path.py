@@ -347,7 +347,7 @@ class ShortPathSolver:
         self.name = f"{problem.name}_short_path_{N}"
         self._family = NlpFamily(self.name, z, p, cost, g)
         #: g(z, p), evaluated at ξ* to choose the initial guess (``reference_guess``)
-        self._rows = ca.Function(f"{self.name}_rows", [z, p], [g]).expand()
+        self._rows = ca.Function(f"{self.name}_rows", [z, p], [g, cost]).expand()
         if build_solver:
             self.solver(options.solver)
         self._lam_x = np.zeros(z.numel())
@@ -478,8 +478,29 @@ class ShortPathSolver:
             return False
         if not len(lbg):
             return True
-        g = np.asarray(self._rows(z, p), dtype=float).ravel()
+        g = np.asarray(self._rows(z, p)[0], dtype=float).ravel()
         return bool(np.all(np.isfinite(g)) and np.all(g <= ubg) and np.all(g >= lbg - 1e-9))
+
+    def _no_worse_than_guess(self, result: NlpResult, z0, p, lbg, ubg) -> NlpResult:
+        """A solve stopped early (cap, budget, small step) returns its best iterate;
+        when the initial guess keeps every row within the acceptable violation at a
+        lower cost, the guess is the better path (``reference_guess``: the capped SQP
+        near the quadrotor's gates returned feasible paths 0.1 m off ξ* asking
+        60–90 m/s², where the guess cost less)."""
+        if not self.options.reference_guess or result.status is SolverStatus.SOLVED:
+            return result
+        if np.any(z0 < self.lbx) or np.any(z0 > self.ubx):
+            return result
+        g, cost = (np.asarray(value, dtype=float).ravel() for value in self._rows(z0, p))
+        acceptable = self.options.acceptable_violation
+        over = np.maximum(g - ubg, lbg - g) / self._scales if len(g) else g
+        if not np.all(np.isfinite(g)) or (over.size and over.max() > acceptable):
+            return result
+        if float(cost[0]) >= float(result.f):
+            return result
+        return dataclasses.replace(
+            result, x=np.asarray(z0, dtype=float).copy(), f=float(cost[0]), g=g
+        )
 
     def culled_rows(self, active: np.ndarray) -> np.ndarray:
         """The active inequality rows the first attempt drops (``cull_margin``): those the
@@ -555,6 +576,7 @@ class ShortPathSolver:
             )
             iterations += result.iterations
             solve_ms += result.solve_ms
+            result = self._no_worse_than_guess(result, z0, p, lbg, ubg)
             violation, worst = self._violation(result, active, lbg, ubg)
             # A feasible iterate is usable whatever the SQP said about the dual: a stalled
             # step (STEP_TOO_SMALL) near the optimum is as good as it gets this cycle.

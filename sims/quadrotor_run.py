@@ -104,6 +104,7 @@ SCENARIO = Scenario(
     kinematic_help="perfect tracking",
     plots_task_error=False,
     observe=quadrotor_gates.controller_parameters,
+    observer=quadrotor_gates.GateTracker,
 )
 
 

@@ -75,6 +75,8 @@ class Scenario:
             :func:`~secmpc_casadi.sims.harness.run_loop` (given the controller).
         observe: maps what the world measures to the task's parameters (``None``: the
             same), e.g. gate poses to the frames of the phases.
+        observer: ``() -> observe``, a fresh (stateful) ``observe`` for each run, e.g. a
+            tracker that averages noisy poses; used instead of ``observe`` when given.
     """
 
     name: str
@@ -91,6 +93,12 @@ class Scenario:
     observe: Callable[[Mapping], Mapping] | None = None
     plot_columns: tuple[str, ...] = ()
     log_extra: Callable[[SecMPC], Callable] | None = None
+    observer: Callable[[], Callable[[Mapping], Mapping]] | None = None
+
+    def observe_run(self) -> Callable[[Mapping], Mapping] | None:
+        """The ``observe`` of one run: a fresh one from :attr:`observer`, else
+        :attr:`observe`."""
+        return self.observer() if self.observer is not None else self.observe
 
     def parse_interventions(self, value: str) -> tuple[str, ...]:
         """``none``, ``default``, ``all`` or a comma-separated list of intervention
@@ -167,7 +175,7 @@ def run_scenario(
             clock=clock,
             verbose=verbose,
             video_every=video_every,
-            observe=scenario.observe,
+            observe=scenario.observe_run(),
             log_extra=None if scenario.log_extra is None else scenario.log_extra(mpc),
         )
     outcome.log.metadata.update(

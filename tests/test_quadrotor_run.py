@@ -141,3 +141,33 @@ def test_controller_parameters_pass_bad_gates_on_for_the_measurement_check(measu
     (or raises InvalidInputError under its RAISE policy)."""
     parameters = quadrotor_gates.controller_parameters(measured)
     assert "frames" not in parameters
+
+
+def test_the_gate_tracker_averages_noise_and_follows_a_displaced_gate():
+    scene = quadrotor_gates.GatesScene()
+    gates = quadrotor_gates.gate_layout(scene)
+    tracker = quadrotor_gates.GateTracker(scene)
+    exact = tracker({"gates": gates.ravel()})
+    np.testing.assert_array_equal(exact["gates"], gates.ravel())  # no noise: as measured
+    rng = np.random.default_rng(3)
+    sigma = np.array([0.002, 0.002, 0.002, 0.02])
+    for _ in range(40):
+        tracked = tracker({"gates": (gates + rng.normal(0.0, sigma, gates.shape)).ravel()})
+    error = np.abs(tracked["gates"].reshape(-1, 4) - gates)
+    assert np.all(error < sigma / 2)  # averaged, where one sample is off by σ
+    moved = gates.copy()
+    moved[1, :3] += [0.0, 0.3, 0.0]
+    moved[1, 3] += 0.3
+    tracked = tracker({"gates": moved.ravel()})
+    np.testing.assert_array_equal(tracked["gates"].reshape(-1, 4)[1], moved[1])  # at once
+    assert tracked["frames"].shape == (quadrotor_gates.FRAME_SIZE * scene.phases_per_gate * 3,)
+    broken = moved.ravel().copy()
+    broken[2] = np.nan
+    assert np.isnan(tracker({"gates": broken})["gates"][2])  # passed on for the check
+
+
+def test_every_run_gets_its_own_gate_tracker():
+    from secmpc_casadi.sims import quadrotor_run
+
+    first, second = (quadrotor_run.SCENARIO.observe_run() for _ in range(2))
+    assert isinstance(first, quadrotor_gates.GateTracker) and first is not second

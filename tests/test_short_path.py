@@ -282,3 +282,54 @@ def test_the_previous_path_stays_the_guess_where_the_reference_breaks_a_row(solv
     np.testing.assert_allclose(
         guess[within], first.position(0.03 + solver.step_times)[within], atol=1e-9
     )
+
+
+def _stopped_early(solver, z, status, cost):
+    from secmpc_casadi.nlp import NlpResult
+
+    g = np.zeros(solver.family.ng)
+    zeros = np.zeros(z.size)
+    return NlpResult(z, cost, g, zeros, g, status, 6, 1.0, 0.0)
+
+
+def test_a_capped_iterate_worse_than_a_feasible_guess_gives_way_to_it(solver, problem):
+    from secmpc_casadi.nlp import SolverStatus
+
+    N = solver.options.num_steps
+    reference = _straight_reference()
+    parameters = problem.parameter_vector(
+        {"targets": point_sequence.DEFAULT_TARGETS.ravel(), "obstacle": point_sequence.FAR_AWAY}
+    )
+    inputs = solver.solver_inputs(
+        0.0,
+        np.zeros(3),
+        np.zeros(3),
+        reference,
+        np.ones(N, dtype=int),
+        np.zeros((N, 0)),
+        parameters,
+    )
+    guess = inputs.x0  # ξ* itself: feasible, cost ≈ 0
+    wild = guess + 0.1  # a feasible iterate 10 cm off, at a high cost
+    for status, expected in (
+        (SolverStatus.ITERATION_LIMIT, guess),
+        (SolverStatus.TIME_LIMIT, guess),
+        (SolverStatus.SOLVED, wild),  # a converged solve is kept as it is
+    ):
+        result = _stopped_early(solver, wild, status, 10.0)
+        kept = solver._no_worse_than_guess(result, guess, inputs.p, inputs.lbg, inputs.ubg)
+        np.testing.assert_array_equal(kept.x, expected)
+    cheap = _stopped_early(solver, wild, SolverStatus.ITERATION_LIMIT, 0.0)
+    kept = solver._no_worse_than_guess(cheap, guess, inputs.p, inputs.lbg, inputs.ubg)
+    np.testing.assert_array_equal(kept.x, wild)  # the iterate costs less: kept
+    blocked = problem.parameter_vector(
+        {"targets": point_sequence.DEFAULT_TARGETS.ravel(), "obstacle": OBSTACLE}
+    )
+    blocked_inputs = solver.solver_inputs(
+        0.0, np.zeros(3), np.zeros(3), reference, np.ones(N, dtype=int), np.zeros((N, 0)), blocked
+    )
+    result = _stopped_early(solver, wild, SolverStatus.ITERATION_LIMIT, 10.0)
+    kept = solver._no_worse_than_guess(
+        result, guess, blocked_inputs.p, blocked_inputs.lbg, blocked_inputs.ubg
+    )
+    np.testing.assert_array_equal(kept.x, wild)  # ξ* runs through the obstacle: no guess
