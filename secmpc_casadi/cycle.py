@@ -79,7 +79,7 @@ from secmpc_casadi.cycle_report import (
 from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.measurement import CheckedMeasurement, MeasurementGate, MeasurementPolicy
 from secmpc_casadi.nlp import SolverStatus, deferred_builds, parallel_builds
-from secmpc_casadi.options import NlpSolverOptions
+from secmpc_casadi.options import NlpSolverOptions, QpSolver
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import SequenceProblem
 from secmpc_casadi.short_path import (
@@ -132,6 +132,9 @@ def _default_timing() -> TimingOptions:
 
 
 def _default_short_path() -> ShortPathOptions:
+    # DAQP: one qrqp QP of pushing's 660 collision rows took up to 65 ms, beyond any
+    # budget checked between SQP iterations (pushing with every intervention, 5 seeds:
+    # short path p99 77 ms and 846 deadline misses with qrqp, 5.8 ms and none with DAQP).
     return ShortPathOptions(
         solver=NlpSolverOptions(
             max_iterations=6,
@@ -139,6 +142,7 @@ def _default_short_path() -> ShortPathOptions:
             qp_max_iterations=30,
             objective_hessian=True,
             time_budget_s=SHORT_PATH_BUDGET_S,
+            qp_solver=QpSolver.DAQP,
         ),
         retry_solver=None,
     )

@@ -104,7 +104,7 @@ class ManipulationDof:
                 f"ManipulationDof {self.name!r}: proximal_weight must be None or ≥ 0, "
                 f"got {self.proximal_weight!r}"
             )
-        if not isinstance(self.size, int) or self.size < 1:
+        if isinstance(self.size, bool) or not isinstance(self.size, int) or self.size < 1:
             raise InvalidInputError(f"ManipulationDof {self.name!r}: size must be ≥ 1")
         if not isinstance(self.shared, bool):
             raise InvalidInputError(
@@ -156,7 +156,7 @@ class Parameter:
 
     def __post_init__(self) -> None:
         check_name(self.name, "Parameter")
-        if not isinstance(self.size, int) or self.size < 1:
+        if isinstance(self.size, bool) or not isinstance(self.size, int) or self.size < 1:
             raise InvalidInputError(f"Parameter {self.name!r}: size must be ≥ 1")
 
 

@@ -487,7 +487,12 @@ class ShortPathSolver:
         lower cost, the guess is the better path (``reference_guess``: the capped SQP
         near the quadrotor's gates returned feasible paths 0.1 m off ξ* asking
         60–90 m/s², where the guess cost less)."""
-        if not self.options.reference_guess or result.status is SolverStatus.SOLVED:
+        stopped_early = (
+            SolverStatus.ITERATION_LIMIT,
+            SolverStatus.TIME_LIMIT,
+            SolverStatus.STEP_TOO_SMALL,
+        )
+        if not self.options.reference_guess or result.status not in stopped_early:
             return result
         if np.any(z0 < self.lbx) or np.any(z0 > self.ubx):
             return result
@@ -548,6 +553,11 @@ class ShortPathSolver:
             dofs: manipulation dofs of each step's phase, (N, ndof).
             parameters: packed measured parameters (``problem.parameter_vector``).
             home: home pose (default: the problem's).
+
+        Returns the solved path when it keeps the active rows within
+        ``acceptable_violation``; otherwise a fallback: the previous path re-sampled
+        (``fallback``), or, where that path breaks the rows now (an obstacle appeared
+        on it) or there is none, a hold braking from (q, v) (``hold``).
         """
         inputs = self.solver_inputs(time, q, v, reference, phases, dofs, parameters, home)
         z0, p, lbx, ubx, lbg, ubg, lam_x, lam_g = inputs.values()
@@ -594,9 +604,32 @@ class ShortPathSolver:
                 return path
         self._lam_x[:], self._lam_g[:] = 0, 0
         self._last_rows = None
-        return self._fallback(
+        path = self._fallback(
             time, q, v, phases, result.status, iterations, solve_ms, violation, worst
         )
+        if not path.hold and self._breaks_rows(path, p, lbg, ubg):
+            # The previous path runs through what the rows now forbid (an obstacle put
+            # on it): brake to a hold instead, unless that breaks them as well.
+            brake = self.hold(time, q, v)
+            if not self._breaks_rows(brake, p, lbg, ubg):
+                return dataclasses.replace(
+                    brake,
+                    phases=phases.copy(),
+                    status=result.status,
+                    iterations=iterations,
+                    solve_ms=solve_ms,
+                    max_violation=violation,
+                    worst_constraint=worst,
+                )
+        return path
+
+    def _breaks_rows(self, path: ShortPathResult, p, lbg, ubg) -> bool:
+        """Whether ``path`` breaks an active row by more than the acceptable violation."""
+        if not len(lbg):
+            return False
+        g = np.asarray(self._rows(path.positions[1:].ravel(), p)[0], dtype=float).ravel()
+        over = np.maximum(g - ubg, lbg - g) / self._scales
+        return bool(not np.all(np.isfinite(g)) or over.max() > self.options.acceptable_violation)
 
     def hold(
         self,
@@ -696,7 +729,8 @@ class ShortPathSolver:
     def _fallback(
         self, time, q, v, phases, status, iterations, solve_ms, violation, worst
     ) -> ShortPathResult:
-        """The previous valid path re-sampled from ``time``, or hold the position."""
+        """The previous valid path re-sampled from ``time``, or hold the position (see
+        :meth:`solve`: a previous path that breaks the rows now brakes to a hold)."""
         N, dt = self.options.num_steps, self.options.step_s
         times = time + dt * np.arange(N + 1)
         previous = self._previous

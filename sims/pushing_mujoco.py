@@ -113,6 +113,7 @@ class MujocoPushingWorld(BoxPoses, ObstaclePoses, PlacesObjects, RendersFront, P
         self.placeable = {
             "red_box": ("red", red, [green, sphere, stick]),
             "green_box": ("green", green, [red, sphere, stick]),
+            "obstacle": ("obstacle", sphere, [red, green, stick]),
             "obstacle_stick": ("obstacle_stick", stick, [red, green, table, sphere]),
         }
         self.monitor = ContactMonitor(

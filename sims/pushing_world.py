@@ -16,7 +16,8 @@ times, phases and distances marked *drawn* come from the run's seed:
   fails and the sequence must re-initiate;
 - ``move_green_box``, 3 s in: the target moves by 10 cm;
 - ``obstacle``, 1 s in: a sphere of 4 cm radius appears where the middle of the stick
-  will be 0.6 s later, for 3 s;
+  will be 0.6 s later (or 0.8, 1.0, 1.2 s, where it is 8 cm clear of the robot), for
+  3 s;
 - ``push_arm``, 1.5 s in: the experimenter shoves the hand sideways with 40 N for 0.6 s
   (in ``--kinematic`` mode: the state jumps by 0.1 rad on two joints);
 - ``replace_red_box`` and ``replace_green_box``, each at any phase (the phase 1–4 and a
@@ -65,6 +66,9 @@ PUSH_PHASE = 4
 STICK_LENGTH, STICK_RADIUS = 0.4, 0.015  # the obstacle stick [m]
 STICK_HELD_S = 3.0  # how long the obstacle stick stays [s]
 STICK_LEAD_S = (1.0, 1.2, 0.8)  # where along the path it may be put [s ahead]
+OBSTACLE_RADIUS, OBSTACLE_HELD_S = 0.04, 3.0  # the obstacle sphere [m], how long [s]
+OBSTACLE_LEAD_S = (0.6, 0.8, 1.0, 1.2)  # where along the path it may be put [s ahead]
+OBSTACLE_ROBOT_CLEARANCE = 0.08  # how far from the robot it is put [m]
 STICK_ROBOT_CLEARANCE = 0.08  # how far from the robot it is put [m]
 HOLD_S = 2.0  # how long the arm is held [s]
 
@@ -115,8 +119,8 @@ def feasible_layout(red: np.ndarray, green: np.ndarray) -> bool:
     distance = float(np.linalg.norm(offset))
     behind = red[:2] - 0.15 * offset / max(distance, 1e-9)
     return (
-        0.4 <= red[0] <= 0.65
-        and abs(red[1]) <= 0.2
+        0.45 <= red[0] <= 0.6  # the sampled range: beyond it (0.62 m, pushed back
+        and abs(red[1]) <= 0.15  # towards the robot) a cold solve found no waypoints
         and 0.35 <= green[0] <= 0.75
         and abs(green[1]) <= 0.3
         and 0.17 <= distance <= 0.35
@@ -188,13 +192,10 @@ class PushingExperimenter:
                         applied.append({"time": time, "kind": "move_red_box"})
                         break
         if "obstacle" in self.pending and time >= 1.0:
-            self.pending.remove("obstacle")
-            q = report.path.position(time + 0.6)
-            position, rotation = self.kinematics.frame_pose("panda_hand_tcp", q)
-            middle = position + rotation @ [0.0, 0.0, 0.5 * self.scene.stick_length]
-            self.obstacle = np.array([*middle, 0.04])
-            self._obstacle_until = time + 3.0
-            applied.append({"time": time, "kind": "obstacle", "position": middle.tolist()})
+            placed = self._place_obstacle(time, report)
+            if placed is not None:
+                self.pending.remove("obstacle")
+                applied.append({"time": time, "kind": "obstacle", **placed})
         if self._obstacle_until is not None and time >= self._obstacle_until:
             self.obstacle = pushing.NO_OBSTACLE.copy()
             self._obstacle_until = None
@@ -252,6 +253,22 @@ class PushingExperimenter:
                 return candidate.tolist()
         return None
 
+    def _place_obstacle(self, time: float, report: CycleReport) -> dict | None:
+        """The obstacle sphere where the middle of the stick will be ``lead`` seconds
+        later, for the first lead of :data:`OBSTACLE_LEAD_S` at which it is
+        :data:`OBSTACLE_ROBOT_CLEARANCE` clear of the robot now (the stick moves along
+        its own axis while it approaches: a sphere put 0.6 s ahead could lie on it)."""
+        for lead in OBSTACLE_LEAD_S:
+            q = report.path.position(time + lead)
+            position, rotation = self.kinematics.frame_pose("panda_hand_tcp", q)
+            middle = position + rotation @ [0.0, 0.0, 0.5 * self.scene.stick_length]
+            sphere = np.array([*middle, OBSTACLE_RADIUS])
+            if self.is_clear("obstacle", sphere, OBSTACLE_ROBOT_CLEARANCE):
+                self.obstacle = sphere
+                self._obstacle_until = time + OBSTACLE_HELD_S
+                return {"position": middle.tolist(), "lead_s": lead}
+        return None
+
     def _place_stick(self, time: float, report: CycleReport) -> dict | None:
         """The obstacle stick across the path of the stick's middle (module docstring)."""
         middle = [0.0, 0.0, 0.5 * self.scene.stick_length]
@@ -278,7 +295,8 @@ class PushingExperimenter:
         raise NotImplementedError
 
     def is_clear(self, name: str, value: np.ndarray, robot_margin: float = 0.03) -> bool:
-        """Whether object ``name`` (``red_box``, ``green_box``, ``obstacle_stick``) put
+        """Whether object ``name`` (``red_box``, ``green_box``, ``obstacle``,
+        ``obstacle_stick``) put
         at ``value`` would be ``robot_margin`` [m] clear of the robot (and clear of the
         other objects); a world puts it there when it is (world-specific)."""
         raise NotImplementedError
@@ -341,6 +359,13 @@ class KinematicPushingWorld(PushingExperimenter):
         hand = self.kinematics.frame_position("panda_hand_tcp", self.q)
         tip = self.kinematics.frame_position("stick_tip", self.q)
         scene = self.scene
+        if name == "obstacle":
+            centre, radius = value[:3], value[3]
+            gaps = [float(distances.point_segment(centre, hand, tip)) - radius - scene.tip_radius]
+            gaps[0] -= robot_margin
+            for box, half in ((self.red, scene.red_half), (self.green, scene.green_half)):
+                gaps.append(float(np.linalg.norm(box[:3] - centre)) - radius - math.sqrt(3) * half)
+            return min(gaps) >= 0
         if name == "obstacle_stick":
             a, b, radius = value[:3], value[3:6], value[6]
             gaps = [float(distances.capsule_capsule(hand, tip, scene.tip_radius, a, b, radius))]

@@ -425,7 +425,7 @@ def test_dof_bounds_with_nan_raise(bound: str) -> None:
         ManipulationDof("placement", 2, **{bound: [0.0, math.nan]})
 
 
-@pytest.mark.parametrize("size", [0, -1, 1.5])
+@pytest.mark.parametrize("size", [0, -1, 1.5, True])
 def test_dof_and_parameter_sizes_must_be_positive_integers(size) -> None:
     with pytest.raises(InvalidInputError, match=r"ManipulationDof 'placement': size must be"):
         ManipulationDof("placement", size)

@@ -315,6 +315,7 @@ def test_a_capped_iterate_worse_than_a_feasible_guess_gives_way_to_it(solver, pr
         (SolverStatus.ITERATION_LIMIT, guess),
         (SolverStatus.TIME_LIMIT, guess),
         (SolverStatus.SOLVED, wild),  # a converged solve is kept as it is
+        (SolverStatus.FAILED, wild),  # a failure stays one (the cycle falls back)
     ):
         result = _stopped_early(solver, wild, status, 10.0)
         kept = solver._no_worse_than_guess(result, guess, inputs.p, inputs.lbg, inputs.ubg)
