@@ -334,3 +334,31 @@ def test_a_capped_iterate_worse_than_a_feasible_guess_gives_way_to_it(solver, pr
         result, guess, blocked_inputs.p, blocked_inputs.lbg, blocked_inputs.ubg
     )
     np.testing.assert_array_equal(kept.x, wild)  # ξ* runs through the obstacle: no guess
+
+
+class _FailingSolver:
+    def solve(self, x0, *args, **kwargs):
+        from secmpc_casadi.nlp import NlpResult, SolverStatus
+
+        nan = np.full(len(x0), np.nan)
+        return NlpResult(
+            nan, np.nan, np.zeros(0), nan, np.zeros(0), SolverStatus.FAILED, 0, 0.0, np.inf
+        )
+
+
+def test_a_fallback_that_runs_into_a_new_obstacle_brakes_to_a_hold(problem, monkeypatch):
+    solver = ShortPathSolver(problem)
+    solver.reset()
+    reference = _straight_reference()
+    first = _solve(solver, problem, reference, point_sequence.FAR_AWAY)  # straight on
+    time = 0.03
+    q, v = first.position(time), first.velocity(time)
+    monkeypatch.setattr(solver, "solver", lambda options: _FailingSolver())
+    clear = _solve(solver, problem, reference, point_sequence.FAR_AWAY, time, q, v)
+    assert clear.fallback and not clear.hold  # the previous path, shifted
+    ahead = np.array([*first.position(0.6), 0.1])  # an obstacle put on it, ahead
+    blocked = _solve(solver, problem, reference, ahead, time, q, v)
+    assert blocked.fallback and blocked.hold  # braking, not running into it
+    np.testing.assert_allclose(blocked.positions[0], q)
+    assert np.linalg.norm(blocked.velocities[-1]) == 0.0
+    assert np.linalg.norm(blocked.positions - ahead[:3], axis=1).min() > ahead[3]
