@@ -91,7 +91,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="PATH.py",
         help=f"a task file (repeat for more; default: every file of {TASKS_DIR})",
     )
-    parser.add_argument("--seeds", type=int, default=10, help="scenes 0..N−1 (default 10)")
+    parser.add_argument("--seeds", type=int, default=10, help="how many scenes N (default 10)")
+    parser.add_argument(
+        "--first-seed", type=int, default=0, help="the first scene S: scenes S..S+N−1 (default 0)"
+    )
     parser.add_argument("--duration", type=float, default=30.0, help="time limit per run [s]")
     parser.add_argument(
         "--variants",
@@ -255,6 +258,7 @@ def run(args: argparse.Namespace) -> dict:
     if unknown:
         raise InvalidInputError(f"unknown variants {unknown}; choose from {', '.join(VARIANTS)}")
     seeds = QUICK_SEEDS if args.quick else args.seeds
+    first = 0 if args.quick else args.first_seed
     for path in files:  # a bad task file fails before any run, and every solver compiles once
         for variant in variants:
             report.status(f"building {Path(path).stem} ({variant}): compiled once, then cached")
@@ -263,7 +267,7 @@ def run(args: argparse.Namespace) -> dict:
         (path, variant, seed, args.duration)
         for path in files
         for variant in variants
-        for seed in range(seeds)
+        for seed in range(first, first + seeds)
     ]
     outcomes = run_trials(
         trial, specs, workers=args.workers, executor=args.executor, description="tasks"
@@ -325,6 +329,7 @@ def run(args: argparse.Namespace) -> dict:
         "tasks": [Path(path).stem for path in files],
         "variants": variants,
         "seeds": seeds,
+        "first_seed": first,
         "duration_s": args.duration,
         "targets": {
             "median_ratio": TARGET_MEDIAN_RATIO,
