@@ -663,9 +663,14 @@ class SecMPC:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Line 12, the reference filter: the start state of this cycle's reference is
         the previous short path at ``time``, moved towards the measured (q, q̇) until it
-        is at most r (``filter_radius``) away; the measured state when r is ``None``."""
+        is at most r (``filter_radius``) away; the measured state when r is ``None``.
+
+        The previous short path is the one last commanded, a fallback or a hold
+        included: the robot tracks that one. Filtering towards the last *solved* path
+        instead kept a braking arm on its old course (into an obstacle put on it) at
+        0.3–0.4 rad/s for half a second of holds."""
         radius = self.options.filter_radius
-        previous = self.short_path.previous
+        previous = self._commanded if self._commanded is not None else self.short_path.previous
         if radius is None or previous is None or time > previous.times[-1]:
             return q, qdot
         q_reference, v_reference = previous.position(time), previous.velocity(time)

@@ -557,7 +557,8 @@ class ShortPathSolver:
         Returns the solved path when it keeps the active rows within
         ``acceptable_violation``; otherwise a fallback: the previous path re-sampled
         (``fallback``), or, where that path breaks the rows now (an obstacle appeared
-        on it) or there is none, a hold braking from (q, v) (``hold``).
+        on it) by more than a hold braking from (q, v) would, or there is none, that
+        hold (``hold``).
         """
         inputs = self.solver_inputs(time, q, v, reference, phases, dofs, parameters, home)
         z0, p, lbx, ubx, lbg, ubg, lam_x, lam_g = inputs.values()
@@ -607,11 +608,12 @@ class ShortPathSolver:
         path = self._fallback(
             time, q, v, phases, result.status, iterations, solve_ms, violation, worst
         )
-        if not path.hold and self._breaks_rows(path, p, lbg, ubg):
+        kept = self._row_excess(path, p, lbg, ubg) if not path.hold else 0.0
+        if kept > self.options.acceptable_violation:
             # The previous path runs through what the rows now forbid (an obstacle put
-            # on it): brake to a hold instead, unless that breaks them as well.
+            # on it): brake to a hold instead, unless that breaks them more.
             brake = self.hold(time, q, v)
-            if not self._breaks_rows(brake, p, lbg, ubg):
+            if self._row_excess(brake, p, lbg, ubg) < kept:
                 return dataclasses.replace(
                     brake,
                     phases=phases.copy(),
@@ -623,13 +625,15 @@ class ShortPathSolver:
                 )
         return path
 
-    def _breaks_rows(self, path: ShortPathResult, p, lbg, ubg) -> bool:
-        """Whether ``path`` breaks an active row by more than the acceptable violation."""
+    def _row_excess(self, path: ShortPathResult, p, lbg, ubg) -> float:
+        """The largest violation of an active row by ``path`` at its knots (0 if none;
+        inf if a row is not finite)."""
         if not len(lbg):
-            return False
+            return 0.0
         g = np.asarray(self._rows(path.positions[1:].ravel(), p)[0], dtype=float).ravel()
-        over = np.maximum(g - ubg, lbg - g) / self._scales
-        return bool(not np.all(np.isfinite(g)) or over.max() > self.options.acceptable_violation)
+        if not np.all(np.isfinite(g)):
+            return math.inf
+        return max(float((np.maximum(g - ubg, lbg - g) / self._scales).max()), 0.0)
 
     def hold(
         self,

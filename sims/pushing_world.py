@@ -18,7 +18,8 @@ times, phases and distances marked *drawn* come from the run's seed:
 - ``obstacle``, 1 s in: a sphere of 4 cm radius appears where the middle of the stick
   will be 0.6 s later (or 0.8, 1.0, 1.2 s, where it is 8 cm clear of the robot), for
   3 s;
-- ``push_arm``, 1.5 s in: the experimenter shoves the hand sideways with 40 N for 0.6 s
+- ``push_arm``, 1.5 s in (later, once the stick is 15 cm clear of the obstacles): the
+  experimenter shoves the hand sideways with 40 N for 0.6 s
   (in ``--kinematic`` mode: the state jumps by 0.1 rad on two joints);
 - ``replace_red_box`` and ``replace_green_box``, each at any phase (the phase 1–4 and a
   delay of 0.1–0.5 s after the cycle first reaches it are drawn): the box is picked up
@@ -69,6 +70,7 @@ STICK_LEAD_S = (1.0, 1.2, 0.8)  # where along the path it may be put [s ahead]
 OBSTACLE_RADIUS, OBSTACLE_HELD_S = 0.04, 3.0  # the obstacle sphere [m], how long [s]
 OBSTACLE_LEAD_S = (0.6, 0.8, 1.0, 1.2)  # where along the path it may be put [s ahead]
 OBSTACLE_ROBOT_CLEARANCE = 0.08  # how far from the robot it is put [m]
+PUSH_CLEARANCE = 0.15  # the arm is shoved only this far from the obstacles [m]
 STICK_ROBOT_CLEARANCE = 0.08  # how far from the robot it is put [m]
 HOLD_S = 2.0  # how long the arm is held [s]
 
@@ -199,7 +201,7 @@ class PushingExperimenter:
         if self._obstacle_until is not None and time >= self._obstacle_until:
             self.obstacle = pushing.NO_OBSTACLE.copy()
             self._obstacle_until = None
-        if "push_arm" in self.pending and time >= 1.5:
+        if "push_arm" in self.pending and time >= 1.5 and self._far_from_obstacles(time, report):
             self.pending.remove("push_arm")
             self.push_arm(time)
             applied.append({"time": time, "kind": "push_arm"})
@@ -252,6 +254,20 @@ class PushingExperimenter:
                     self.green = candidate
                 return candidate.tolist()
         return None
+
+    def _far_from_obstacles(self, time: float, report: CycleReport) -> bool:
+        """Whether the stick (hand to tip, at the commanded configuration) is
+        :data:`PUSH_CLEARANCE` clear of the obstacle sphere and the obstacle stick: the
+        experimenter does not shove the arm into an obstacle they hold."""
+        q = report.path.position(time)
+        hand = self.kinematics.frame_position("panda_hand_tcp", q)
+        tip = self.kinematics.frame_position("stick_tip", q)
+        sphere, stick = self.obstacle, self.obstacle_stick
+        gaps = [
+            float(distances.point_segment(sphere[:3], hand, tip)) - sphere[3],
+            float(distances.capsule_capsule(hand, tip, 0.0, stick[:3], stick[3:6], stick[6])),
+        ]
+        return min(gaps) >= PUSH_CLEARANCE
 
     def _place_obstacle(self, time: float, report: CycleReport) -> dict | None:
         """The obstacle sphere where the middle of the stick will be ``lead`` seconds
