@@ -195,6 +195,13 @@ class SecMPCOptions:
             constraint elsewhere than at the planned waypoint (a redundant arm's null
             space, a vehicle deflected around a gate's bar): τ_κ is re-planned each cycle
             and never reaches zero.
+        progress_after_s: progress (or finish) once φ̂_κ has held within θ̂ at the
+            measured state for this long [s], whatever τ_κ (``None``: never). A phase
+            whose waypoint constraint holds but whose τ_κ is re-planned without reaching
+            zero is a stall: pushing's last phase, the cubes touching within 6 mm,
+            re-planned τ_κ ≈ 0.45 s for 15 s while the arm pressed the box on by a
+            millimetre; the run never finished. Longer than the time a phase takes
+            from within θ̂ of its waypoint to it, so it never cuts a phase short.
         measurements: what a bad measurement does, see
             :class:`~secmpc_casadi.measurement.MeasurementPolicy`: raise (the default) or
             reject it and go on with the last valid values.
@@ -224,6 +231,7 @@ class SecMPCOptions:
     hold_within_s: float = 0.3
     hold_reached_waypoint: bool = True
     progress_when_reached: bool = False
+    progress_after_s: float | None = 1.0
     measurements: MeasurementPolicy = MeasurementPolicy.RAISE
     stale_after_s: float = 0.1
     hold_brake_s: float | None = None
@@ -233,6 +241,14 @@ class SecMPCOptions:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InvalidOptionError(f"{name} must be positive, got {value!r}")
+        if self.progress_after_s is not None and not (
+            isinstance(self.progress_after_s, int | float)
+            and math.isfinite(self.progress_after_s)
+            and self.progress_after_s > 0
+        ):
+            raise InvalidOptionError(
+                f"progress_after_s must be positive or None [s], got {self.progress_after_s!r}"
+            )
         for name in ("cutoff_s", "hold_within_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
@@ -342,6 +358,7 @@ class SecMPC:
         self._last_time: float | None = None
         self._valid_since: dict[str, float] = {}  # sub-problem → time of its last own solution
         self._commanded: ShortPathResult | None = None  # the last cycle's path
+        self._reached_since: float | None = None  # φ̂_κ within θ̂ since (progress_after_s)
 
     def prepare(self) -> None:
         """Build every sub-problem this controller can need: generate all the solvers'
@@ -594,17 +611,21 @@ class SecMPC:
         if tau_current is None:
             return measured, NOT_CHECKED
         expected = tau_current < 0  # the waypoint's expected transition has come
-        if not (expected or self.options.progress_when_reached):
+        watched = self.options.progress_after_s is not None
+        if not (expected or self.options.progress_when_reached or watched):
             return measured, NOT_CHECKED
         error = self.waypoint_error(self.phase, measured.q, measured.vector)
         reached = error <= self.options.waypoint_tolerance
-        if not reached and not expected:
-            return measured, error
+        stalled = watched and self._reached_long_enough(measured.time, reached)
+        early = self.options.progress_when_reached or stalled
+        if not expected and not (reached and early):
+            return measured, (error if self.options.progress_when_reached else NOT_CHECKED)
         if not reached:
             self.timing_plan.restart_first()
             events.append(CycleEvent.MISSED)
             return measured, error
         transition = self.sequence.progress()
+        self._reached_since = None
         events.append(CycleEvent.PROGRESSED)
         if transition is Transition.DONE:
             events.append(CycleEvent.DONE)
@@ -654,7 +675,18 @@ class SecMPC:
             events.insert(0, CycleEvent.BACKTRACKED)
         return backtracks, running
 
+    def _reached_long_enough(self, time: float, reached: bool) -> bool:
+        """Whether φ̂_κ has held within θ̂ for ``progress_after_s`` (``reached`` is this
+        cycle's check; a cycle where it fails starts the count again)."""
+        if not reached:
+            self._reached_since = None
+            return False
+        if self._reached_since is None:
+            self._reached_since = time
+        return time - self._reached_since >= self.options.progress_after_s - 1e-9
+
     def _go_back(self, target: int) -> None:
+        self._reached_since = None
         reentered = self.sequence.backtrack(target)
         self.timing_plan.backtrack(reentered, self.sequence.remaining)
 

@@ -349,3 +349,24 @@ def test_waypoints_are_held_once_their_time_to_go_is_short(problem):
 def test_hold_within_s_is_validated():
     with pytest.raises(InvalidOptionError, match="hold_within_s must be ≥ 0"):
         SecMPCOptions(hold_within_s=-0.1)
+
+
+@pytest.mark.parametrize("after", [0.3, None])
+def test_a_phase_whose_waypoint_holds_but_whose_time_never_runs_out_progresses(problem, after):
+    # The robot sits at waypoint 1 but keeps reporting a velocity away from it (an arm
+    # pressing a box that hardly moves): every cycle re-plans τ_1 > 0 from that state,
+    # and Algorithm 1 alone would wait for ever.
+    controller = SecMPC(problem, SecMPCOptions(progress_after_s=after))
+    q = np.asarray(TARGETS, dtype=float).reshape(-1, 3)[0]
+    away = np.array([0.5, 0.0, 0.0])
+    progressed_at = None
+    for i in range(40):
+        report = controller.step(0.03 * i, q, away, _parameters())
+        if CycleEvent.PROGRESSED in report.events:
+            progressed_at = report.time
+            break
+        assert report.phase == 1 and report.tau[0] > 0.03  # never about to run out
+    if after is None:
+        assert progressed_at is None
+    else:
+        assert progressed_at == pytest.approx(after, abs=0.031)
