@@ -340,6 +340,7 @@ class SecMPC:
                 self.worker,
             )
             self.short_path = ShortPathSolver(problem, options.short_path)
+            self.short_path.brake_s = options.hold_brake_s
         self.gate = MeasurementGate(problem, options.measurements, options.stale_after_s)
         self.reset()
 

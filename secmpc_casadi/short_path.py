@@ -356,6 +356,8 @@ class ShortPathSolver:
         self._last_rows: np.ndarray | None = None  # unscaled rows of the last path
         #: apply the solver's time budget (off: deterministic runs where compute is free)
         self.time_budgets = True
+        #: how long a fallback's hold brakes (see :meth:`hold`; the cycle sets its own)
+        self.brake_s: float | None = None
 
     def _acceleration_limits(self, nq: int) -> np.ndarray | None:
         """ā per dof (inf: none), or ``None`` without any bound."""
@@ -612,7 +614,7 @@ class ShortPathSolver:
         if kept > self.options.acceptable_violation:
             # The previous path runs through what the rows now forbid (an obstacle put
             # on it): brake to a hold instead, unless that breaks them more.
-            brake = self.hold(time, q, v)
+            brake = self.hold(time, q, v, self.brake_s)
             if self._row_excess(brake, p, lbg, ubg) < kept:
                 return dataclasses.replace(
                     brake,
