@@ -80,5 +80,6 @@ def run(args: argparse.Namespace) -> dict:
         matplotlib.image.imsave(path, frame)
         written[name] = {"path": path, "time_s": float(log["time"][index]), "seed": seed}
         rows.append([name, scenario.name, str(seed), f"{log['time'][index]:.2f}", path])
-    print(report.markdown_table(["still", "scenario", "seed", "time [s]", "file"], rows))
-    return {"stills": written}
+    table = report.markdown_table(["still", "scenario", "seed", "time [s]", "file"], rows)
+    print(table)
+    return {"stills": written, "markdown": table}

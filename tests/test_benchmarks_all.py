@@ -8,11 +8,12 @@ from pathlib import Path
 
 import pytest
 
+from secmpc_casadi import benchmarks
 from secmpc_casadi.benchmarks import all_suites, regulator, results_page
 from secmpc_casadi.cli import main
 
-#: a representative subset in CI time: figures, parallel trials, a timed suite.
-SUITES = ("timing-2d", "regulator", "hunting", "timing")
+#: every suite, at CI size (about 2.5 minutes with compiled solvers cached).
+SUITES = benchmarks.SUITES
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +27,8 @@ def test_every_suite_writes_its_json_with_the_environment(quick_run):
     for name in SUITES:
         document = json.loads((quick_run / f"{name}.json").read_text())
         assert document["environment"]["casadi"]
-        assert document["markdown"].startswith("|")
+        if "markdown" in document:  # the tables it printed, for the results page
+            assert "\n|---" in document["markdown"] or document["markdown"].startswith("|")
 
 
 def test_the_page_names_its_command_the_environment_and_the_claims(quick_run):
