@@ -234,6 +234,14 @@ def step_phases(
     return np.minimum(min(phase, num_phases) + passed, num_phases).astype(int)
 
 
+#: statuses of a solve that stopped before convergence and returned its best iterate
+_STOPPED_EARLY = (
+    SolverStatus.ITERATION_LIMIT,
+    SolverStatus.TIME_LIMIT,
+    SolverStatus.STEP_TOO_SMALL,
+)
+
+
 class ShortPathSolver:
     """The short-path NLP of a problem, built once for all phases.
 
@@ -470,17 +478,34 @@ class ShortPathSolver:
         lam_g = np.where(active, self._lam_g, 0.0) if warm else np.zeros(lbg.size)
         return NlpInputs(z0, p, self.lbx, self.ubx, lbg, ubg, lam_x, lam_g)
 
+    def _evaluate(self, z: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:
+        """g(z, p), the scaled rows, and the cost at the decision vector ``z``."""
+        g, cost = self._rows(z, p)
+        return np.asarray(g, dtype=float).ravel(), float(cost)
+
+    def _excess(self, g: np.ndarray, lbg, ubg) -> float:
+        """The largest violation of an active row among the scaled rows ``g``
+        [constraint units] (0 if none; inf if a row is not finite)."""
+        if not len(g):
+            return 0.0
+        if not np.all(np.isfinite(g)):
+            return math.inf
+        return max(float((np.maximum(g - ubg, lbg - g) / self._scales).max()), 0.0)
+
+    def _within_bounds(self, z: np.ndarray) -> bool:
+        return not (np.any(z < self.lbx) or np.any(z > self.ubx))
+
     def _keeps_rows(self, positions: np.ndarray, p: np.ndarray, lbg, ubg) -> bool:
         """Whether ``positions`` (N, nq) keep the bounds and every active row
         (``reference_guess``; always ``False`` when that option is off)."""
         if not self.options.reference_guess:
             return False
         z = positions.ravel()
-        if np.any(z < self.lbx) or np.any(z > self.ubx):
+        if not self._within_bounds(z):
             return False
         if not len(lbg):
             return True
-        g = np.asarray(self._rows(z, p)[0], dtype=float).ravel()
+        g, _ = self._evaluate(z, p)
         return bool(np.all(np.isfinite(g)) and np.all(g <= ubg) and np.all(g >= lbg - 1e-9))
 
     def _no_worse_than_guess(self, result: NlpResult, z0, p, lbg, ubg) -> NlpResult:
@@ -489,25 +514,16 @@ class ShortPathSolver:
         lower cost, the guess is the better path (``reference_guess``: the capped SQP
         near the quadrotor's gates returned feasible paths 0.1 m off ξ* asking
         60–90 m/s², where the guess cost less)."""
-        stopped_early = (
-            SolverStatus.ITERATION_LIMIT,
-            SolverStatus.TIME_LIMIT,
-            SolverStatus.STEP_TOO_SMALL,
-        )
-        if not self.options.reference_guess or result.status not in stopped_early:
+        if not self.options.reference_guess or result.status not in _STOPPED_EARLY:
             return result
-        if np.any(z0 < self.lbx) or np.any(z0 > self.ubx):
+        if not self._within_bounds(z0):
             return result
-        g, cost = (np.asarray(value, dtype=float).ravel() for value in self._rows(z0, p))
-        acceptable = self.options.acceptable_violation
-        over = np.maximum(g - ubg, lbg - g) / self._scales if len(g) else g
-        if not np.all(np.isfinite(g)) or (over.size and over.max() > acceptable):
+        g, cost = self._evaluate(z0, p)
+        if self._excess(g, lbg, ubg) > self.options.acceptable_violation:
             return result
-        if float(cost[0]) >= float(result.f):
+        if cost >= float(result.f):
             return result
-        return dataclasses.replace(
-            result, x=np.asarray(z0, dtype=float).copy(), f=float(cost[0]), g=g
-        )
+        return dataclasses.replace(result, x=np.asarray(z0, dtype=float).copy(), f=cost, g=g)
 
     def culled_rows(self, active: np.ndarray) -> np.ndarray:
         """The active inequality rows the first attempt drops (``cull_margin``): those the
@@ -628,14 +644,11 @@ class ShortPathSolver:
         return path
 
     def _row_excess(self, path: ShortPathResult, p, lbg, ubg) -> float:
-        """The largest violation of an active row by ``path`` at its knots (0 if none;
-        inf if a row is not finite)."""
+        """The largest violation of an active row by ``path`` at its knots (see
+        :meth:`_excess`)."""
         if not len(lbg):
             return 0.0
-        g = np.asarray(self._rows(path.positions[1:].ravel(), p)[0], dtype=float).ravel()
-        if not np.all(np.isfinite(g)):
-            return math.inf
-        return max(float((np.maximum(g - ubg, lbg - g) / self._scales).max()), 0.0)
+        return self._excess(self._evaluate(path.positions[1:].ravel(), p)[0], lbg, ubg)
 
     def hold(
         self,

@@ -269,15 +269,19 @@ class PushingExperimenter:
         ]
         return min(gaps) >= PUSH_CLEARANCE
 
+    def _stick_middle(self, report: CycleReport, time: float) -> np.ndarray:
+        """Where the middle of the pushing stick is at ``time`` on the commanded path."""
+        q = report.path.position(time)
+        position, rotation = self.kinematics.frame_pose("panda_hand_tcp", q)
+        return position + rotation @ [0.0, 0.0, 0.5 * self.scene.stick_length]
+
     def _place_obstacle(self, time: float, report: CycleReport) -> dict | None:
         """The obstacle sphere where the middle of the stick will be ``lead`` seconds
         later, for the first lead of :data:`OBSTACLE_LEAD_S` at which it is
         :data:`OBSTACLE_ROBOT_CLEARANCE` clear of the robot now (the stick moves along
         its own axis while it approaches: a sphere put 0.6 s ahead could lie on it)."""
         for lead in OBSTACLE_LEAD_S:
-            q = report.path.position(time + lead)
-            position, rotation = self.kinematics.frame_pose("panda_hand_tcp", q)
-            middle = position + rotation @ [0.0, 0.0, 0.5 * self.scene.stick_length]
+            middle = self._stick_middle(report, time + lead)
             sphere = np.array([*middle, OBSTACLE_RADIUS])
             if self.is_clear("obstacle", sphere, OBSTACLE_ROBOT_CLEARANCE):
                 self.obstacle = sphere
@@ -287,13 +291,8 @@ class PushingExperimenter:
 
     def _place_stick(self, time: float, report: CycleReport) -> dict | None:
         """The obstacle stick across the path of the stick's middle (module docstring)."""
-        middle = [0.0, 0.0, 0.5 * self.scene.stick_length]
         for lead in STICK_LEAD_S:
-            points = [
-                self.kinematics.frame_pose("panda_hand_tcp", report.path.position(time + t))
-                for t in (lead, lead + 0.05)
-            ]
-            here, ahead = (position + rotation @ middle for position, rotation in points)
+            here, ahead = (self._stick_middle(report, time + t) for t in (lead, lead + 0.05))
             stick = stick_across(here, ahead - here, STICK_LENGTH, STICK_RADIUS)
             if self.is_clear("obstacle_stick", stick, STICK_ROBOT_CLEARANCE):
                 self.obstacle_stick = stick

@@ -11,10 +11,10 @@ import pytest
 from secmpc_casadi.cycle import CycleEvent, SecMPC, SecMPCOptions
 from secmpc_casadi.cycle_log import CycleLog
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
-from secmpc_casadi.nlp import NlpResult, SolverStatus
 from secmpc_casadi.problems import point_sequence
 from secmpc_casadi.sims.harness import Clock, run_loop
 from secmpc_casadi.sims.perfect_tracking import PerfectTrackingWorld
+from tests.solver_doubles import FailingSolver
 
 IDEAL = Clock(realtime=False)
 PERIOD = 0.03
@@ -208,17 +208,9 @@ def test_unreachable_target_reports_and_never_returns_nan(mpc):
     assert np.all(np.isfinite(report.path.velocities))
 
 
-class _FailingSolver:
-    def solve(self, x0, *args, **kwargs):
-        nan = np.full(len(x0), np.nan)
-        return NlpResult(
-            nan, np.nan, np.zeros(0), nan, np.zeros(0), SolverStatus.FAILED, 0, 0.0, np.inf
-        )
-
-
 def test_short_path_failure_holds_position_then_reuses_last_path(problem, monkeypatch):
     controller = SecMPC(problem)
-    monkeypatch.setattr(controller.short_path, "solver", lambda options: _FailingSolver())
+    monkeypatch.setattr(controller.short_path, "solver", lambda options: FailingSolver())
     q = np.array([0.2, 0.1, 0.0])
     report = controller.step(0.0, q, np.zeros(3), _parameters())
     assert CycleEvent.HOLD in report.events and CycleEvent.SHORT_PATH_FALLBACK in report.events
@@ -227,7 +219,7 @@ def test_short_path_failure_holds_position_then_reuses_last_path(problem, monkey
     monkeypatch.undo()
     good = controller.step(0.03, q, np.zeros(3), _parameters())
     assert CycleEvent.HOLD not in good.events
-    monkeypatch.setattr(controller.short_path, "solver", lambda options: _FailingSolver())
+    monkeypatch.setattr(controller.short_path, "solver", lambda options: FailingSolver())
     later = controller.step(0.06, good.path.position(0.06), good.path.velocity(0.06), _parameters())
     assert CycleEvent.SHORT_PATH_FALLBACK in later.events and CycleEvent.HOLD not in later.events
     np.testing.assert_allclose(later.path.position(0.3), good.path.position(0.3), atol=1e-12)

@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 
 from secmpc_casadi.exceptions import InvalidOptionError
+from secmpc_casadi.nlp import NlpResult, SolverStatus
 from secmpc_casadi.problems import point_sequence
 from secmpc_casadi.short_path import ShortPathOptions, ShortPathSolver
 from secmpc_casadi.splines import CubicSpline
+from tests.solver_doubles import FailingSolver
 
 OBSTACLE = np.array([0.5, 0.0, 0.0, 0.2])  # centre on the straight reference, radius
 
@@ -285,16 +287,12 @@ def test_the_previous_path_stays_the_guess_where_the_reference_breaks_a_row(solv
 
 
 def _stopped_early(solver, z, status, cost):
-    from secmpc_casadi.nlp import NlpResult
-
     g = np.zeros(solver.family.ng)
     zeros = np.zeros(z.size)
     return NlpResult(z, cost, g, zeros, g, status, 6, 1.0, 0.0)
 
 
 def test_a_capped_iterate_worse_than_a_feasible_guess_gives_way_to_it(solver, problem):
-    from secmpc_casadi.nlp import SolverStatus
-
     N = solver.options.num_steps
     reference = _straight_reference()
     parameters = problem.parameter_vector(
@@ -336,16 +334,6 @@ def test_a_capped_iterate_worse_than_a_feasible_guess_gives_way_to_it(solver, pr
     np.testing.assert_array_equal(kept.x, wild)  # ξ* runs through the obstacle: no guess
 
 
-class _FailingSolver:
-    def solve(self, x0, *args, **kwargs):
-        from secmpc_casadi.nlp import NlpResult, SolverStatus
-
-        nan = np.full(len(x0), np.nan)
-        return NlpResult(
-            nan, np.nan, np.zeros(0), nan, np.zeros(0), SolverStatus.FAILED, 0, 0.0, np.inf
-        )
-
-
 def test_a_fallback_that_runs_into_a_new_obstacle_brakes_to_a_hold(problem, monkeypatch):
     solver = ShortPathSolver(problem)
     solver.reset()
@@ -353,7 +341,7 @@ def test_a_fallback_that_runs_into_a_new_obstacle_brakes_to_a_hold(problem, monk
     first = _solve(solver, problem, reference, point_sequence.FAR_AWAY)  # straight on
     time = 0.03
     q, v = first.position(time), first.velocity(time)
-    monkeypatch.setattr(solver, "solver", lambda options: _FailingSolver())
+    monkeypatch.setattr(solver, "solver", lambda options: FailingSolver())
     clear = _solve(solver, problem, reference, point_sequence.FAR_AWAY, time, q, v)
     assert clear.fallback and not clear.hold  # the previous path, shifted
     ahead = np.array([*first.position(0.6), 0.1])  # an obstacle put on it, ahead
