@@ -67,7 +67,6 @@ import numpy as np
 import numpy.typing as npt
 
 from secmpc_casadi.background import BackgroundMode, BackgroundWorker
-from secmpc_casadi.constraints import Scope
 from secmpc_casadi.cycle_report import (
     NOT_CHECKED,
     CycleEvent,
@@ -115,11 +114,17 @@ WAYPOINTS_BUDGET_S, TIMING_BUDGET_S, SHORT_PATH_BUDGET_S = 0.003, 0.0015, 0.004
 
 
 def _default_waypoints() -> WaypointsOptions:
+    # At most 20 QP iterations per SQP iteration: a qrqp QP of up to 50 iterations took
+    # up to 7 ms, beyond a budget checked between SQP iterations. Replaying 925 warm
+    # solves of pushing with every intervention (3 ms budget): 50 QP iterations median
+    # 0.51 / p99 14.5 / max 17.7 ms, 20 QP iterations 0.39 / 7.8 / 8.7 ms, feasible
+    # 897 and 896 times. DAQP on the objective's Hessian (0.34 / 4.9 / 5.5 ms in the
+    # replay) stalled infeasible after the box moved in closed loop.
     return WaypointsOptions(
         solver=NlpSolverOptions(
             max_iterations=25,
             tolerance=1e-8,
-            qp_max_iterations=50,
+            qp_max_iterations=20,
             time_budget_s=WAYPOINTS_BUDGET_S,
         )
     )
@@ -409,8 +414,8 @@ class SecMPC:
     def waypoint_error(self, k: int, q: np.ndarray, parameters: np.ndarray) -> float:
         """Violation of φ̂_k (monitor-only rows included) at configuration q with x_k's
         manipulation dofs."""
-        function = self.problem.waypoint_function(k, monitored=True)
-        rows = function(q, self.dofs_of_phase(k), parameters)
+        function = self.problem.numeric_function(k, Role.WAYPOINT_CHECK)
+        (rows,) = function(q, self.dofs_of_phase(k), parameters)
         max_eq, max_ineq, _, _ = self.problem.violations(k, Role.WAYPOINT_CHECK, rows)
         return max(max_eq, max_ineq)
 
@@ -420,8 +425,8 @@ class SecMPC:
         """Violation of φ̄_k (every monitored row) at the measured state, and the worst."""
         if not self.problem.row_labels(k, Role.RUNNING_CHECK):
             return 0.0, None
-        function = self.problem.running_function(k, Scope.MONITOR)
-        rows = function(q, v, self.dofs_of_phase(k), parameters)
+        function = self.problem.numeric_function(k, Role.RUNNING_CHECK)
+        (rows,) = function(q, v, self.dofs_of_phase(k), parameters)
         _, _, worst, value = self.problem.violations(k, Role.RUNNING_CHECK, rows)
         return value, worst
 

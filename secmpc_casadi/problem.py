@@ -35,6 +35,7 @@ import numpy.typing as npt
 from secmpc_casadi.constraints import Constraint, Scope, check_name, check_unique
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.kinematics import FUNCTION_OPTIONS, Kinematics
+from secmpc_casadi.numeric import NumericFunction
 from secmpc_casadi.symbols import Role, Symbols
 from secmpc_casadi.vector_layout import VectorBlock, VectorLayout
 
@@ -343,12 +344,14 @@ class SequenceProblem:
             offset += dof.size
         self.ndof = offset
         self._parameter_slices: dict[str, slice] = {}
+        self._parameters_by_name = {parameter.name: parameter for parameter in self.parameters}
         offset = 0
         for parameter in self.parameters:
             self._parameter_slices[parameter.name] = slice(offset, offset + parameter.size)
             offset += parameter.size
         self.nparam = offset
         self._functions: dict[tuple, tuple[ca.Function, tuple[RowLabel, ...]]] = {}
+        self._numeric: dict[tuple, NumericFunction] = {}
         for k in range(1, self.num_phases + 1):  # build now: bad specifications fail early
             self.waypoint_function(k)
             self.waypoint_function(k, monitored=True)
@@ -455,7 +458,7 @@ class SequenceProblem:
     def check_parameter(self, name: str, value: npt.ArrayLike) -> np.ndarray:
         """Return the measured parameter ``name`` as a finite flat array of its size, or
         raise naming it (and listing the valid names when it is unknown)."""
-        parameter = next((p for p in self.parameters if p.name == name), None)
+        parameter = self._parameters_by_name.get(name)
         if parameter is None:
             raise InvalidInputError(
                 f"unknown parameter {name!r}; valid: {sorted(p.name for p in self.parameters)}"
@@ -470,7 +473,7 @@ class SequenceProblem:
                 f"parameter {name!r}{detail} must have {parameter.size} entries, "
                 f"got shape {np.shape(value)}"
             )
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise InvalidInputError(f"parameter {name!r} is not finite: {array}")
         return array
 
@@ -596,6 +599,14 @@ class SequenceProblem:
         """The rows of phase ``k`` (0 for :attr:`Role.COMMON_SHORT_PATH`) with ``role``."""
         return self._phase_function(k, Role(role))[0]
 
+    def numeric_function(self, k: int, role: Role | str) -> NumericFunction:
+        """:meth:`function` ``(k, role)`` for numeric evaluation at the cost of a C call
+        (see :mod:`secmpc_casadi.numeric`), built once."""
+        key = (k, Role(role))
+        if key not in self._numeric:
+            self._numeric[key] = NumericFunction(self.function(k, role))
+        return self._numeric[key]
+
     def row_labels(self, k: int, role: Role | str) -> tuple[RowLabel, ...]:
         """Labels of the rows of :meth:`function` ``(k, role)``, e.g. of
         :meth:`waypoint_function` with :attr:`Role.WAYPOINT`."""
@@ -676,13 +687,17 @@ class SequenceProblem:
 
 
 def row_violations(
-    labels: Sequence[RowLabel], rows: npt.ArrayLike
+    labels: Sequence[RowLabel], rows: npt.ArrayLike, equality: np.ndarray | None = None
 ) -> tuple[float, float, str | None, float]:
-    """Max equality (|φ|) and inequality (max(φ, 0)) violation and the worst row's label."""
+    """Max equality (|φ|) and inequality (max(φ, 0)) violation and the worst row's label.
+
+    ``equality``: which rows are equalities, when the caller keeps it (else read from
+    the labels)."""
     rows = np.asarray(rows, dtype=float).ravel()
     if rows.size == 0:
         return 0.0, 0.0, None, 0.0
-    equality = np.array([label.equality for label in labels])
+    if equality is None:
+        equality = np.array([label.equality for label in labels], dtype=bool)
     violation = np.where(equality, np.abs(rows), np.maximum(rows, 0.0))
     violation = np.where(np.isfinite(violation), violation, np.inf)
     worst = int(np.argmax(violation))

@@ -42,8 +42,10 @@ from secmpc_casadi.nlp import (
     SolverStatus,
     parallel_builds,
 )
+from secmpc_casadi.numeric import NumericFunction
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.problem import EVERY_PHASE, RowLabel, SequenceProblem, row_violations
+from secmpc_casadi.row_screen import RowScreen
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.symbols import Role
 from secmpc_casadi.vector_layout import VectorLayout, stack
@@ -94,6 +96,11 @@ class ShortPathOptions:
             distances] (far collision pairs); they are still checked on the result, and
             a result that breaks one is solved again with every row. ``None``: no
             culling.
+        screened_rows: S, solve first with only the S rows of each step, among the
+            problem's inequality rows of every phase (the collision pairs), that are
+            closest to violation at the initial guess (see :class:`RowScreen`); the
+            result is checked on every row and solved again with all of them when it
+            breaks one. ``None``: every row in every solve.
         acceptable_violation: largest constraint violation [constraint units, m] of a
             usable path: the best iterate of the capped SQP within it is tracked rather
             than paying for the retry. The caps (6 SQP iterations of at most 30 QP
@@ -113,6 +120,7 @@ class ShortPathOptions:
     cull_margin: float | None = None
     max_acceleration: float | tuple[float, ...] | None = None
     reference_guess: bool = True
+    screened_rows: int | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.step_s) and self.step_s > 0):
@@ -131,6 +139,14 @@ class ShortPathOptions:
         ):
             raise InvalidOptionError(
                 f"cull_margin must be positive or None, got {self.cull_margin!r}"
+            )
+        if self.screened_rows is not None and not (
+            isinstance(self.screened_rows, int)
+            and not isinstance(self.screened_rows, bool)
+            and self.screened_rows >= 1
+        ):
+            raise InvalidOptionError(
+                f"screened_rows must be a positive int or None, got {self.screened_rows!r}"
             )
         if self.max_acceleration is not None:
             bounds = np.atleast_1d(np.asarray(self.max_acceleration, dtype=float))
@@ -288,6 +304,7 @@ class ShortPathSolver:
         velocity = (q - ca.horzcat(q_start, q[:, :-1])) / dt
 
         blocks, labels, row_phase, row_step = [], [], [], []
+        common_rows, common_start = None, 0
         for k in range(1, problem.num_phases + 1):
             block_labels = problem.row_labels(k, Role.RUNNING_SHORT_PATH)
             if not block_labels:
@@ -303,7 +320,9 @@ class ShortPathSolver:
         if common_labels:  # every phase: transcribed once per step, always active
             function = problem.common_running_function().map(N)
             rows = function(q, velocity, dofs, ca.repmat(parameters, 1, N))
-            blocks.append(ca.vec(rows * ca.DM([label.scale for label in common_labels])))
+            common_rows = rows * ca.DM([label.scale for label in common_labels])
+            common_start = sum(block.numel() for block in blocks)
+            blocks.append(ca.vec(common_rows))
             labels.extend(common_labels * N)
             row_phase.extend([0] * (len(common_labels) * N))
             row_step.extend(np.repeat(np.arange(N), len(common_labels)))
@@ -354,10 +373,25 @@ class ShortPathSolver:
         self.ubx = np.tile(problem.q_upper, N)
         self.name = f"{problem.name}_short_path_{N}"
         self._family = NlpFamily(self.name, z, p, cost, g)
+        self.screen: RowScreen | None = None
+        if options.screened_rows is not None and common_rows is not None:
+            self.screen = RowScreen.build(
+                self.name,
+                z,
+                p,
+                cost,
+                g,
+                common_rows,
+                common_start,
+                common_labels,
+                options.screened_rows,
+            )
         #: g(z, p), evaluated at ξ* to choose the initial guess (``reference_guess``)
-        self._rows = ca.Function(f"{self.name}_rows", [z, p], [g, cost]).expand()
+        self._rows = NumericFunction(ca.Function(f"{self.name}_rows", [z, p], [g, cost]).expand())
         if build_solver:
             self.solver(options.solver)
+            if self.screen is not None:
+                self.screen.family.solver(options.solver)
         self._lam_x = np.zeros(z.numel())
         self._lam_g = np.zeros(g.numel())
         self._previous: ShortPathResult | None = None
@@ -388,6 +422,8 @@ class ShortPathSolver:
         """Build (and compile) the solver and the retry solver now, in parallel."""
         with parallel_builds():
             self.solver(self.options.solver)
+            if self.screen is not None:
+                self.screen.family.solver(self.options.solver)
             if self.options.retry_solver is not None:
                 self.solver(self.options.retry_solver)
 
@@ -481,7 +517,7 @@ class ShortPathSolver:
     def _evaluate(self, z: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:
         """g(z, p), the scaled rows, and the cost at the decision vector ``z``."""
         g, cost = self._rows(z, p)
-        return np.asarray(g, dtype=float).ravel(), float(cost)
+        return g, float(cost[0])
 
     def _excess(self, g: np.ndarray, lbg, ubg) -> float:
         """The largest violation of an active row among the scaled rows ``g``
@@ -582,15 +618,17 @@ class ShortPathSolver:
         z0, p, lbx, ubx, lbg, ubg, lam_x, lam_g = inputs.values()
         active = self.constraint_bounds(phases)[2]
         first = (self.options.solver, self.options.warm_multipliers)
-        attempts = [(*first, ubg)]
+        attempts = [(*first, ubg, False)]
         culled = self.culled_rows(active)
         if culled.any():
-            attempts = [(*first, np.where(culled, np.inf, ubg)), (*first, ubg)]
+            attempts = [(*first, np.where(culled, np.inf, ubg), False), (*first, ubg, False)]
+        if self.screen is not None:
+            attempts.insert(0, (*first, ubg, True))
         if self.options.retry_solver is not None:
-            attempts.append((self.options.retry_solver, False, ubg))
+            attempts.append((self.options.retry_solver, False, ubg, False))
         iterations, solve_ms = 0, 0.0
-        for options, warm, upper in attempts:
-            result = self.solver(options).solve(
+        for options, warm, upper, screened in attempts:
+            arguments = (
                 z0,
                 p,
                 lbx,
@@ -599,10 +637,17 @@ class ShortPathSolver:
                 upper,
                 lam_x if warm else None,
                 lam_g if warm else None,
-                # Iterates feasible within the acceptable violation compare by cost.
-                best_tolerance=self.options.acceptable_violation,
-                time_budget_s=None if self.time_budgets else math.inf,
             )
+            keywords = {
+                # Iterates feasible within the acceptable violation compare by cost.
+                "best_tolerance": self.options.acceptable_violation,
+                "time_budget_s": self._budget(options, solve_ms),
+            }
+            if screened:
+                solver = self.screen.family.solver(options)
+                result = self.screen.solve(solver, self._rows, self._scales, *arguments, **keywords)
+            else:
+                result = self.solver(options).solve(*arguments, **keywords)
             iterations += result.iterations
             solve_ms += result.solve_ms
             result = self._no_worse_than_guess(result, z0, p, lbg, ubg)
@@ -642,6 +687,17 @@ class ShortPathSolver:
                     worst_constraint=worst,
                 )
         return path
+
+    def _budget(self, options: NlpSolverOptions, spent_ms: float) -> float | None:
+        """The time budget of the next attempt [s]: the options' (``None``), less what the
+        cycle's earlier attempts spent but at least a quarter of it; none (``inf``)
+        without ``time_budgets``."""
+        if not self.time_budgets:
+            return math.inf
+        if spent_ms <= 0 or options.time_budget_s is None:
+            return None
+        budget = options.time_budget_s
+        return max(budget - spent_ms * 1e-3, 0.25 * budget)
 
     def _row_excess(self, path: ShortPathResult, p, lbg, ubg) -> float:
         """The largest violation of an active row by ``path`` at its knots (see

@@ -135,14 +135,17 @@ class CubicSpline:
                 f"{positions.shape} and {velocities.shape}"
             )
         for name, array in (("times", times), ("positions", positions), ("velocities", velocities)):
-            if not np.all(np.isfinite(array)):
+            if not np.isfinite(array).all():
                 raise InvalidInputError(f"spline {name} contain NaN or inf: {array}")
-        if np.any(np.diff(times) <= 0):
+        tau = times[1:] - times[:-1]
+        if (tau <= 0).any():
             raise InvalidInputError(f"knot times must be strictly increasing, got {times}")
         self.times = times
         self.positions = positions
         self.velocities = velocities
-        tau = np.diff(times)[:, None]
+        self._inner_times = times[1:-1]  # a time's piece: the inner knots at or before it
+        self._start, self._end = float(times[0]), float(times[-1])
+        tau = tau[:, None]
         self._coefficients = np.stack(
             cubic_piece_coefficients(
                 positions[:-1], velocities[:-1], positions[1:], velocities[1:], tau
@@ -195,12 +198,12 @@ class CubicSpline:
             raise InvalidInputError(f"derivative must be 0, 1, 2 or 3, got {derivative}")
         t = np.asarray(t, dtype=float)
         scalar = t.ndim == 0
-        t = np.atleast_1d(t)
-        if not np.all(np.isfinite(t)):
+        t = t.reshape(-1)
+        if not np.isfinite(t).all():
             raise InvalidInputError(f"evaluation times contain NaN or inf: {t}")
-        piece = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)
-        s = np.clip(t, self.times[0], self.times[-1]) - self.times[piece]
-        a, b, c, d = (coefficient[piece] for coefficient in self._coefficients)
+        piece = self._inner_times.searchsorted(t, side="right")
+        s = np.minimum(np.maximum(t, self._start), self._end) - self.times[piece]
+        a, b, c, d = self._coefficients[:, piece]
         s = s[:, None]
         if derivative == 0:
             value = ((a * s + b) * s + c) * s + d
@@ -211,7 +214,7 @@ class CubicSpline:
         else:
             value = 6 * a
         if derivative > 0:
-            outside = (t < self.times[0]) | (t > self.times[-1])
+            outside = (t < self._start) | (t > self._end)
             value[outside] = 0.0
         return value[0] if scalar else value
 

@@ -298,6 +298,7 @@ class WaypointsNlp:
         self._scales = np.array(scales)
         g = ca.vertcat(*rows) * ca.DM(self._scales) if rows else ca.MX(0, 1)
         equality = np.array([label.equality for label in labels], dtype=bool)
+        self._equality = equality
         self.lbg = np.where(equality, 0.0, -np.inf)
         self.ubg = np.zeros(len(labels))
 
@@ -511,7 +512,7 @@ class WaypointsNlp:
         rows = np.asarray(result.g, dtype=float).ravel() / np.where(
             self._scales.size, self._scales, 1.0
         )
-        max_eq, max_ineq, worst, worst_value = row_violations(self.labels, rows)
+        max_eq, max_ineq, worst, worst_value = row_violations(self.labels, rows, self._equality)
         x = np.asarray(result.x, dtype=float)
         bound = np.maximum(np.maximum(self.lbx - x, x - self.ubx), 0.0)
         bound = np.where(np.isfinite(bound), bound, np.inf)

@@ -1,0 +1,153 @@
+"""Row screening: the short path solved with the S rows of each step closest to
+violation gives the full solve's path, and a left-out row that the result breaks is
+solved again with every row."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import secmpc_casadi as sm
+from secmpc_casadi.exceptions import InvalidOptionError
+from secmpc_casadi.options import NlpSolverOptions, QpSolver
+from secmpc_casadi.short_path import ShortPathOptions, ShortPathSolver
+from secmpc_casadi.splines import CubicSpline
+
+RADIUS = 0.2
+#: converged solves (the cycle's capped SQP stops where its iterations end, and two
+#: different QPs end at different iterates)
+SOLVER = NlpSolverOptions(
+    max_iterations=60, tolerance=1e-9, objective_hessian=True, qp_solver=QpSolver.DAQP
+)
+FAR = [0.0, 0.0, -100.0]
+ON_LINE = [0.5, -0.05, 0.02]  # nearly on the straight reference (off it: no saddle)
+
+
+def _problem() -> sm.SequenceProblem:
+    """A point in R³ reaching (1, 0, 0) among three spheres, rows of every phase."""
+    kinematics = sm.Kinematics.from_pinocchio(sm.point_robot_model(3))
+    reach = sm.equality(
+        "at_goal", lambda s: sm.frames.position(s, "point") - np.array([1.0, 0.0, 0.0])
+    )
+    avoid = [
+        sm.inequality(
+            f"avoid_{i}",
+            lambda s, i=i: (
+                -sm.distances.sphere_sphere(
+                    sm.frames.position(s, "point"),
+                    0.0,
+                    s.param("spheres")[3 * i : 3 * i + 3],
+                    RADIUS,
+                )
+            ),
+            scope=sm.Scope.SHORT_PATH,
+        )
+        for i in range(3)
+    ]
+    return sm.SequenceProblem(
+        "point_three_spheres",
+        kinematics,
+        (sm.Phase("goal", (reach,)),),
+        parameters=(sm.Parameter("spheres", 9, "three sphere centres [m]"),),
+        running=tuple(avoid),
+        home=np.zeros(3),
+    )
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return _problem()
+
+
+@pytest.fixture(scope="module")
+def full(problem):
+    return ShortPathSolver(problem, ShortPathOptions(solver=SOLVER, retry_solver=None))
+
+
+@pytest.fixture(scope="module")
+def screened(problem):
+    options = ShortPathOptions(solver=SOLVER, retry_solver=None, screened_rows=1)
+    return ShortPathSolver(problem, options)
+
+
+def _solve(solver, problem, spheres):
+    reference = CubicSpline([0.0, 1.2], [[0, 0, 0], [1.0, 0, 0]], np.zeros((2, 3)))
+    N = solver.options.num_steps
+    parameters = problem.parameter_vector({"spheres": np.ravel(spheres)})
+    solver.reset()
+    return solver.solve(
+        0.0,
+        np.zeros(3),
+        np.zeros(3),
+        reference,
+        np.ones(N, dtype=int),
+        np.zeros((N, 0)),
+        parameters,
+    )
+
+
+def _clearance(path, spheres) -> float:
+    centres = np.asarray(spheres, dtype=float).reshape(-1, 3)
+    gaps = np.linalg.norm(path.positions[:, None, :] - centres[None], axis=2) - RADIUS
+    return float(gaps.min())
+
+
+def test_the_screen_keeps_s_slots_per_step(screened):
+    screen = screened.screen
+    N = screened.options.num_steps
+    assert screen.candidates.shape == (N, 3) and screen.slots == 1
+    assert screened.screen.family.ng == screened.family.ng - N * (3 - 1)
+
+
+def test_the_slots_pick_the_rows_closest_to_violation(screened):
+    screen = screened.screen
+    values = np.zeros(screened.family.ng)
+    values[screen.candidates[:, 2]] = 0.5  # sphere 2 is the closest at every step
+    values[screen.candidates[0, 0]] = 0.9  # but sphere 0 at step 0
+    chosen = screen.select(values)
+    assert chosen[0, 0] == 0 and np.all(chosen[1:, 0] == 2)
+    weights = screen.weights(chosen).reshape(screen.slots, -1, order="F")
+    assert weights.sum() == len(chosen) and weights[0, 0] == 1 and weights[0, 3 + 2] == 1
+
+
+def test_a_screened_solve_gives_the_full_solve_path(problem, full, screened):
+    spheres = [ON_LINE, FAR, FAR]  # one on the straight line, two far away
+    expected = _solve(full, problem, spheres)
+    path = _solve(screened, problem, spheres)
+    assert not path.fallback and not expected.fallback
+    np.testing.assert_allclose(path.positions, expected.positions, atol=1e-6)
+    assert _clearance(path, spheres) >= -1e-6
+
+
+def test_a_left_out_row_that_the_result_breaks_is_solved_with_every_row(
+    problem, screened, monkeypatch
+):
+    # Sphere 0 sits on the straight line (the guess), so it is the closest at every step
+    # and takes every slot; sphere 1 is put where the path bent around it alone passes.
+    alone = _solve(screened, problem, [ON_LINE, FAR, FAR])
+    widest = alone.positions[np.argmax(np.linalg.norm(alone.positions[:, 1:], axis=1))]
+    spheres = [ON_LINE, widest, FAR]
+    calls = []
+    full_solver = screened.solver(screened.options.solver)
+    original = full_solver.solve
+
+    def counted(*arguments, **keywords):
+        calls.append(1)
+        return original(*arguments, **keywords)
+
+    monkeypatch.setattr(full_solver, "solve", counted)
+    path = _solve(screened, problem, spheres)
+    assert not path.fallback
+    assert _clearance(path, spheres) >= -1e-3
+    assert calls, "the screened result broke sphere 1 and had to be solved again in full"
+
+
+def test_no_screen_when_the_slots_would_keep_every_row(problem):
+    solver = ShortPathSolver(problem, ShortPathOptions(screened_rows=3), build_solver=False)
+    assert solver.screen is None
+
+
+@pytest.mark.parametrize("slots", [0, -1, 1.5, True])
+def test_bad_slot_counts_are_refused(slots):
+    with pytest.raises(InvalidOptionError, match="screened_rows"):
+        ShortPathOptions(screened_rows=slots)
