@@ -111,20 +111,23 @@ __all__ = [
 #: Time budgets of the cycle's default sub-problem solvers [s]: with the cycle's own
 #: bookkeeping (about 0.5 ms) they keep a cycle within 10 ms.
 WAYPOINTS_BUDGET_S, TIMING_BUDGET_S, SHORT_PATH_BUDGET_S = 0.003, 0.0015, 0.004
+#: S of the default short path's row screen (``ShortPathOptions.screened_rows``).
+SCREENED_ROWS = 8
 
 
 def _default_waypoints() -> WaypointsOptions:
-    # At most 20 QP iterations per SQP iteration: a qrqp QP of up to 50 iterations took
-    # up to 7 ms, beyond a budget checked between SQP iterations. Replaying 925 warm
-    # solves of pushing with every intervention (3 ms budget): 50 QP iterations median
-    # 0.51 / p99 14.5 / max 17.7 ms, 20 QP iterations 0.39 / 7.8 / 8.7 ms, feasible
-    # 897 and 896 times. DAQP on the objective's Hessian (0.34 / 4.9 / 5.5 ms in the
-    # replay) stalled infeasible after the box moved in closed loop.
+    # At most 10 QP iterations per SQP iteration: a qrqp QP of up to 50 iterations took
+    # up to 8 ms, past a budget checked between SQP iterations. Replaying 1290 warm
+    # solves of pushing with every intervention, each solved by every variant in turn
+    # (3 ms budget): QP cap 50 median 0.52 / p99 4.85 / max 8.09 ms, 20: 0.52 / 3.98 /
+    # 5.64, 10: 0.51 / 3.61 / 4.64, 5: 0.52 / 3.37 / 3.81; feasible 1247, 1250, 1250,
+    # 1246 times. DAQP on the objective's Hessian was faster in a replay but stalled
+    # infeasible after the box moved in closed loop.
     return WaypointsOptions(
         solver=NlpSolverOptions(
             max_iterations=25,
             tolerance=1e-8,
-            qp_max_iterations=20,
+            qp_max_iterations=10,
             time_budget_s=WAYPOINTS_BUDGET_S,
         )
     )
@@ -150,6 +153,11 @@ def _default_short_path() -> ShortPathOptions:
             qp_solver=QpSolver.DAQP,
         ),
         retry_solver=None,
+        # 8 of pushing's 58 collision rows per step: the replay of 1145 short paths of
+        # pushing with every intervention took median 1.18 → 0.69 ms, p99 5.00 → 3.12,
+        # with 34 → 9 fallbacks (cheaper iterations fit the budget); S = 4: 0.62 ms
+        # but 22 fallbacks, S = 16: 0.84 ms.
+        screened_rows=SCREENED_ROWS,
     )
 
 
