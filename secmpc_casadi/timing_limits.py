@@ -38,16 +38,26 @@ from secmpc_casadi.splines import CubicSpline
 #: Names of the limits, as in :class:`~secmpc_casadi.timing.TimingOptions`, with the
 #: derivative order each bounds.
 LIMIT_ORDERS = {"max_velocity": 1, "max_acceleration": 2, "max_jerk": 3}
-#: Velocity segments per interval: N·m ≥ this, m the pieces per interval.
+#: Velocity segments per interval of the one-piece problem; with m pieces per interval
+#: each piece has N = ⌊this / m⌋ ≥ 1 (N·m ≤ this: see :func:`velocity_segments`).
 SEGMENTS_PER_INTERVAL = 4
+_ROW_ORDER = ("max_jerk", "max_acceleration", "max_velocity")
 _GUESS_VELOCITY_FRACTION = 0.5  # knot velocities of the feasible start, of the limit
 _DOUBLINGS = 40
 _BISECTIONS = 8
 
 
 def velocity_segments(pieces_per_interval: int) -> int:
-    """N, the velocity segments of each piece: ⌈4 / m⌉."""
-    return max(1, math.ceil(SEGMENTS_PER_INTERVAL / pieces_per_interval))
+    """N, the velocity segments of each piece: max(1, ⌊4 / m⌋).
+
+    The rows are sufficient for any N; a smaller N is more conservative by at most
+    |j| h² / (8 N²) with h = τ/m, so m pieces of N = ⌊4/m⌋ segments are never more
+    conservative per interval than the one-piece problem's 4 segments when m divides 4
+    (m = 2: the same control points), and a third fewer rows than N = ⌈4/m⌉ at m = 3.
+    Measured on ``secmpc bench peers`` (K = 5, d = 7): m = 3 with N = 1 lengthens the
+    total time by 0.3 % over N = 2 and cuts IPOPT's time by about 40 %.
+    """
+    return max(1, SEGMENTS_PER_INTERVAL // pieces_per_interval)
 
 
 def limited_quantities(x0, v0, x1, v1, h, segments: int) -> dict[str, list]:
@@ -93,11 +103,41 @@ def limit_rows(x0, v0, x1, v1, h, limits: dict, segments: int) -> list:
     :func:`limit_row_names`."""
     quantities = limited_quantities(x0, v0, x1, v1, h, segments)
     rows = []
-    for name in ("max_jerk", "max_acceleration", "max_velocity"):
+    for name in _ROW_ORDER:
         if name in limits:
             for value in quantities[name]:
                 rows += [value - limits[name], -value - limits[name]]
     return rows
+
+
+def limit_ranges(x0, v0, x1, v1, h, limits, segments: int) -> list:
+    """Two-sided rows −limit ≤ quantity ≤ limit of one piece: the quantities of
+    :func:`limit_rows` once each (the bounds are numeric, see :func:`range_bounds`),
+    half the rows of the one-sided form for an interior-point solver."""
+    quantities = limited_quantities(x0, v0, x1, v1, h, segments)
+    return [value for name in _ROW_ORDER if name in limits for value in quantities[name]]
+
+
+def range_bounds(limits: dict[str, np.ndarray], v0: np.ndarray, pieces: int, segments: int):
+    """The bound of every row of :func:`limit_ranges` over ``pieces`` pieces, piece-major,
+    shape (pieces · rows · d,): the limit of the row's quantity, and on the first piece
+    max(V, |v₀|) for the velocity rows (as :func:`limit_violation` checks)."""
+    counts = {name: len(names) for name, names in quantity_names(segments).items()}
+    per_piece = first_piece_allowance(limits, v0, pieces)
+    blocks = [
+        np.tile(per_piece[name][piece], (counts[name], 1))
+        for piece in range(pieces)
+        for name in _ROW_ORDER
+        if name in limits
+    ]
+    return np.concatenate(blocks, axis=0).ravel()
+
+
+def limit_range_names(limits, segments: int) -> tuple[str, ...]:
+    """The quantity of each row of :func:`limit_ranges`, e.g. ``"start acceleration"``
+    (bounded by ± its limit)."""
+    names = quantity_names(segments)
+    return tuple(quantity for name in _ROW_ORDER if name in limits for quantity in names[name])
 
 
 def limit_row_names(limits, segments: int) -> tuple[str, ...]:
@@ -105,7 +145,7 @@ def limit_row_names(limits, segments: int) -> tuple[str, ...]:
     e.g. ``"start acceleration − max_acceleration"`` (in the limit's unit)."""
     names = quantity_names(segments)
     rows = []
-    for name in ("max_jerk", "max_acceleration", "max_velocity"):
+    for name in _ROW_ORDER:
         if name in limits:
             for quantity in names[name]:
                 rows += [f"{quantity} − {name}", f"−{quantity} − {name}"]

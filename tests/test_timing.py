@@ -401,6 +401,28 @@ def test_the_layouts_name_the_inner_knots_and_the_limits():
     assert double.solved_by_ipopt and not problem(3, 2, single).solved_by_ipopt
 
 
+def test_ipopt_rows_are_two_sided_and_hold_at_the_solution():
+    rng = np.random.default_rng(SEED)
+    x0, _, waypoints = random_timing_problem(rng, 3, 2)
+    single = TimingOptions(ctrl_cost=1e-4, **HARD_LIMITS)
+    triple = problem(3, 2, dataclasses.replace(single, pieces_per_interval=3))
+    # per piece and dof: start and end acceleration, one velocity control point (N = 1)
+    assert triple.limit_row_names == (
+        "start acceleration",
+        "end acceleration",
+        "middle control point of velocity segment 1/1",
+    )
+    assert triple.num_constraints == 3 * 3 * 3 * 2
+    v0 = np.array([1.5, 0.0])  # above the velocity limit: allowed on the first piece
+    inputs = triple.solver_inputs(x0, v0, waypoints)
+    np.testing.assert_array_equal(inputs.lbg, -inputs.ubg)
+    np.testing.assert_allclose(inputs.ubg.reshape(9, 3, 2)[0, 2], [1.5, 1.0])
+    np.testing.assert_allclose(inputs.ubg.reshape(9, 3, 2)[1:, 2], 1.0)
+    result = triple.solve(x0, v0, waypoints)
+    assert result.status is SolverStatus.SOLVED and result.usable
+    assert dense_excess(result, HARD_LIMITS) <= 1e-6
+
+
 @pytest.mark.parametrize("pieces", [0, 9, 1.5])
 def test_bad_pieces_per_interval_are_rejected(pieces):
     with pytest.raises(InvalidOptionError, match="pieces_per_interval"):

@@ -5,10 +5,13 @@ from secmpc_casadi.splines import CubicSpline, cubic_piece_peaks
 from secmpc_casadi.timing_limits import (
     feasible_durations,
     first_piece_allowance,
+    limit_range_names,
+    limit_ranges,
     limit_row_names,
     limit_rows,
     limit_violation,
     limited_quantities,
+    range_bounds,
     velocity_segments,
 )
 
@@ -52,7 +55,54 @@ def test_velocity_rows_are_sufficient_and_at_most_jerk_h2_over_8n2_conservative(
 
 
 def test_more_pieces_per_interval_need_fewer_segments_each():
-    assert [velocity_segments(m) for m in (1, 2, 3, 4, 8)] == [4, 2, 2, 1, 1]
+    assert [velocity_segments(m) for m in (1, 2, 3, 4, 8)] == [4, 2, 1, 1, 1]
+
+
+@pytest.mark.parametrize("pieces", [2, 4])
+def test_pieces_dividing_four_put_the_one_piece_control_points_on_its_sub_pieces(pieces):
+    # A single cubic split into m equal sub-pieces with N = 4/m segments each has the
+    # control points of the single piece with 4 segments (knots: bounds of the decisions).
+    x0, v0, x1, v1, h = (value[0] for value in random_pieces(np.random.default_rng(SEED), 1))
+    spline = CubicSpline([0.0, h[0]], [x0, x1], [v0, v1])
+    whole = np.array(limited_quantities(x0, v0, x1, v1, h[0], 4)["max_velocity"])
+    per_piece = 4 // pieces
+    assert velocity_segments(pieces) == per_piece
+    knots = np.linspace(0.0, h[0], pieces + 1)
+    split = []
+    for a, b in zip(knots[:-1], knots[1:], strict=True):
+        ends = [spline.evaluate(np.array([t]), 0)[0] for t in (a, b)]
+        slopes = [spline.evaluate(np.array([t]), 1)[0] for t in (a, b)]
+        points = limited_quantities(ends[0], slopes[0], ends[1], slopes[1], b - a, per_piece)
+        split.append(np.array(points["max_velocity"]))
+    middles = np.vstack([part[::2] for part in split])  # the segments' middle points
+    np.testing.assert_allclose(middles, whole[::2], rtol=1e-10, atol=1e-12)
+
+
+def test_two_sided_rows_are_the_quantities_of_the_one_sided_rows():
+    x0, v0, x1, v1, h = (value[0] for value in random_pieces(np.random.default_rng(SEED), 1))
+    limits = {"max_velocity": np.ones(2), "max_acceleration": np.full(2, 2.0), "max_jerk": [5.0]}
+    one_sided = limit_rows(x0, v0, x1, v1, h[0], limits, 2)
+    two_sided = limit_ranges(x0, v0, x1, v1, h[0], limits, 2)
+    assert 2 * len(two_sided) == len(one_sided)
+    assert len(limit_range_names(limits, 2)) == len(two_sided)
+    bound = range_bounds(
+        {name: np.broadcast_to(value, (2,)) for name, value in limits.items()},
+        np.zeros(2),
+        1,
+        2,
+    ).reshape(-1, 2)
+    for row, (plus, minus) in enumerate(zip(one_sided[::2], one_sided[1::2], strict=True)):
+        np.testing.assert_allclose(plus, two_sided[row] - bound[row])  # q − L
+        np.testing.assert_allclose(minus, -two_sided[row] - bound[row])  # −q − L
+    assert limit_range_names(limits, 2)[0] == "jerk"
+
+
+def test_range_bounds_raise_the_first_piece_velocity_to_the_start():
+    limits = {"max_velocity": np.array([1.0, 1.0]), "max_acceleration": np.array([2.0, 2.0])}
+    bound = range_bounds(limits, np.array([1.5, 0.0]), 2, 1).reshape(2, -1, 2)
+    # per piece: start and end acceleration, then one velocity control point
+    np.testing.assert_allclose(bound[0], [[2.0, 2.0], [2.0, 2.0], [1.5, 1.0]])
+    np.testing.assert_allclose(bound[1], [[2.0, 2.0], [2.0, 2.0], [1.0, 1.0]])
 
 
 def test_feasible_durations_keep_every_row():
