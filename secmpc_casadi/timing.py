@@ -320,8 +320,8 @@ class TimingProblem:
         self._per_knot = 1 if self.options.tangent_velocities else self.dimension
         self._seed: TimingProblem | None = None
         if self.limits and self.pieces_per_interval > 1:
-            # Cold solves start from the one-cubic optimum: a feasible point of this
-            # problem (the same velocity segments) that is already near-optimal.
+            # A cold solve that fails is retried from the one-cubic optimum: near-optimal,
+            # and where m divides 4 a feasible point (the same velocity control points).
             single = replace(self.options, pieces_per_interval=1)
             self._seed = TimingProblem(
                 self.num_waypoints, self.dimension, single, build_solver=False
@@ -464,8 +464,9 @@ class TimingProblem:
         return self._solver
 
     def prepare(self) -> None:
-        """Build (and compile) the solver now, and the one-piece problem that seeds cold
-        solves with several pieces per interval (nothing to build in closed form)."""
+        """Build (and compile) the solver now, and the one-piece problem whose optimum
+        restarts a failed cold solve with several pieces per interval (nothing to build
+        in closed form)."""
         if self._seed is not None:
             self._seed.prepare()
         if not self._closed_form:
@@ -725,25 +726,52 @@ class TimingProblem:
         costs = (time_cost, ctrl_cost, tau_min)
         budget = {"time_budget_s": time_budget_s}
         initial, lam_x, lam_g, cold, seed_attempts = self._initial(
-            x0, v0, waypoints, warm_start, *costs, robust_retry, robust_only, budget
+            x0, v0, waypoints, warm_start, *costs
         )
         parameters = self._parameters(x0, v0, waypoints, time_cost, ctrl_cost)
         bounds = self._bounds(x0, v0, waypoints, tau_min)
         problem = (x0, v0, waypoints, parameters, bounds, budget)
         if robust_only:
             attempts = [self._attempt(self._robust_nlp(), problem, initial, lam_x, lam_g)]
+            self._seeded_retry(attempts, problem, costs, self._robust_nlp(), seed_attempts)
             return _pick(attempts, K, tau_min, seed_attempts)
         attempts = [self._attempt(self._nlp, problem, initial, lam_x, lam_g)]
         if not _acceptable(attempts[-1], K, tau_min) and warm_start is not None:
             # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
             cold = self._cold_start(x0, v0, waypoints, *costs)
             attempts.append(self._attempt(self._nlp, problem, cold, None, None))
+        self._seeded_retry(attempts, problem, costs, self._nlp, seed_attempts, robust_retry)
         robust = self._solver_options.backend is not SolverBackend.IPOPT and robust_retry
         if robust and not _acceptable(attempts[-1], K, tau_min):
             start = cold if self.limits and cold is not None else initial
             multipliers = (None, None) if start is cold else (lam_x, lam_g)
             attempts.append(self._attempt(self._robust_nlp(), problem, start, *multipliers))
         return _pick(attempts, K, tau_min, seed_attempts)
+
+    def _seeded_retry(
+        self, attempts, problem, costs, nlp, seed_attempts, robust_retry=True
+    ) -> None:
+        """With a seed problem (limits, m > 1): when the last attempt (from the feasible
+        cold start) is not acceptable, solve the one-piece problem and try again from its
+        optimum (appended to ``attempts``; the seed solve to ``seed_attempts``)."""
+        K, tau_min = self.num_waypoints, costs[2]
+        if self._seed is None or _acceptable(attempts[-1], K, tau_min):
+            return
+        x0, v0, waypoints, _, _, budget = problem
+        seed = self._seed.solve(
+            x0,
+            v0,
+            waypoints,
+            time_cost=costs[0],
+            ctrl_cost=costs[1],
+            tau_min=tau_min,
+            robust_retry=robust_retry,
+            **budget,
+        )
+        seed_attempts.append(seed)
+        if seed.usable:
+            start = self.guess(x0, v0, waypoints, seed.tau, seed.vels).decision
+            attempts.append(self._attempt(nlp, problem, start, None, None))
 
     def _initial(
         self,
@@ -754,36 +782,19 @@ class TimingProblem:
         time_cost,
         ctrl_cost,
         tau_min,
-        robust_retry=True,
-        robust_only=False,
-        budget=None,
     ) -> tuple:
         """The first attempt's start: (decision, lam_x, lam_g, the cold start or None,
-        the seed solves). A warm start's decision (τ raised to τ_min) and multipliers;
-        else the cold start, or with a seed problem its solution where usable."""
+        the seed solves, none here). A warm start's decision (τ raised to τ_min) and
+        multipliers; else the feasible cold start (with a seed problem too: measured, IPOPT
+        from the one-piece optimum needed more iterations, 25 against 18 at m = 3, for the
+        same optima; that optimum is the retry, :meth:`_seeded_retry`)."""
         K = self.num_waypoints
         if warm_start is not None:
             initial = warm_start.decision.copy()
             initial[:K] = np.maximum(initial[:K], tau_min)
             return initial, warm_start.lam_x, warm_start.lam_g, None, []
         cold = self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
-        initial, seed_attempts = cold, []
-        if self._seed is not None:
-            seed = self._seed.solve(
-                x0,
-                v0,
-                waypoints,
-                time_cost=time_cost,
-                ctrl_cost=ctrl_cost,
-                tau_min=tau_min,
-                robust_retry=robust_retry,
-                robust_only=robust_only,
-                **(budget or {}),
-            )
-            seed_attempts.append(seed)
-            if seed.usable:
-                initial = self.guess(x0, v0, waypoints, seed.tau, seed.vels).decision
-        return initial, None, None, cold, seed_attempts
+        return cold, None, None, cold, []
 
     def _parameters(self, x0, v0, waypoints, time_cost, ctrl_cost) -> np.ndarray:
         """The packed p (see :meth:`parameter_layout`)."""
@@ -804,9 +815,9 @@ class TimingProblem:
     ) -> NlpInputs:
         """What the first attempt of :meth:`solve` passes the solver (K ≥ 2 or limits on):
         the warm start's decision (τ raised to τ_min) and multipliers, or the cold start
-        of :meth:`_cold_start` (with several pieces per interval and limits: the seed
-        problem's solution, solved here) with zero multipliers; bounds τ ≥ τ_min (and
-        the velocity limits on the knot velocities), g ≤ 0."""
+        of :meth:`_cold_start` with zero multipliers; bounds τ ≥ τ_min (and
+        the velocity limits on the knot velocities), g ≤ 0 (solved by IPOPT: the
+        two-sided −limit ≤ g ≤ limit, the first piece's velocity rows at max(V, |v₀|))."""
         self._require_nlp("solver_inputs")
         K, d = self.num_waypoints, self.dimension
         time_cost = self.options.time_cost if time_cost is None else float(time_cost)

@@ -15,3 +15,18 @@ class FailingSolver:
         return NlpResult(
             nan, np.nan, np.zeros(0), nan, np.zeros(0), SolverStatus.FAILED, 0, 0.0, np.inf
         )
+
+
+class FailingFirstSolver(FailingSolver):
+    """A solver whose first call fails (as :class:`FailingSolver`); later calls go to
+    ``solver``."""
+
+    def __init__(self, solver) -> None:
+        self.solver = solver
+        self.calls = 0
+
+    def solve(self, x0, *args, **kwargs) -> NlpResult:
+        self.calls += 1
+        if self.calls == 1:
+            return super().solve(x0, *args, **kwargs)
+        return self.solver.solve(x0, *args, **kwargs)

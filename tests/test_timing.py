@@ -1,5 +1,6 @@
 import dataclasses
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -8,6 +9,7 @@ from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend
 from secmpc_casadi.timing import TimingOptions, TimingProblem
 from tests.canonical_problems import random_timing_problem, single_piece_objective
+from tests.solver_doubles import FailingFirstSolver
 
 SEED = 3
 IPOPT = TimingOptions(solver=NlpSolverOptions(backend=SolverBackend.IPOPT, tolerance=1e-10))
@@ -373,7 +375,7 @@ def test_more_pieces_with_limits_are_never_slower_and_keep_the_limits():
         assert two.status is SolverStatus.SOLVED and two.usable
         assert two.inner_positions.shape == (3, 1, 2)
         assert dense_excess(two, HARD_LIMITS) <= 1e-6
-        assert two.cost <= one.cost + 1e-9  # it starts from the one-piece optimum
+        assert two.cost <= one.cost + 1e-9  # more freedom, and IPOPT finds it here
     rest = problem(2, 2, double).solve(
         waypoints[0], two.vels[0], waypoints[1:], warm_start=two.drop_first_piece()
     )
@@ -395,9 +397,11 @@ def test_the_layouts_name_the_inner_knots_and_the_limits():
     parameters = double.parameter_layout().unpack(inputs.p)
     for name in HARD_LIMITS:
         np.testing.assert_array_equal(parameters[name], double.limits[name])
-    # a cold start with limits and several pieces starts from the one-piece optimum
-    seed = problem(3, 2, single).solve(x0, np.zeros(2), waypoints)
-    np.testing.assert_allclose(inputs.x0[:3], seed.tau, rtol=1e-9)
+    # a cold start with limits and several pieces is a feasible point of the m-piece rows
+    x, p, _, g = double.family.transcription
+    rows = ca.Function("rows", [x, p], [g])(inputs.x0, inputs.p).full().ravel()
+    assert np.all(rows <= inputs.ubg) and np.all(rows >= inputs.lbg)
+    assert np.all(inputs.x0 <= inputs.ubx) and np.all(inputs.x0 >= inputs.lbx)
     assert double.solved_by_ipopt and not problem(3, 2, single).solved_by_ipopt
 
 
@@ -420,6 +424,20 @@ def test_ipopt_rows_are_two_sided_and_hold_at_the_solution():
     np.testing.assert_allclose(inputs.ubg.reshape(9, 3, 2)[1:, 2], 1.0)
     result = triple.solve(x0, v0, waypoints)
     assert result.status is SolverStatus.SOLVED and result.usable
+    assert dense_excess(result, HARD_LIMITS) <= 1e-6
+
+
+def test_a_failed_cold_solve_with_several_pieces_is_retried_from_the_one_piece_optimum():
+    rng = np.random.default_rng(SEED)
+    x0, _, waypoints = random_timing_problem(rng, 3, 2)
+    single = TimingOptions(ctrl_cost=1e-4, **HARD_LIMITS)
+    double = TimingProblem(3, 2, dataclasses.replace(single, pieces_per_interval=2))
+    double._solver = FailingFirstSolver(double._nlp)
+    result = double.solve(x0, np.zeros(2), waypoints)
+    seed = problem(3, 2, single).solve(x0, np.zeros(2), waypoints)
+    assert result.status is SolverStatus.SOLVED and result.usable and result.retries == 1
+    assert result.iterations > seed.iterations  # the seed solve's and the retry's
+    assert result.cost <= seed.cost + 1e-9  # from a feasible point of the rows (m = 2)
     assert dense_excess(result, HARD_LIMITS) <= 1e-6
 
 
