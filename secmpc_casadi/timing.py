@@ -68,6 +68,21 @@ LIMIT_TOLERANCE = 1e-6
 MAX_PIECES_PER_INTERVAL = 8
 _HESSIAN_MARGIN = 1e-8  # smallest eigenvalue of each convexified Hessian block
 _USABLE = (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT, SolverStatus.TIME_LIMIT)
+#: IPOPT settings of the problems solved by IPOPT (limits, m > 1), under the options' raw
+#: ones: leave each barrier problem at 100 μ (default 10). Measured on the peers problems
+#: (m = 3, K = 5, d = 7, cold): 339 iterations instead of 370 over 20 problems, the same
+#: optima.
+_IPOPT_SETTINGS = {"ipopt.barrier_tol_factor": 100.0}
+#: IPOPT settings of a warm solve solved by IPOPT (limits, m > 1): start at the previous
+#: primal-dual point with the barrier near zero. Measured on the peers problems (m = 3,
+#: waypoints moved by 1 mm): 6–9 iterations instead of 18–23, the same optima to 1e-7.
+_WARM_IPOPT = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+}
 
 
 def _limit_tuple(name: str, value) -> tuple[float, ...] | None:
@@ -317,6 +332,7 @@ class TimingProblem:
         self._closed_form = self.num_waypoints == 1 and not self.limits
         self._solver: NlpSolver | None = None
         self._ipopt: NlpSolver | None = None
+        self._warm_ipopt: NlpSolver | None = None
         self._per_knot = 1 if self.options.tangent_velocities else self.dimension
         self._seed: TimingProblem | None = None
         if self.limits and self.pieces_per_interval > 1:
@@ -434,7 +450,8 @@ class TimingProblem:
         if self.solved_by_ipopt:
             # Measured: the SQP with DAQP needs ~10 ms per iteration here (DAQP's dense
             # setup is rows × n²) and does not converge in 50; IPOPT does in ~20.
-            solver_options = replace(solver_options, backend=SolverBackend.IPOPT)
+            raw = {**_IPOPT_SETTINGS, **solver_options.raw_options}
+            solver_options = replace(solver_options, backend=SolverBackend.IPOPT, raw_options=raw)
         if limit_symbols and solver_options.backend is not SolverBackend.IPOPT:
             # CasADi's eigen-clip fails on this connected Hessian beyond ~20 variables and
             # qrqp stalls on its degenerate QPs: DAQP on a block-convexified Hessian.
@@ -471,6 +488,8 @@ class TimingProblem:
             self._seed.prepare()
         if not self._closed_form:
             self._nlp  # noqa: B018 - the property builds it
+        if self.solved_by_ipopt:
+            self._warm_nlp()
 
     @property
     def closed_form(self) -> bool:
@@ -677,7 +696,10 @@ class TimingProblem:
         """Solve for τ and v_{1:K−1}, warm-started from a previous result if given.
 
         A warm solve that is not usable is retried from a cold start (same solver),
-        then, with ``robust_retry``, with IPOPT, which has no hard time bound. A cold
+        then, with ``robust_retry``, with IPOPT, which has no hard time bound. A problem
+        solved by IPOPT (limits, m > 1) starts a warm solve with multipliers at the warm
+        start's primal-dual point (:data:`_WARM_IPOPT`), a cold one at the feasible cold
+        start, and retries a failed cold attempt from the one-piece optimum. A cold
         start with hard limits is a feasible timing (:mod:`secmpc_casadi.timing_limits`).
         The result is the last usable attempt, or the last attempt with its honest
         status when none is.
@@ -735,7 +757,9 @@ class TimingProblem:
             attempts = [self._attempt(self._robust_nlp(), problem, initial, lam_x, lam_g)]
             self._seeded_retry(attempts, problem, costs, self._robust_nlp(), seed_attempts)
             return _pick(attempts, K, tau_min, seed_attempts)
-        attempts = [self._attempt(self._nlp, problem, initial, lam_x, lam_g)]
+        dual = lam_g is not None and bool(np.any(lam_g != 0))
+        first = self._warm_nlp() if self.solved_by_ipopt and dual else self._nlp
+        attempts = [self._attempt(first, problem, initial, lam_x, lam_g)]
         if not _acceptable(attempts[-1], K, tau_min) and warm_start is not None:
             # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
             cold = self._cold_start(x0, v0, waypoints, *costs)
@@ -909,6 +933,15 @@ class TimingProblem:
             self._seed.prepare_robust()
         if not self._closed_form:
             self._robust_nlp()
+
+    def _warm_nlp(self) -> NlpSolver:
+        """IPOPT started at the warm start's primal-dual point (:data:`_WARM_IPOPT`, under
+        the options' raw settings), for warm solves of an IPOPT-solved problem."""
+        if self._warm_ipopt is None:
+            raw = {**_WARM_IPOPT, **self._solver_options.raw_options}
+            options = replace(self._solver_options, raw_options=raw)
+            self._warm_ipopt = NlpSolver(self._name + "_warm", *self._symbols, options)
+        return self._warm_ipopt
 
     def _robust_nlp(self) -> NlpSolver:
         """IPOPT on the same NLP, built on first need: the last resort of :meth:`solve`."""

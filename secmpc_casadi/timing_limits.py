@@ -55,7 +55,7 @@ def velocity_segments(pieces_per_interval: int) -> int:
     conservative per interval than the one-piece problem's 4 segments when m divides 4
     (m = 2: the same control points), and a third fewer rows than N = ⌈4/m⌉ at m = 3.
     Measured on ``secmpc bench peers`` (K = 5, d = 7): m = 3 with N = 1 lengthens the
-    total time by 0.3 % over N = 2 and cuts IPOPT's time by about 40 %.
+    total time by 0.2–0.3 % over N = 2 and cuts IPOPT's time by about 40 %.
     """
     return max(1, SEGMENTS_PER_INTERVAL // pieces_per_interval)
 
@@ -189,12 +189,13 @@ def feasible_durations(
     """
     pieces = (positions[:-1], velocities[:-1], positions[1:], velocities[1:])
 
+    bounds = {name: np.asarray(bound, dtype=float) for name, bound in limits.items()}
+
     def feasible(h: np.ndarray) -> np.ndarray:
         quantities = limited_quantities(*pieces, h[:, None], segments)
         ok = np.ones(len(h), dtype=bool)
-        for name, bound in limits.items():
-            for value in quantities[name]:
-                ok &= np.all(np.abs(value) <= np.broadcast_to(bound, value.shape), axis=1)
+        for name, bound in bounds.items():  # values (quantities, pieces, d) against bound
+            ok &= np.all(np.abs(np.stack(quantities[name])) <= bound, axis=(0, 2))
         return ok
 
     high = np.asarray(durations, dtype=float).copy()

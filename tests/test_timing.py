@@ -441,6 +441,21 @@ def test_a_failed_cold_solve_with_several_pieces_is_retried_from_the_one_piece_o
     assert dense_excess(result, HARD_LIMITS) <= 1e-6
 
 
+def test_a_warm_solve_with_several_pieces_reaches_the_cold_optimum():
+    rng = np.random.default_rng(SEED)
+    x0, _, waypoints = random_timing_problem(rng, 3, 2)
+    options = TimingOptions(ctrl_cost=1e-4, pieces_per_interval=3, **HARD_LIMITS)
+    triple = problem(3, 2, options)
+    first = triple.solve(x0, np.zeros(2), waypoints)
+    moved = waypoints + 1e-3
+    warm = triple.solve(x0, np.zeros(2), moved, warm_start=first)
+    cold = triple.solve(x0, np.zeros(2), moved)
+    assert warm.status is SolverStatus.SOLVED and warm.usable and warm.retries == 0
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-6)
+    np.testing.assert_allclose(warm.tau, cold.tau, rtol=1e-4)
+    assert dense_excess(warm, HARD_LIMITS) <= 1e-6
+
+
 @pytest.mark.parametrize("pieces", [0, 9, 1.5])
 def test_bad_pieces_per_interval_are_rejected(pieces):
     with pytest.raises(InvalidOptionError, match="pieces_per_interval"):
