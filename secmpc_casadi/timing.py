@@ -68,6 +68,21 @@ LIMIT_TOLERANCE = 1e-6
 MAX_PIECES_PER_INTERVAL = 8
 _HESSIAN_MARGIN = 1e-8  # smallest eigenvalue of each convexified Hessian block
 _USABLE = (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT, SolverStatus.TIME_LIMIT)
+#: IPOPT settings of the problems solved by IPOPT (limits, m > 1), under the options' raw
+#: ones: leave each barrier problem at 100 μ (default 10). Measured on the peers problems
+#: (m = 3, K = 5, d = 7, cold): 339 iterations instead of 370 over 20 problems, the same
+#: optima.
+_IPOPT_SETTINGS = {"ipopt.barrier_tol_factor": 100.0}
+#: IPOPT settings of a warm solve solved by IPOPT (limits, m > 1): start at the previous
+#: primal-dual point with the barrier near zero. Measured on the peers problems (m = 3,
+#: waypoints moved by 1 mm): 6–9 iterations instead of 18–23, the same optima to 1e-7.
+_WARM_IPOPT = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+}
 
 
 def _limit_tuple(name: str, value) -> tuple[float, ...] | None:
@@ -317,11 +332,12 @@ class TimingProblem:
         self._closed_form = self.num_waypoints == 1 and not self.limits
         self._solver: NlpSolver | None = None
         self._ipopt: NlpSolver | None = None
+        self._warm_ipopt: NlpSolver | None = None
         self._per_knot = 1 if self.options.tangent_velocities else self.dimension
         self._seed: TimingProblem | None = None
         if self.limits and self.pieces_per_interval > 1:
-            # Cold solves start from the one-cubic optimum: a feasible point of this
-            # problem (the same velocity segments) that is already near-optimal.
+            # A cold solve that fails is retried from the one-cubic optimum: near-optimal,
+            # and where m divides 4 a feasible point (the same velocity control points).
             single = replace(self.options, pieces_per_interval=1)
             self._seed = TimingProblem(
                 self.num_waypoints, self.dimension, single, build_solver=False
@@ -393,8 +409,14 @@ class TimingProblem:
                 *((name, symbol, limit_meaning[name]) for name, symbol in limit_symbols.items()),
             ]
         )
-        #: What each block of d rows of g per piece limits (the same for every piece).
-        self.limit_row_names = timing_limits.limit_row_names(limit_symbols, self._segments)
+        # IPOPT gets each limited quantity once as a two-sided row (numeric bounds, see
+        # _bounds): half the slacks and multipliers of ±q − L ≤ 0, measured 1.7× faster.
+        two_sided = self.solved_by_ipopt
+        #: What each block of d rows of g per piece limits (the same for every piece):
+        #: "quantity − limit" (g ≤ 0), or with IPOPT the quantity itself (|g| ≤ limit).
+        self.limit_row_names = (
+            timing_limits.limit_range_names if two_sided else timing_limits.limit_row_names
+        )(limit_symbols, self._segments)
         piece_cost = cubic_piece_cost_function(d)
         objective = time_cost * ca.sum1(tau)
         constraints = []
@@ -418,14 +440,18 @@ class TimingProblem:
                     # A measured v₀ above the limit: the first piece may not do better.
                     allowed = ca.fmax(bounds["max_velocity"], ca.fabs(v0))
                     bounds = {**bounds, "max_velocity": allowed}
-                constraints += timing_limits.limit_rows(*piece, bounds, self._segments)
+                if two_sided:
+                    constraints += timing_limits.limit_ranges(*piece, bounds, self._segments)
+                else:
+                    constraints += timing_limits.limit_rows(*piece, bounds, self._segments)
                 pieces.append((k, *piece[:4]))
         g = ca.vertcat(*constraints) if constraints else None
         solver_options, hessian = options.solver, None
         if self.solved_by_ipopt:
             # Measured: the SQP with DAQP needs ~10 ms per iteration here (DAQP's dense
             # setup is rows × n²) and does not converge in 50; IPOPT does in ~20.
-            solver_options = replace(solver_options, backend=SolverBackend.IPOPT)
+            raw = {**_IPOPT_SETTINGS, **solver_options.raw_options}
+            solver_options = replace(solver_options, backend=SolverBackend.IPOPT, raw_options=raw)
         if limit_symbols and solver_options.backend is not SolverBackend.IPOPT:
             # CasADi's eigen-clip fails on this connected Hessian beyond ~20 variables and
             # qrqp stalls on its degenerate QPs: DAQP on a block-convexified Hessian.
@@ -455,12 +481,15 @@ class TimingProblem:
         return self._solver
 
     def prepare(self) -> None:
-        """Build (and compile) the solver now, and the one-piece problem that seeds cold
-        solves with several pieces per interval (nothing to build in closed form)."""
+        """Build (and compile) the solver now, and the one-piece problem whose optimum
+        restarts a failed cold solve with several pieces per interval (nothing to build
+        in closed form)."""
         if self._seed is not None:
             self._seed.prepare()
         if not self._closed_form:
             self._nlp  # noqa: B018 - the property builds it
+        if self.solved_by_ipopt:
+            self._warm_nlp()
 
     @property
     def closed_form(self) -> bool:
@@ -667,7 +696,10 @@ class TimingProblem:
         """Solve for τ and v_{1:K−1}, warm-started from a previous result if given.
 
         A warm solve that is not usable is retried from a cold start (same solver),
-        then, with ``robust_retry``, with IPOPT, which has no hard time bound. A cold
+        then, with ``robust_retry``, with IPOPT, which has no hard time bound. A problem
+        solved by IPOPT (limits, m > 1) starts a warm solve with multipliers at the warm
+        start's primal-dual point (:data:`_WARM_IPOPT`), a cold one at the feasible cold
+        start, and retries a failed cold attempt from the one-piece optimum. A cold
         start with hard limits is a feasible timing (:mod:`secmpc_casadi.timing_limits`).
         The result is the last usable attempt, or the last attempt with its honest
         status when none is.
@@ -716,25 +748,54 @@ class TimingProblem:
         costs = (time_cost, ctrl_cost, tau_min)
         budget = {"time_budget_s": time_budget_s}
         initial, lam_x, lam_g, cold, seed_attempts = self._initial(
-            x0, v0, waypoints, warm_start, *costs, robust_retry, robust_only, budget
+            x0, v0, waypoints, warm_start, *costs
         )
         parameters = self._parameters(x0, v0, waypoints, time_cost, ctrl_cost)
-        bounds = self._bounds(x0, waypoints, tau_min)
+        bounds = self._bounds(x0, v0, waypoints, tau_min)
         problem = (x0, v0, waypoints, parameters, bounds, budget)
         if robust_only:
             attempts = [self._attempt(self._robust_nlp(), problem, initial, lam_x, lam_g)]
+            self._seeded_retry(attempts, problem, costs, self._robust_nlp(), seed_attempts)
             return _pick(attempts, K, tau_min, seed_attempts)
-        attempts = [self._attempt(self._nlp, problem, initial, lam_x, lam_g)]
+        dual = lam_g is not None and bool(np.any(lam_g != 0))
+        first = self._warm_nlp() if self.solved_by_ipopt and dual else self._nlp
+        attempts = [self._attempt(first, problem, initial, lam_x, lam_g)]
         if not _acceptable(attempts[-1], K, tau_min) and warm_start is not None:
             # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
             cold = self._cold_start(x0, v0, waypoints, *costs)
             attempts.append(self._attempt(self._nlp, problem, cold, None, None))
+        self._seeded_retry(attempts, problem, costs, self._nlp, seed_attempts, robust_retry)
         robust = self._solver_options.backend is not SolverBackend.IPOPT and robust_retry
         if robust and not _acceptable(attempts[-1], K, tau_min):
             start = cold if self.limits and cold is not None else initial
             multipliers = (None, None) if start is cold else (lam_x, lam_g)
             attempts.append(self._attempt(self._robust_nlp(), problem, start, *multipliers))
         return _pick(attempts, K, tau_min, seed_attempts)
+
+    def _seeded_retry(
+        self, attempts, problem, costs, nlp, seed_attempts, robust_retry=True
+    ) -> None:
+        """With a seed problem (limits, m > 1): when the last attempt (from the feasible
+        cold start) is not acceptable, solve the one-piece problem and try again from its
+        optimum (appended to ``attempts``; the seed solve to ``seed_attempts``)."""
+        K, tau_min = self.num_waypoints, costs[2]
+        if self._seed is None or _acceptable(attempts[-1], K, tau_min):
+            return
+        x0, v0, waypoints, _, _, budget = problem
+        seed = self._seed.solve(
+            x0,
+            v0,
+            waypoints,
+            time_cost=costs[0],
+            ctrl_cost=costs[1],
+            tau_min=tau_min,
+            robust_retry=robust_retry,
+            **budget,
+        )
+        seed_attempts.append(seed)
+        if seed.usable:
+            start = self.guess(x0, v0, waypoints, seed.tau, seed.vels).decision
+            attempts.append(self._attempt(nlp, problem, start, None, None))
 
     def _initial(
         self,
@@ -745,36 +806,19 @@ class TimingProblem:
         time_cost,
         ctrl_cost,
         tau_min,
-        robust_retry=True,
-        robust_only=False,
-        budget=None,
     ) -> tuple:
         """The first attempt's start: (decision, lam_x, lam_g, the cold start or None,
-        the seed solves). A warm start's decision (τ raised to τ_min) and multipliers;
-        else the cold start, or with a seed problem its solution where usable."""
+        the seed solves, none here). A warm start's decision (τ raised to τ_min) and
+        multipliers; else the feasible cold start (with a seed problem too: measured, IPOPT
+        from the one-piece optimum needed more iterations, 25 against 18 at m = 3, for the
+        same optima; that optimum is the retry, :meth:`_seeded_retry`)."""
         K = self.num_waypoints
         if warm_start is not None:
             initial = warm_start.decision.copy()
             initial[:K] = np.maximum(initial[:K], tau_min)
             return initial, warm_start.lam_x, warm_start.lam_g, None, []
         cold = self._cold_start(x0, v0, waypoints, time_cost, ctrl_cost, tau_min)
-        initial, seed_attempts = cold, []
-        if self._seed is not None:
-            seed = self._seed.solve(
-                x0,
-                v0,
-                waypoints,
-                time_cost=time_cost,
-                ctrl_cost=ctrl_cost,
-                tau_min=tau_min,
-                robust_retry=robust_retry,
-                robust_only=robust_only,
-                **(budget or {}),
-            )
-            seed_attempts.append(seed)
-            if seed.usable:
-                initial = self.guess(x0, v0, waypoints, seed.tau, seed.vels).decision
-        return initial, None, None, cold, seed_attempts
+        return cold, None, None, cold, []
 
     def _parameters(self, x0, v0, waypoints, time_cost, ctrl_cost) -> np.ndarray:
         """The packed p (see :meth:`parameter_layout`)."""
@@ -795,9 +839,9 @@ class TimingProblem:
     ) -> NlpInputs:
         """What the first attempt of :meth:`solve` passes the solver (K ≥ 2 or limits on):
         the warm start's decision (τ raised to τ_min) and multipliers, or the cold start
-        of :meth:`_cold_start` (with several pieces per interval and limits: the seed
-        problem's solution, solved here) with zero multipliers; bounds τ ≥ τ_min (and
-        the velocity limits on the knot velocities), g ≤ 0."""
+        of :meth:`_cold_start` with zero multipliers; bounds τ ≥ τ_min (and
+        the velocity limits on the knot velocities), g ≤ 0 (solved by IPOPT: the
+        two-sided −limit ≤ g ≤ limit, the first piece's velocity rows at max(V, |v₀|))."""
         self._require_nlp("solver_inputs")
         K, d = self.num_waypoints, self.dimension
         time_cost = self.options.time_cost if time_cost is None else float(time_cost)
@@ -814,7 +858,7 @@ class TimingProblem:
         return NlpInputs(
             initial,
             self._parameters(x0, v0, waypoints, time_cost, ctrl_cost),
-            *self._bounds(x0, waypoints, tau_min),
+            *self._bounds(x0, v0, waypoints, tau_min),
             np.zeros(nx) if lam_x is None else lam_x,
             np.zeros(ng) if lam_g is None else lam_g,
         )
@@ -858,7 +902,7 @@ class TimingProblem:
             status = SolverStatus.CONSTRAINT_VIOLATION
         return replace(solution, limit_violation=violation, status=status)
 
-    def _bounds(self, x0, waypoints, tau_min) -> tuple:
+    def _bounds(self, x0, v0, waypoints, tau_min) -> tuple:
         K, m, d = self.num_waypoints, self.pieces_per_interval, self.dimension
         nx = self._family.nx
         lbx, ubx = np.full(nx, -np.inf), np.full(nx, np.inf)
@@ -878,6 +922,9 @@ class TimingProblem:
                     np.tile(velocity, K * (m - 1)),
                 )
         ng = self._family.ng
+        if self.solved_by_ipopt:
+            bound = timing_limits.range_bounds(self.limits, v0, K * m, self._segments)
+            return lbx, ubx, -bound, bound
         return lbx, ubx, np.full(ng, -np.inf), np.zeros(ng)
 
     def prepare_robust(self) -> None:
@@ -886,6 +933,15 @@ class TimingProblem:
             self._seed.prepare_robust()
         if not self._closed_form:
             self._robust_nlp()
+
+    def _warm_nlp(self) -> NlpSolver:
+        """IPOPT started at the warm start's primal-dual point (:data:`_WARM_IPOPT`, under
+        the options' raw settings), for warm solves of an IPOPT-solved problem."""
+        if self._warm_ipopt is None:
+            raw = {**_WARM_IPOPT, **self._solver_options.raw_options}
+            options = replace(self._solver_options, raw_options=raw)
+            self._warm_ipopt = NlpSolver(self._name + "_warm", *self._symbols, options)
+        return self._warm_ipopt
 
     def _robust_nlp(self) -> NlpSolver:
         """IPOPT on the same NLP, built on first need: the last resort of :meth:`solve`."""
