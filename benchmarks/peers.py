@@ -171,9 +171,15 @@ def _timing_options(args, pieces: int = 1, jerk: float | None = None) -> TimingO
 
 
 def ours(problem: TimingProblem, waypoints: np.ndarray, args) -> dict:
-    """Our cold solve, its limit excess, and a warm re-solve after a 1 mm move."""
+    """Our cold solve, its limit excess, and a warm re-solve after a 1 mm move.
+
+    ``compute_ms`` and ``warm_ms`` are the wall time of the whole ``solve`` call (the
+    cold start, the checks and the Python around the solver), as TOPP-RA's figure is its
+    whole pipeline; ``solver_ms`` and ``warm_solver_ms`` the solver's own time."""
     start = np.zeros(DIMENSION)
+    started = time.perf_counter()
     result = problem.solve(start, start, waypoints)
+    cold_ms = (time.perf_counter() - started) * 1e3
     spline = result.spline()
     excess = limit_excess(
         spline.velocity,
@@ -183,12 +189,16 @@ def ours(problem: TimingProblem, waypoints: np.ndarray, args) -> dict:
         args.max_acceleration,
     )
     moved = waypoints + 1e-3
+    started = time.perf_counter()
     warm = problem.solve(start, start, moved, warm_start=result)
+    warm_ms = (time.perf_counter() - started) * 1e3
     return {
         "total_s": float(np.sum(result.tau)),
         "excess": excess,
-        "compute_ms": result.solve_ms,
-        "warm_ms": warm.solve_ms,
+        "compute_ms": cold_ms,
+        "warm_ms": warm_ms,
+        "solver_ms": result.solve_ms,
+        "warm_solver_ms": warm.solve_ms,
         "status": result.status.value,
         "usable": result.usable,
         "iterations": result.iterations,

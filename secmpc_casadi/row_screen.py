@@ -24,14 +24,13 @@ row's index in the full NLP's g.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver
-from secmpc_casadi.numeric import NumericFunction
 
 
 @dataclass(frozen=True)
@@ -103,7 +102,7 @@ class RowScreen:
     def solve(
         self,
         solver: NlpSolver,
-        rows: NumericFunction,
+        rows: Callable[[np.ndarray], np.ndarray],
         scales: np.ndarray,
         x0: np.ndarray,
         p: np.ndarray,
@@ -117,9 +116,9 @@ class RowScreen:
     ) -> NlpResult:
         """One solve of the screened NLP from ``x0``, its rows chosen at ``x0``, with the
         full NLP's arguments; the result in the full NLP's terms: ``g`` every row at the
-        solution (``rows``: the full NLP's ``(z, p) -> (g, cost)``), ``lam_g`` the slots'
-        multipliers on their rows and zero on the rows left out."""
-        values = rows(x0, p)[0] / scales
+        solution (``rows``: z ↦ the full NLP's g(z, p)), ``lam_g`` the slots' multipliers
+        on their rows and zero on the rows left out."""
+        values = rows(x0) / scales
         chosen = self.select(values)
         index = np.concatenate([self.kept, np.take_along_axis(self.candidates, chosen, 1).ravel()])
         result = solver.solve(
@@ -135,7 +134,7 @@ class RowScreen:
         )
         full_g = np.full(lbg.size, np.nan)
         if np.isfinite(result.x).all():
-            full_g = rows(result.x, p)[0]
+            full_g = rows(result.x)
         full_lam = np.zeros(lbg.size)
         full_lam[index] = result.lam_g
         return dataclasses.replace(result, g=full_g, lam_g=full_lam)

@@ -388,6 +388,7 @@ class ShortPathSolver:
             )
         #: g(z, p), evaluated at ξ* to choose the initial guess (``reference_guess``)
         self._rows = NumericFunction(ca.Function(f"{self.name}_rows", [z, p], [g, cost]).expand())
+        self._last_evaluation: tuple | None = None  # (z, p, g, cost) of _evaluate
         if build_solver:
             self.solver(options.solver)
             if self.screen is not None:
@@ -515,8 +516,18 @@ class ShortPathSolver:
         return NlpInputs(z0, p, self.lbx, self.ubx, lbg, ubg, lam_x, lam_g)
 
     def _evaluate(self, z: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:
-        """g(z, p), the scaled rows, and the cost at the decision vector ``z``."""
+        """g(z, p), the scaled rows, and the cost at the decision vector ``z`` (the last
+        evaluation is remembered: the guess check and the row screen ask for the same)."""
+        last = self._last_evaluation
+        if last is not None and np.array_equal(last[0], z) and np.array_equal(last[1], p):
+            return last[2], last[3]
         g, cost = self._rows(z, p)
+        self._last_evaluation = (
+            np.array(z, dtype=float),
+            np.array(p, dtype=float),
+            g,
+            float(cost[0]),
+        )
         return g, float(cost[0])
 
     def _excess(self, g: np.ndarray, lbg, ubg) -> float:
@@ -645,7 +656,8 @@ class ShortPathSolver:
             }
             if screened:
                 solver = self.screen.family.solver(options)
-                result = self.screen.solve(solver, self._rows, self._scales, *arguments, **keywords)
+                rows = lambda z: self._evaluate(z, p)[0]  # noqa: E731 (z ↦ g(z, p))
+                result = self.screen.solve(solver, rows, self._scales, *arguments, **keywords)
             else:
                 result = self.solver(options).solve(*arguments, **keywords)
             iterations += result.iterations
