@@ -175,6 +175,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
             "late_cycles": late,
             "success": successes / seeds,
             "successes": successes,
+            "failed_seeds": [seed for seed, outcome in enumerate(mine) if not outcome["success"]],
             "runs": seeds,
             "cycles": len(cycles),
             "calibration_ms": calibration,

@@ -113,6 +113,8 @@ __all__ = [
 WAYPOINTS_BUDGET_S, TIMING_BUDGET_S, SHORT_PATH_BUDGET_S = 0.003, 0.0015, 0.004
 #: S of the default short path's row screen (``ShortPathOptions.screened_rows``).
 SCREENED_ROWS = 8
+#: QP iterations per SQP iteration of the default waypoints solver.
+WAYPOINTS_QP_ITERATIONS = 10
 
 
 def _default_waypoints() -> WaypointsOptions:
@@ -127,7 +129,7 @@ def _default_waypoints() -> WaypointsOptions:
         solver=NlpSolverOptions(
             max_iterations=25,
             tolerance=1e-8,
-            qp_max_iterations=10,
+            qp_max_iterations=WAYPOINTS_QP_ITERATIONS,
             time_budget_s=WAYPOINTS_BUDGET_S,
         )
     )

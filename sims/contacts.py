@@ -17,7 +17,8 @@ call.
 
 **Clearance.** The smallest signed distance (``mujoco.mj_geomDistance``, negative when
 penetrating) between a robot geom and an obstacle geom, or between a carried geom and an
-obstacle other than the table (a carried box rests on the table when it is picked up);
+obstacle other than the table (a carried box rests on the table when it is picked up),
+intended pairs left out (the stick presses a centimetre into the box it pushes);
 sampled when asked, once per cycle by the run loop.
 """
 
@@ -102,11 +103,16 @@ class ContactMonitor:
                 allowed[list(second), a] = True
         self._unintended = {False: self._mask(self.robot, allowed), True: None}
         self._unintended[True] = self._unintended[False] | self._mask(self.carried, allowed)
+        # Intended pairs (the stick on the box it pushes) are not clearance: their soft
+        # contact presses in by a centimetre during a push.
         self._clearance_pairs = {
-            False: [(r, o) for r in self.robot for o in self.obstacles],
+            False: [(r, o) for r in self.robot for o in self.obstacles if not allowed[r, o]],
         }
         self._clearance_pairs[True] = self._clearance_pairs[False] + [
-            (c, o) for c in self.carried for o in self.obstacles if o not in set(table)
+            (c, o)
+            for c in self.carried
+            for o in self.obstacles
+            if o not in set(table) and not allowed[c, o]
         ]
         self.carrying = False
         self._seen: dict[str, None] = {}  # pair labels since the last take(), in order

@@ -44,3 +44,26 @@ def test_perfect_tracking_world_is_a_world():
     world = PerfectTrackingWorld(np.zeros(3), {"targets": np.zeros(9)})
     assert isinstance(world, World)
     assert world.measure(0.0).parameters["targets"].shape == (9,)
+
+
+def test_an_intended_pair_is_not_clearance():
+    """The stick pressing into the box it pushes is a contact the task intends, not a
+    clearance of −1 cm; a robot geom near an obstacle still counts."""
+    import mujoco
+
+    from secmpc_casadi.sims.contacts import ContactMonitor
+
+    model = mujoco.MjModel.from_xml_string(
+        """<mujoco><worldbody>
+        <body name="tool"><freejoint/><geom name="stick" size="0.05"/></body>
+        <geom name="box" type="box" size="0.05 0.05 0.05" pos="0.09 0 0"/>
+        <geom name="wall" type="box" size="0.05 0.05 0.05" pos="0 0.3 0"/>
+        </worldbody></mujoco>"""
+    )
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    stick, box, wall = (model.geom(name).id for name in ("stick", "box", "wall"))
+    monitor = ContactMonitor(model, [stick], [box, wall], intended=[([stick], [box])])
+    assert abs(monitor.clearance(data) - 0.2) < 1e-6  # to the wall, not −0.01 to the box
+    unwatched = ContactMonitor(model, [stick], [box, wall])
+    assert unwatched.clearance(data) < 0  # the same box as an obstacle: penetration
