@@ -518,7 +518,11 @@ def replay_task(name: str, duration: float, seed: int, limit: int) -> dict:
         Recorder(mpc.waypoints.nlp(phase).solver(options.waypoints.solver))
         for phase in range(1, mpc.problem.num_phases + 1)
     ]
-    short_path = Recorder(mpc.short_path.solver(options.short_path.solver))
+    # With a row screen the cycle's short-path NLP is the screened one (the full NLP
+    # only re-solves a result that breaks a left-out row): record and replay that one.
+    screen = mpc.short_path.screen
+    family = screen.family if screen is not None else mpc.short_path.family
+    short_path = Recorder(family.solver(options.short_path.solver))
     try:
         outcome = run_task(mpc)
     finally:
@@ -528,7 +532,7 @@ def replay_task(name: str, duration: float, seed: int, limit: int) -> dict:
     for phase, recorder in enumerate(waypoints, start=1):
         twin = mpc.waypoints.nlp(phase).solver(_ipopt_twin(options.waypoints.solver), "peers")
         summaries.append(_replay_calls(recorder.calls, recorder.solver, twin, limit))
-    twin = mpc.short_path.solver(_ipopt_twin(options.short_path.solver))
+    twin = family.solver(_ipopt_twin(options.short_path.solver), "peers")
     result = {
         "success": bool(outcome.success),
         "cycles": len(outcome.cycle_ms),
