@@ -182,8 +182,9 @@ def render(
         ),
         "",
         f"**Cycle times** (paper: {PAPER['cycle']}) and **success per intervention** "
-        f"(paper: {PAPER['success']}), from `secmpc bench cycle` (honest clock, one pinned "
-        "core):",
+        f"(paper: {PAPER['success']}), from `secmpc bench cycle` (honest clock, each "
+        "worker pinned to a core of its own; targets median ≤ 2 ms and p99 ≤ 10 ms at a "
+        "calibration of 0.1 ms, scaled on a slower machine):",
         "",
         markdown_table(
             [
