@@ -520,12 +520,12 @@ class ShortPathSolver:
         evaluation is remembered: the guess check and the row screen ask for the same)."""
         last = self._last_evaluation
         if last is not None and np.array_equal(last[0], z) and np.array_equal(last[1], p):
-            return last[2], last[3]
+            return last[2].copy(), last[3]
         g, cost = self._rows(z, p)
         self._last_evaluation = (
             np.array(z, dtype=float),
             np.array(p, dtype=float),
-            g,
+            g.copy(),
             float(cost[0]),
         )
         return g, float(cost[0])

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from secmpc_casadi.background import BackgroundWorker
+from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.nlp import SolverStatus, parallel_builds
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.timing import TimingOptions, TimingProblem, TimingResult, central_velocities
@@ -263,7 +264,11 @@ class TimingPlan:
         if cutoff and self.cutoff_reference is CutoffReference.KEEP and self._spline is not None:
             spline = self._spline
         else:  # from (x, v): every solution here was solved or built from them
-            spline = solution.spline(start_time=time)
+            spline = _spline_or_none(solution, time)
+            if spline is None:  # its knot times do not increase in floating point
+                fallback = True
+                solution = _hold(x, v, waypoints, self.tau_init_s)
+                spline = solution.spline(start_time=time)
         self._solution, self._spline = solution, spline
         self._tau, self._vels = solution.tau.copy(), solution.vels.copy()
         return TimingPlanReport(
@@ -339,6 +344,16 @@ def usable(solution: TimingResult) -> bool:
     """A timing solution the cycle may act on: converged (or capped), finite, and within
     the hard limits (:attr:`TimingResult.usable`)."""
     return solution.usable
+
+
+def _spline_or_none(solution: TimingResult, time: float) -> CubicSpline | None:
+    """ξ* of ``solution`` from ``time``, or ``None`` where its knot times are not strictly
+    increasing once summed in floating point (a finite τ_1 of 1e75 s with τ_2 = 0.01 s
+    puts t_1 and t_2 on the same double: a measurement of 1e150 did)."""
+    try:
+        return solution.spline(start_time=time)
+    except InvalidInputError:
+        return None
 
 
 def _hold(x, v, waypoints, tau_init_s: float) -> TimingResult:

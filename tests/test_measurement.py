@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from secmpc_casadi.background import BackgroundMode
@@ -200,6 +200,12 @@ def _run(mpc, cycles):
 
 @PROPERTY
 @given(st.lists(CYCLE, min_size=1, max_size=8))
+@example(  # found by CI: q = 1e150 gave τ = (3e75, 0.01, 0.01), knot times equal as doubles
+    [
+        (0.0, None, np.zeros(3), {}, None),
+        (0.0, [1e150] * 3, None, {"targets": np.eye(1, 9, 8).ravel()}, None),
+    ]
+)
 def test_reject_never_raises_and_commands_stay_finite(rejecting, cycles):
     rejecting.reset()
     for report in _run(rejecting, cycles):
