@@ -78,7 +78,7 @@ from secmpc_casadi.cycle_report import (
 from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.measurement import CheckedMeasurement, MeasurementGate, MeasurementPolicy
 from secmpc_casadi.nlp import SolverStatus, deferred_builds, parallel_builds
-from secmpc_casadi.options import NlpSolverOptions, QpSolver
+from secmpc_casadi.options import NlpSolverOptions, QpSolver, check_positive_or_none
 from secmpc_casadi.phase_sequence import PhaseSequence, Transition
 from secmpc_casadi.problem import SequenceProblem
 from secmpc_casadi.short_path import (
@@ -256,14 +256,7 @@ class SecMPCOptions:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InvalidOptionError(f"{name} must be positive, got {value!r}")
-        if self.progress_after_s is not None and not (
-            isinstance(self.progress_after_s, int | float)
-            and math.isfinite(self.progress_after_s)
-            and self.progress_after_s > 0
-        ):
-            raise InvalidOptionError(
-                f"progress_after_s must be positive or None [s], got {self.progress_after_s!r}"
-            )
+        check_positive_or_none("progress_after_s", self.progress_after_s, " [s]")
         for name in ("cutoff_s", "hold_within_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):

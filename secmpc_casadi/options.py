@@ -62,6 +62,15 @@ class OptimizationLevel(enum.Enum):
     O3 = "-O3"
 
 
+def check_positive_or_none(name: str, value: object, unit: str = "") -> None:
+    """Raise :class:`InvalidOptionError` naming option ``name`` unless ``value`` is
+    ``None`` or a finite positive number (``unit``, e.g. ``" [s]"``, goes in the message)."""
+    if value is None:
+        return
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise InvalidOptionError(f"{name} must be positive or None{unit}, got {value!r}")
+
+
 def _frozen_mapping(mapping: Mapping[str, Any] | None) -> Mapping[str, Any]:
     return MappingProxyType(dict(mapping or {}))
 
@@ -132,14 +141,7 @@ class NlpSolverOptions:
             )
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
             raise InvalidOptionError(f"tolerance must be positive, got {self.tolerance!r}")
-        if self.time_budget_s is not None and not (
-            isinstance(self.time_budget_s, int | float)
-            and math.isfinite(self.time_budget_s)
-            and self.time_budget_s > 0
-        ):
-            raise InvalidOptionError(
-                f"time_budget_s must be None or positive [s], got {self.time_budget_s!r}"
-            )
+        check_positive_or_none("time_budget_s", self.time_budget_s, " [s]")
         if not isinstance(self.optimization, OptimizationLevel):
             try:
                 object.__setattr__(self, "optimization", OptimizationLevel(self.optimization))

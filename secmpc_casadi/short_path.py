@@ -43,7 +43,7 @@ from secmpc_casadi.nlp import (
     parallel_builds,
 )
 from secmpc_casadi.numeric import NumericFunction
-from secmpc_casadi.options import NlpSolverOptions, SolverBackend
+from secmpc_casadi.options import NlpSolverOptions, SolverBackend, check_positive_or_none
 from secmpc_casadi.problem import EVERY_PHASE, RowLabel, SequenceProblem, row_violations
 from secmpc_casadi.row_screen import RowScreen
 from secmpc_casadi.splines import CubicSpline
@@ -134,12 +134,7 @@ class ShortPathOptions:
             raise InvalidOptionError(
                 f"horizon_s={self.horizon_s} must be a multiple of step_s={self.step_s}"
             )
-        if self.cull_margin is not None and not (
-            math.isfinite(self.cull_margin) and self.cull_margin > 0
-        ):
-            raise InvalidOptionError(
-                f"cull_margin must be positive or None, got {self.cull_margin!r}"
-            )
+        check_positive_or_none("cull_margin", self.cull_margin)
         if self.screened_rows is not None and not (
             isinstance(self.screened_rows, int)
             and not isinstance(self.screened_rows, bool)

@@ -108,11 +108,12 @@ class ContactMonitor:
         self._clearance_pairs = {
             False: [(r, o) for r in self.robot for o in self.obstacles if not allowed[r, o]],
         }
+        resting = set(table)
         self._clearance_pairs[True] = self._clearance_pairs[False] + [
             (c, o)
             for c in self.carried
             for o in self.obstacles
-            if o not in set(table) and not allowed[c, o]
+            if o not in resting and not allowed[c, o]
         ]
         self.carrying = False
         self._seen: dict[str, None] = {}  # pair labels since the last take(), in order
