@@ -90,14 +90,20 @@ def table_clearance(
 
 
 def cube_clearance(
-    model: sm.CollisionModel, margin: float, parameter: str, half: float, name: str
+    model: sm.CollisionModel,
+    margin: float,
+    parameter: str,
+    half: float,
+    name: str,
+    scope: sm.Scope = sm.Scope.SHORT_PATH,
 ) -> sm.Constraint:
     """Every sphere of ``model`` at least ``margin`` [m] from the cube of half width
-    ``half`` at the pose parameter ``parameter`` (x, y, z, yaw) (short path only)."""
+    ``half`` at the pose parameter ``parameter`` (x, y, z, yaw) (by default in the short
+    path only)."""
     distance = model.box_distances_function()
 
     def rows(s) -> ca.SX:
         pose = s.param(parameter)
         return margin - distance(s.q, pose[:3], sm.geometry.yaw_rotation(pose[3]), [half] * 3)
 
-    return sm.inequality(name, rows, scope=sm.Scope.SHORT_PATH)
+    return sm.inequality(name, rows, scope=scope)

@@ -32,7 +32,8 @@ Collisions (:mod:`secmpc_casadi.problems.obstacles`), with spheres fitted to the
 forearm, wrist and hand plus one per fingertip pad: in every phase, the hand and the
 pads stay ``table_margin`` above the table (waypoints and short path), every sphere
 stays ``obstacle_margin`` from the ``obstacle_stick`` and the forearm and wrist stay
-``box_margin`` from the green box (short path); while carrying,
+``box_margin`` from the green box (short path); approaching and grasping, the pads
+stay ``box_margin`` clear of the green box (waypoints and short path); while carrying,
 the box, a sphere of radius :math:`\sqrt 3 a` around :math:`c` (a: the cube's half
 width), stays ``obstacle_margin`` from the stick, and :math:`c` no lower than the cube
 resting on the table; on the way to pre-place, the pads and the carried box stay
@@ -71,7 +72,10 @@ class PickPlaceScene:
         grasp_range: bounds of the planned grasp offset along the TCP x and z axes (at
             the grasp waypoint).
         slip_range: bounds of the grasp offset along the TCP x and z axes while
-            carrying (a box may shift in the fingers).
+            carrying (a box may shift in the fingers): the cube stays between the
+            17.5 × 18.5 mm pads while its centre is within a half width and half a pad
+            of the TCP. With 2 cm, a box that had slipped 2.4 cm made the carried grasp
+            infeasible and the place waypoint fell back to a guessed grasp.
         grasp_tolerance: ε, how far the pre-place grasp may differ from the measured one
             per axis [m] (sensor noise).
         grasp_centring: bound of the grasp offset along the finger axis y (closing
@@ -97,7 +101,7 @@ class PickPlaceScene:
     green_half: float = 0.05
     approach_height: float = 0.10
     grasp_range: float = 0.01
-    slip_range: float = 0.02
+    slip_range: float = 0.035
     grasp_tolerance: float = 0.003
     grasp_centring: float = 0.001
     descent_width: float = 0.008
@@ -178,13 +182,33 @@ def _descent(scene: PickPlaceScene):
     return sm.inequality("tcp_over_red_box", rows, scale=10.0)
 
 
+def _pad_model(kinematics: sm.Kinematics) -> sm.CollisionModel:
+    pads = sm.CollisionModel(kinematics)
+    for frame, centre in PAD_SPHERES:
+        pads.add_sphere(frame, centre, PAD_RADIUS)
+    return pads
+
+
+def _pads_clear_while_grasping(kinematics: sm.Kinematics, scene: PickPlaceScene):
+    """Approaching and grasping, the fingertip pads stay ``box_margin`` clear of the
+    green box, at the waypoints too: a red box dropped beside the green one is grasped
+    across the faces that keep the fingers off it (with the other pair a pad came down
+    on the green box and pressed on it for the rest of the run)."""
+    return obstacles.cube_clearance(
+        _pad_model(kinematics),
+        scene.box_margin,
+        "green_box",
+        scene.green_half,
+        "pads_clear_of_green_box_grasping",
+        scope=sm.Scope.BOTH,
+    )
+
+
 def _approach_to_green_box(kinematics: sm.Kinematics, scene: PickPlaceScene) -> tuple:
     """On the way to pre-place, the fingertip pads and the carried box (its bounding
     sphere) stay ``box_margin`` clear of the green box (they reach it only when
     placing)."""
-    pads = sm.CollisionModel(kinematics)
-    for frame, centre in PAD_SPHERES:
-        pads.add_sphere(frame, centre, PAD_RADIUS)
+    pads = _pad_model(kinematics)
     radius = math.sqrt(3.0) * scene.red_half
 
     def box_rows(s) -> ca.SX:
@@ -280,6 +304,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> sm.SequenceProblem:
         scope=sm.Scope.MONITOR,
     )
     down = _pointing_down()
+    pads_clear = _pads_clear_while_grasping(kinematics, scene)
     carried = _carried_box_constraints(scene)
     phases = (
         sm.Phase(
@@ -292,6 +317,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> sm.SequenceProblem:
                 *down,
                 _fingers_across("red_box"),
             ),
+            (pads_clear,),
             gripper=sm.GripperAction.OPEN,
         ),
         sm.Phase(
@@ -304,7 +330,7 @@ def build(scene: PickPlaceScene = PickPlaceScene()) -> sm.SequenceProblem:
                 *down,
                 _fingers_across("red_box"),
             ),
-            (_descent(scene),),
+            (_descent(scene), pads_clear),
             gripper=sm.GripperAction.OPEN,
         ),
         sm.Phase(

@@ -68,7 +68,9 @@ def _default_solver() -> NlpSolverOptions:
 
 
 def _default_cold_solver() -> NlpSolverOptions:
-    return NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=50, tolerance=1e-8)
+    # IPOPT needs 38–43 iterations (median) on a pick-and-place cold start: a cap of 50
+    # failed 4–8 of 40 scenes, 100 none (the median time is the same).
+    return NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=100, tolerance=1e-8)
 
 
 @dataclass(frozen=True)
@@ -96,7 +98,8 @@ class WaypointsOptions:
         feasibility_tolerance: largest constraint violation (in the constraints' own
             units) for which a solution counts as feasible.
         reseed_after: consecutive failures after which the next solve starts from the
-            home pose instead of the last iterate (as the reference implementation).
+            home pose instead of the last iterate (as the reference implementation);
+            the dofs of x_{κ:K} restart from their guess, the passed waypoints' stay.
     """
 
     solver: NlpSolverOptions = field(default_factory=_default_solver)
@@ -666,9 +669,13 @@ class WaypointsSolver:
         rows = slice(phase - 1, None)
         adopted = self._adopt_background(phase)
         reseeded = self._failures >= self.options.reseed_after
-        if self._cold or reseeded:
+        if self._cold:
             self._dofs[:] = problem.guess_dofs(parameter_vector)
             self._cold = False
+        elif reseeded:
+            # Only the waypoints still ahead: a passed waypoint's dofs are x_{κ−1}'s,
+            # the state (a grasp held since then), not a guess to restart from.
+            self._dofs[rows] = problem.guess_dofs(parameter_vector)
         if reseeded:
             self._q[rows] = home
             self._failures = 0

@@ -182,6 +182,27 @@ def test_infeasible_scene_falls_back_then_reseeds(push_problem):
     assert third.feasible
 
 
+def test_a_reseed_keeps_the_grasp_of_the_passed_waypoint(pick_problem):
+    """Re-seeding after failures restarts x_{κ:K} only: the grasp held since x_{κ−1}
+    is the state, and placing with a guessed grasp put a box 2.6 cm off its target."""
+    solver = WaypointsSolver(pick_problem, WaypointsOptions(reseed_after=1))
+    parameters = pick_place.sample_parameters(np.random.default_rng(5))
+    first = solver.solve(1, pick_place.INITIAL_CONFIGURATION, parameters)
+    second = solver.solve(2, first.q[0], parameters)
+    # The box shifted in the fingers while grasping: the carried grasp follows it.
+    shifted = {**parameters, "red_box": parameters["red_box"] + [0.008, -0.006, 0.0, 0.0]}
+    third = solver.solve(3, second.q[0], shifted)
+    assert first.feasible and second.feasible and third.feasible, third.summary()
+    held = third.dof(pick_problem, "grasp")[0]
+    assert np.abs(held).max() > 5e-3  # else the guess could pass for it
+    unreachable = {**shifted, "green_box": np.array([3.0, 0.0, 0.05, 0.0])}
+    assert not solver.solve(4, third.q[0], unreachable).feasible
+    again = solver.solve(4, third.q[0], shifted)
+    assert again.reseeded and again.feasible, again.summary()
+    np.testing.assert_allclose(solver.waypoint_dofs[2], held)
+    np.testing.assert_allclose(again.dof(pick_problem, "grasp")[0], held, atol=1e-6)
+
+
 def test_ipopt_backend_is_selectable(push_problem):
     ipopt = NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=300)
     solver = WaypointsSolver(push_problem, WaypointsOptions(solver=ipopt, cold_solver=None))
