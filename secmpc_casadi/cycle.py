@@ -602,7 +602,7 @@ class SecMPC:
         """The cycle's input with the cyclic parameters rolled to the current phase."""
         problem = self.problem
         parameters = checked.parameters
-        rolled, vector = self._rolled(parameters, self.sequence.passed)
+        rolled, vector = self._rolled(parameters, self.sequence.passed, checked.parameter_vector)
         home = problem.home if home is None else problem.check_configuration(home, "home")
         return _Measurement(checked.time, checked.q, checked.qdot, parameters, rolled, vector, home)
 
@@ -806,12 +806,17 @@ class SecMPC:
         return path
 
     def _rolled(
-        self, parameters: Mapping[str, npt.ArrayLike], passed: int
+        self,
+        parameters: Mapping[str, npt.ArrayLike],
+        passed: int,
+        vector: np.ndarray | None = None,
     ) -> tuple[Mapping[str, npt.ArrayLike], np.ndarray]:
         """Validate and pack the measured parameters (raises naming a bad one), rolling
         the per-phase blocks of ``cyclic_parameters`` so the block of the next waypoint
-        comes first (never-done mode: the world reports them in a fixed order)."""
-        vector = self.problem.parameter_vector(parameters)
+        comes first (never-done mode: the world reports them in a fixed order).
+        ``vector``: ``parameters`` already packed by the measurement gate."""
+        if vector is None:
+            vector = self.problem.parameter_vector(parameters)
         if not self.options.cyclic_parameters:
             return parameters, vector
         parameters = dict(parameters)

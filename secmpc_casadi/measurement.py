@@ -56,6 +56,9 @@ class CheckedMeasurement:
         replaced: the fields whose value is not this cycle's (rejected or missing: the
             last valid value, or none).
         ages_s: how old each field's value in use is [s] (by its time stamp).
+        parameter_vector: ``parameters`` packed (``problem.parameter_vector``) when the
+            gate packed them anyway (``RAISE`` with every parameter this cycle's), else
+            ``None``.
     """
 
     time: float
@@ -67,6 +70,7 @@ class CheckedMeasurement:
     complete: bool
     replaced: frozenset[str] = frozenset()
     ages_s: Mapping[str, float] = field(default_factory=dict)
+    parameter_vector: np.ndarray | None = None
 
 
 class MeasurementGate:
@@ -84,6 +88,7 @@ class MeasurementGate:
         self.problem = problem
         self.policy = MeasurementPolicy(policy)
         self.stale_after_s = stale_after_s
+        self._slices = {block.name: block.slice for block in problem.parameter_layout()}
         self.reset()
 
     def reset(self) -> None:
@@ -109,18 +114,33 @@ class MeasurementGate:
         Raises:
             InvalidInputError: under ``RAISE``, naming the first bad input.
         """
+        packed = None
         if self.policy is MeasurementPolicy.RAISE:
-            # Whole-input checks first, with the problem's own messages.
-            self.problem.check_configuration(q, "measured q")
-            self.problem.check_configuration(qdot, "measured qdot")
-            self.problem.parameter_vector(parameters)
+            # Whole-input checks first, with the problem's own messages; the fields below
+            # take the values they checked instead of checking them again.
+            prechecked = {
+                "q": self.problem.check_configuration(q, "measured q"),
+                "qdot": self.problem.check_configuration(qdot, "measured qdot"),
+            }
+            packed = self.problem.parameter_vector(parameters)
+            prechecked |= {name: packed[where] for name, where in self._slices.items()}
         rejected: list[str] = []
         time = self._time(time, rejected)
         stamp = self._stamp(time, measured_at, rejected)
-        fields = [
-            ("q", q, lambda value: self.problem.check_configuration(value, "measured q")),
-            ("qdot", qdot, lambda value: self.problem.check_configuration(value, "measured qdot")),
-        ]
+        if packed is None:
+            fields = [
+                ("q", q, lambda value: self.problem.check_configuration(value, "measured q")),
+                (
+                    "qdot",
+                    qdot,
+                    lambda value: self.problem.check_configuration(value, "measured qdot"),
+                ),
+            ]
+        else:
+            fields = [
+                ("q", q, lambda _: prechecked["q"]),
+                ("qdot", qdot, lambda _: prechecked["qdot"]),
+            ]
         if parameters is not None and not isinstance(parameters, Mapping):
             self._fail(f"parameters must be a mapping name -> array, got {parameters!r}", rejected)
             parameters = None
@@ -133,13 +153,11 @@ class MeasurementGate:
                 rejected,
             )
         for parameter in self.problem.parameters:
-            fields.append(
-                (
-                    parameter.name,
-                    given.get(parameter.name),
-                    lambda value, p=parameter: self.problem.check_parameter(p.name, value),
-                )
-            )
+            if packed is None:
+                validate = lambda value, p=parameter: self.problem.check_parameter(p.name, value)  # noqa: E731
+            else:
+                validate = lambda _, p=parameter: prechecked[p.name]  # noqa: E731
+            fields.append((parameter.name, given.get(parameter.name), validate))
         values, replaced = {}, set()
         for name, value, validate in fields:
             values[name], fresh = self._field(name, value, validate, stamp, rejected)
@@ -149,6 +167,8 @@ class MeasurementGate:
         ages = {name: time - self._valid[name][1] for name in values if name in self._valid}
         age = max([0.0, *ages.values()]) if ages else math.inf
         nq = self.problem.nq
+        if packed is not None and not replaced.isdisjoint(self._slices):
+            packed = None  # a repeated message: the last valid values, not these
         return CheckedMeasurement(
             time,
             values["q"] if values["q"] is not None else self.problem.home.copy(),
@@ -159,6 +179,7 @@ class MeasurementGate:
             complete,
             frozenset(replaced),
             ages,
+            None if packed is None else packed.copy(),  # the fields' values are views of it
         )
 
     def _stamp(self, time: float, measured_at, rejected: list[str]) -> float:

@@ -207,16 +207,21 @@ def compiled_status(
     ``cap`` iterations is ITERATION_LIMIT; a step of at most :data:`STEP_TOLERANCE` is
     STEP_TOO_SMALL; anything else is FAILED. The C export documents the same rules.
     """
-    stats = dict(zip(generated_sqp.STATS_FIELDS, np.asarray(stats, dtype=float), strict=True))
-    if code != 0 or not np.all(np.isfinite(x)) or not math.isfinite(f):
+    stats = np.asarray(stats, dtype=float)
+    if stats.shape != (len(generated_sqp.STATS_FIELDS),):
+        raise ValueError(f"stats must have the {len(generated_sqp.STATS_FIELDS)} STATS_FIELDS")
+    # Plain floats: this runs after every generated solve, and indexing a numpy array by
+    # position is cheaper than building a mapping of its fields each time.
+    iterations, primal, dual, step_norm, _, time_limit, _, _ = stats.tolist()
+    if code != 0 or not math.isfinite(f) or not np.isfinite(x).all():
         return SolverStatus.FAILED
-    if stats["primal_infeasibility"] < tolerance and stats["dual_infeasibility"] < tolerance:
+    if primal < tolerance and dual < tolerance:
         return SolverStatus.SOLVED
-    if stats["time_limit"]:
+    if time_limit:
         return SolverStatus.TIME_LIMIT
-    if stats["iterations"] >= cap:
+    if iterations >= cap:
         return SolverStatus.ITERATION_LIMIT
-    if stats["step_norm"] <= STEP_TOLERANCE:
+    if step_norm <= STEP_TOLERANCE:
         return SolverStatus.STEP_TOO_SMALL
     return SolverStatus.FAILED
 
@@ -357,6 +362,7 @@ class NlpSolver:
             self._set_limits = self._compiled.symbol("secmpc_limits")
             self._set_limits.argtypes = [ctypes.c_int] + [ctypes.c_double] * 3
             self._stats = np.zeros(len(generated_sqp.STATS_FIELDS))
+            self._stats_address = self._stats.ctypes.data
             self._source = None  # the source is megabytes; the library is what is needed
 
     def solve(
@@ -419,20 +425,23 @@ class NlpSolver:
         start = time.perf_counter()
         code = compiled()
         solve_ms = (time.perf_counter() - start) * 1e3
-        self._read_stats(compiled.memory, self._stats.ctypes.data)
-        iterations, primal, _dual, _step, failed_qps, _timed_out, best, _elapsed = self._stats
-        x, f, g, lam_x, lam_g, _lam_p = (np.array(out) for out in compiled.outputs)
-        status = compiled_status(code, self._stats, x, float(f[0]), self.options.tolerance, cap)
+        self._read_stats(compiled.memory, self._stats_address)
+        iterations, primal, _dual, _step, failed_qps, _timed_out, best, _elapsed = (
+            self._stats.tolist()
+        )
+        x, f, g, lam_x, lam_g = (out.copy() for out in compiled.outputs[:5])  # not λ_p
+        f = float(f[0])
+        status = compiled_status(code, self._stats, x, f, self.options.tolerance, cap)
         return NlpResult(
             x,
-            float(f[0]),
+            f,
             g,
             lam_x,
             lam_g,
             status,
             int(iterations),
             solve_ms,
-            float(primal),
+            primal,
             int(failed_qps),
             int(best),
         )

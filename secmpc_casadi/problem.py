@@ -352,6 +352,7 @@ class SequenceProblem:
         self.nparam = offset
         self._functions: dict[tuple, tuple[ca.Function, tuple[RowLabel, ...]]] = {}
         self._numeric: dict[tuple, NumericFunction] = {}
+        self._equality: dict[tuple, np.ndarray] = {}  # (k, role) → equality mask of its rows
         for k in range(1, self.num_phases + 1):  # build now: bad specifications fail early
             self.waypoint_function(k)
             self.waypoint_function(k, monitored=True)
@@ -683,7 +684,12 @@ class SequenceProblem:
         Returns:
             ``(max_eq, max_ineq, worst_label, worst_value)``; label ``None`` if no rows.
         """
-        return row_violations(self.row_labels(k, role), rows)
+        key = (k, Role(role))
+        equality = self._equality.get(key)
+        if equality is None:  # the cycle checks rows every period: the mask is kept
+            labels = self.row_labels(k, role)
+            equality = self._equality[key] = np.array([lb.equality for lb in labels], bool)
+        return row_violations(self.row_labels(k, role), rows, equality)
 
 
 def row_violations(
@@ -701,6 +707,8 @@ def row_violations(
     violation = np.where(equality, np.abs(rows), np.maximum(rows, 0.0))
     violation = np.where(np.isfinite(violation), violation, np.inf)
     worst = int(np.argmax(violation))
-    max_eq = float(violation[equality].max()) if equality.any() else 0.0
-    max_ineq = float(violation[~equality].max()) if (~equality).any() else 0.0
+    # Violations are ≥ 0, so a masked max from 0 is the max over the rows of each kind
+    # (0 with none) without copying them out.
+    max_eq = float(np.max(violation, where=equality, initial=0.0))
+    max_ineq = float(np.max(violation, where=~equality, initial=0.0))
     return max_eq, max_ineq, str(labels[worst]), float(violation[worst])

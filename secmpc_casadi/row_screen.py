@@ -84,6 +84,13 @@ class RowScreen:
         family = NlpFamily(f"{name}_screened{slots}", z, ca.vertcat(p, ca.vec(weights)), cost, rows)
         return cls(family, kept, candidates, slots)
 
+    def __post_init__(self) -> None:
+        # Index arrays of every solve, built once (the screen runs every control cycle).
+        steps, count = self.candidates.shape
+        object.__setattr__(self, "_step_rows", np.arange(steps)[:, None])
+        object.__setattr__(self, "_step_columns", np.arange(steps)[:, None] * count)
+        object.__setattr__(self, "_slot_of_entry", np.tile(np.arange(self.slots), steps))
+
     def select(self, values: np.ndarray) -> np.ndarray:
         """(N, S) positions among each step's candidates of the S largest ``values``
         (the full NLP's rows in constraint units; the largest are the closest to
@@ -94,10 +101,11 @@ class RowScreen:
     def weights(self, chosen: np.ndarray) -> np.ndarray:
         """vec(W) for the (N, S) candidate positions ``chosen``."""
         steps, count = self.candidates.shape
-        weights = np.zeros((self.slots, count * steps))
-        columns = (np.arange(steps)[:, None] * count + chosen).ravel()
-        weights[np.tile(np.arange(self.slots), steps), columns] = 1.0
-        return weights.ravel(order="F")
+        # W is (S, C·N); vec(W) is column-major, so W[j, c] is entry c·S + j.
+        columns = (self._step_columns + chosen).ravel()
+        weights = np.zeros(self.slots * count * steps)
+        weights[columns * self.slots + self._slot_of_entry] = 1.0
+        return weights
 
     def solve(
         self,
@@ -120,7 +128,7 @@ class RowScreen:
         on their rows and zero on the rows left out."""
         values = rows(x0) / scales
         chosen = self.select(values)
-        index = np.concatenate([self.kept, np.take_along_axis(self.candidates, chosen, 1).ravel()])
+        index = np.concatenate([self.kept, self.candidates[self._step_rows, chosen].ravel()])
         result = solver.solve(
             x0,
             np.concatenate([p, self.weights(chosen)]),

@@ -339,6 +339,8 @@ class ShortPathSolver:
         self._labels: tuple[RowLabel, ...] = tuple(labels)
         self._scales = np.array(scales)
         self._equality = np.array([label.equality for label in labels], dtype=bool)
+        #: lbg of every row where it is active (0 for an equality, −inf for an inequality)
+        self._active_lower = np.where(self._equality, 0.0, -np.inf)
         g = ca.vertcat(*blocks) if blocks else ca.MX(0, 1)
         z, self._decision_layout = stack(
             [("q", q, "q_i, robot configuration at t_i = iΔ, one row per step i = 1..N", (N, nq))]
@@ -465,7 +467,7 @@ class ShortPathSolver:
         others are free (±inf)."""
         phases = np.asarray(phases, dtype=int)
         active = (phases[self._row_step] == self._row_phase) | (self._row_phase == 0)
-        lbg = np.where(active, np.where(self._equality, 0.0, -np.inf), -np.inf)
+        lbg = np.where(active, self._active_lower, -np.inf)
         ubg = np.where(active, 0.0, np.inf)
         return lbg, ubg, active
 
@@ -486,9 +488,20 @@ class ShortPathSolver:
         the previous path at the step times (the reference beyond it or without one),
         clipped to the bounds; ``warm`` passes the last multipliers, zero for the rows
         inactive now."""
+        inputs, _, _ = self._inputs(time, q, v, reference, phases, dofs, parameters, home, warm)
+        return inputs
+
+    def _inputs(
+        self, time, q, v, reference: CubicSpline, phases, dofs, parameters, home, warm: bool
+    ) -> tuple[NlpInputs, np.ndarray, np.ndarray]:
+        """:meth:`solver_inputs`, with what :meth:`solve` reuses from them: which rows are
+        active, and ξ* at t_0..t_N, shape (N + 1, nq)."""
         home = self.problem.home if home is None else home
+        N, dt = self.options.num_steps, self.options.step_s
+        # t_0..t_N; t_1..t_N equal time + step_times exactly (the same products).
+        reference_at_knots = reference.position(time + dt * np.arange(N + 1))
+        reference_q = reference_at_knots[1:]  # (N, nq)
         times = time + self.step_times
-        reference_q = reference.position(times)  # (N, nq)
         p = self._parameter_layout.pack(
             {
                 "q_start": q,
@@ -508,7 +521,8 @@ class ShortPathSolver:
         # start at zero, or the QP of the first iteration is built on stale activity.
         lam_x = self._lam_x.copy() if warm else np.zeros(self.lbx.size)
         lam_g = np.where(active, self._lam_g, 0.0) if warm else np.zeros(lbg.size)
-        return NlpInputs(z0, p, self.lbx, self.ubx, lbg, ubg, lam_x, lam_g)
+        inputs = NlpInputs(z0, p, self.lbx, self.ubx, lbg, ubg, lam_x, lam_g)
+        return inputs, active, reference_at_knots
 
     def _evaluate(self, z: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:
         """g(z, p), the scaled rows, and the cost at the decision vector ``z`` (the last
@@ -620,9 +634,10 @@ class ShortPathSolver:
         on it) by more than a hold braking from (q, v) would, or there is none, that
         hold (``hold``).
         """
-        inputs = self.solver_inputs(time, q, v, reference, phases, dofs, parameters, home)
+        inputs, active, reference_at_knots = self._inputs(
+            time, q, v, reference, phases, dofs, parameters, home, True
+        )
         z0, p, lbx, ubx, lbg, ubg, lam_x, lam_g = inputs.values()
-        active = self.constraint_bounds(phases)[2]
         first = (self.options.solver, self.options.warm_multipliers)
         attempts = [(*first, ubg, False)]
         culled = self.culled_rows(active)
@@ -669,7 +684,9 @@ class ShortPathSolver:
                 else:
                     self._lam_x[:], self._lam_g[:] = 0, 0
                 self._last_rows = np.asarray(result.g, dtype=float).ravel() / self._scales
-                path = self._result(time, q, v, result, phases, iterations, solve_ms, reference)
+                path = self._result(
+                    time, q, v, result, phases, iterations, solve_ms, reference, reference_at_knots
+                )
                 path = dataclasses.replace(path, max_violation=violation, worst_constraint=worst)
                 self._previous = path
                 return path
@@ -772,27 +789,38 @@ class ShortPathSolver:
             return worst_bound, ("bounds (joint limits)" if worst_bound > 1e-4 else None)
         rows = np.asarray(result.g, dtype=float).ravel() / self._scales
         rows = np.where(active, rows, 0.0)  # inactive rows hold by definition
-        _, _, worst, worst_value = row_violations(self._labels, rows)
+        _, _, worst, worst_value = row_violations(self._labels, rows, self._equality)
         if worst_bound > worst_value:
             worst, worst_value = "bounds (joint limits)", worst_bound
         return worst_value, (worst if worst_value > 1e-4 else None)
 
     def _result(
-        self, time, q, v, result, phases, iterations, solve_ms, reference: CubicSpline
+        self,
+        time,
+        q,
+        v,
+        result,
+        phases,
+        iterations,
+        solve_ms,
+        reference: CubicSpline,
+        reference_at_knots: np.ndarray,
     ) -> ShortPathResult:
+        """The path of a solve (``reference_at_knots``: ξ* at t_0..t_N)."""
         N, dt = self.options.num_steps, self.options.step_s
         times = time + dt * np.arange(N + 1)
         positions = np.vstack([q, np.asarray(result.x).reshape(N, -1)])
-        offsets = positions - reference.position(times)
+        offsets = positions - reference_at_knots
+        reference_velocity = reference.velocity(times)
         rates = np.zeros_like(offsets)
         # At t_0 the path is at the start state with its velocity. A ξ* planned from this
         # state starts there (zero offset and rate); a ξ* kept from an earlier cycle (the
         # cutoff) does not, and the offset carries the difference.
-        rates[0] = v - reference.velocity(times[0])
+        rates[0] = v - reference_velocity[0]
         rates[1:-1] = (offsets[2:] - offsets[:-2]) / (2 * dt)
         rates[-1] = (offsets[-1] - offsets[-2]) / dt
         deviation = CubicSpline(times, offsets, rates)
-        velocities = reference.velocity(times) + rates
+        velocities = reference_velocity + rates
         velocities[0] = v
         return ShortPathResult(
             times,

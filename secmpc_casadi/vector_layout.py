@@ -68,6 +68,11 @@ class VectorLayout:
         if duplicates:
             raise InvalidInputError(f"duplicate block names {duplicates}")
         self.size = offset
+        # pack() runs several times per control cycle: its name check and per-block
+        # slices are kept here rather than rebuilt on every call.
+        self._names = tuple(names)
+        self._name_set = frozenset(names)
+        self._slices = tuple((block.name, block.slice, block.size) for block in self.blocks)
 
     @classmethod
     def of_sizes(cls, entries: Sequence[tuple[str, tuple[int, ...], str]]) -> VectorLayout:
@@ -87,7 +92,7 @@ class VectorLayout:
 
     @property
     def names(self) -> tuple[str, ...]:
-        return tuple(block.name for block in self.blocks)
+        return self._names
 
     def block(self, name: str) -> VectorBlock:
         """The block called ``name``; raises listing the valid names."""
@@ -102,21 +107,21 @@ class VectorLayout:
         Raises:
             InvalidInputError: a missing or unknown name, or a value of the wrong size.
         """
-        missing = [name for name in self.names if name not in values]
-        unknown = sorted(set(values) - set(self.names))
-        if missing or unknown:
+        if values.keys() != self._name_set:
+            missing = [name for name in self.names if name not in values]
+            unknown = sorted(set(values) - self._name_set)
             raise InvalidInputError(
                 f"packing needs {list(self.names)}: missing {missing}, unknown {unknown}"
             )
         vector = np.empty(self.size)
-        for block in self.blocks:
-            value = np.asarray(values[block.name], dtype=float).ravel()
-            if value.size != block.size:
+        for name, where, size in self._slices:
+            value = np.asarray(values[name], dtype=float).ravel()
+            if value.size != size:
+                block = self.block(name)
                 raise InvalidInputError(
-                    f"{block.name} needs {block.size} entries (shape {block.shape}), "
-                    f"got {value.size}"
+                    f"{name} needs {size} entries (shape {block.shape}), got {value.size}"
                 )
-            vector[block.slice] = value
+            vector[where] = value
         return vector
 
     def unpack(self, vector: npt.ArrayLike) -> dict[str, np.ndarray]:
