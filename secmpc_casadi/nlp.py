@@ -34,8 +34,9 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -44,7 +45,7 @@ from numpy.typing import ArrayLike
 import secmpc_casadi.codegen as codegen
 import secmpc_casadi.generated_sqp as generated_sqp
 from secmpc_casadi.exceptions import InvalidOptionError
-from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
+from secmpc_casadi.options import NlpSolverOptions, OptimizationLevel, QpSolver, SolverBackend
 
 logger = logging.getLogger(__name__)
 
@@ -313,11 +314,7 @@ class NlpSolver:
             self._source = codegen.LibrarySource(
                 name, source, self.options.optimization, link_flags(self.options)
             )
-            collector = _COLLECTOR.get()
-            if collector is None:
-                self.build()
-            else:
-                collector.append(self)
+            register_build(self)
 
     def with_options(self, options: NlpSolverOptions, name: str | None = None) -> NlpSolver:
         """The same NLP built with other ``options`` (e.g. another backend or level)."""
@@ -487,20 +484,81 @@ class NlpSolver:
         )
 
 
-_COLLECTOR: contextvars.ContextVar[list[NlpSolver] | None] = contextvars.ContextVar(
+class GeneratedFunction:
+    """A CasADi function compiled to C and built like the generated solvers (in the
+    enclosing :func:`parallel_builds` or :func:`deferred_builds` block, else at once):
+    e.g. rows the cycle evaluates every period (:mod:`secmpc_casadi.numeric`).
+
+    Args:
+        function: the function to generate.
+        on_built: called with the library's path once it is compiled (or cached).
+        level: the optimization level.
+    """
+
+    def __init__(
+        self,
+        function: ca.Function,
+        on_built: Callable[[Path], None],
+        level: OptimizationLevel = codegen.DEFAULT_OPTIMIZATION,
+    ) -> None:
+        self.name = function.name()
+        start = time.perf_counter()
+        self._source: codegen.LibrarySource | None = codegen.LibrarySource(
+            self.name, codegen.generate_source(function), level
+        )
+        self.generate_s = time.perf_counter() - start
+        self._on_built = on_built
+        self._build_lock = threading.Lock()
+
+    @property
+    def built(self) -> bool:
+        """The library is compiled and handed over."""
+        return self._source is None
+
+    @property
+    def library_source(self) -> codegen.LibrarySource | None:
+        """What is still to be compiled (``None`` once built)."""
+        return self._source
+
+    def build(self, library: Path | None = None) -> None:
+        """Compile (unless cached or given) and hand the library over; once only."""
+        with self._build_lock:
+            if self._source is None:
+                return
+            if library is None:
+                source = self._source
+                library = codegen.compile_source(source.source, self.name, source.level)
+            self._on_built(Path(library))
+            self._source = None
+
+
+#: What :func:`build_all` builds: generated solvers and generated functions.
+Buildable = NlpSolver | GeneratedFunction
+
+_COLLECTOR: contextvars.ContextVar[list[Buildable] | None] = contextvars.ContextVar(
     "secmpc_nlp_collector", default=None
 )
 
 
+def register_build(item: Buildable) -> None:
+    """Build ``item`` now, or leave it to the enclosing :func:`parallel_builds` or
+    :func:`deferred_builds` block (of this thread)."""
+    collector = _COLLECTOR.get()
+    if collector is None:
+        item.build()
+    elif item not in collector:
+        collector.append(item)
+
+
 @contextlib.contextmanager
-def deferred_builds() -> Iterator[list[NlpSolver]]:
+def deferred_builds() -> Iterator[list[Buildable]]:
     """Collect the generated solvers constructed in this block (of this thread) without
     compiling them; yields the list. Inside an enclosing block, they join its list too.
 
     Build them with :func:`build_all`; one that is never built explicitly builds itself
     on its first solve.
     """
-    collected: list[NlpSolver] = []
+    collected: list[Buildable] = []
     outer = _COLLECTOR.get()
     token = _COLLECTOR.set(collected)
     try:
@@ -512,7 +570,7 @@ def deferred_builds() -> Iterator[list[NlpSolver]]:
 
 
 @contextlib.contextmanager
-def parallel_builds(pending: Iterable[NlpSolver] = ()) -> Iterator[None]:
+def parallel_builds(pending: Iterable[Buildable] = ()) -> Iterator[None]:
     """Generate the sources of the solvers constructed in this block, then compile the
     missing libraries in parallel and load them when it ends (see :func:`build_all`),
     together with the unbuilt solvers of ``pending``. Nested inside another
@@ -528,7 +586,7 @@ def parallel_builds(pending: Iterable[NlpSolver] = ()) -> Iterator[None]:
     build_all([*pending, *collected])
 
 
-def build_all(solvers: Iterable[NlpSolver], jobs: int | None = None) -> None:
+def build_all(solvers: Iterable[Buildable], jobs: int | None = None) -> None:
     """Build every unbuilt solver of ``solvers``: the missing libraries compile in
     parallel (at most ``jobs`` compilers, default: every usable CPU), then each solver
     loads its own. Progress goes to the ``secmpc_casadi.codegen`` logger."""

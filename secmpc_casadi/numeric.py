@@ -10,16 +10,24 @@ the inputs in and the outputs out, about 1 µs.
 
 The buffers belong to one thread: each thread that calls a :class:`NumericFunction`
 gets buffers of its own, so the background worker and the control loop may share one.
+
+A large expanded function still costs its evaluation in CasADi's virtual machine: the
+pushing short path's 660 rows (26 k instructions) took 55 µs, 13 µs as generated C
+with the same results to the bit. :meth:`NumericFunction.use_library` switches a
+function to its compiled library (built like the solvers, see
+:class:`~secmpc_casadi.nlp.GeneratedFunction`).
 """
 
 from __future__ import annotations
 
 import threading
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
+from secmpc_casadi.codegen import CompiledFunction
 from secmpc_casadi.exceptions import InvalidInputError
 
 
@@ -34,6 +42,21 @@ class _Buffers:
             self.buffer.set_arg(i, memoryview(array))
         for i, array in enumerate(self.outputs):
             self.buffer.set_res(i, memoryview(array))
+
+
+class _CompiledBuffers:
+    """One thread's instance of the function's compiled library (its own memory slot
+    and buffers), in the interface of :class:`_Buffers`."""
+
+    def __init__(self, library: Path, function: ca.Function):
+        self.compiled = CompiledFunction(library, function)
+        self.inputs, self.outputs = self.compiled.inputs, self.compiled.outputs
+
+    def evaluate(self) -> None:
+        if self.compiled() != 0:
+            # The functions evaluated here have no failing operation; a nonzero code is
+            # a broken library, not an input the caller could fix.
+            raise RuntimeError(f"{self.compiled.name}: the compiled evaluation failed")
 
 
 class NumericFunction:
@@ -67,11 +90,27 @@ class NumericFunction:
         self.name = function.name()
         self._sizes = [function.nnz_in(i) for i in range(function.n_in())]
         self._local = threading.local()
+        self._library: Path | None = None
 
-    def _buffers(self) -> _Buffers:
+    def use_library(self, library: Path) -> None:
+        """Evaluate through ``library``, the compiled C of :attr:`function` (see
+        :class:`~secmpc_casadi.nlp.GeneratedFunction`), from now on, in every thread."""
+        self._library = Path(library)
+        self._local = threading.local()  # every thread's next call makes new buffers
+
+    @property
+    def compiled(self) -> bool:
+        """Whether calls run the compiled library (else CasADi's virtual machine)."""
+        return self._library is not None
+
+    def _buffers(self) -> _Buffers | _CompiledBuffers:
         buffers = getattr(self._local, "buffers", None)
         if buffers is None:
-            buffers = self._local.buffers = _Buffers(self.function)
+            if self._library is None:
+                buffers = _Buffers(self.function)
+            else:
+                buffers = _CompiledBuffers(self._library, self.function)
+            self._local.buffers = buffers
         return buffers
 
     def __call__(self, *arguments: npt.ArrayLike) -> tuple[np.ndarray, ...]:

@@ -35,12 +35,14 @@ import numpy.typing as npt
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.nlp import (
+    GeneratedFunction,
     NlpFamily,
     NlpInputs,
     NlpResult,
     NlpSolver,
     SolverStatus,
     parallel_builds,
+    register_build,
 )
 from secmpc_casadi.numeric import NumericFunction
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend, check_positive_or_none
@@ -383,13 +385,24 @@ class ShortPathSolver:
                 common_labels,
                 options.screened_rows,
             )
-        #: g(z, p), evaluated at ξ* to choose the initial guess (``reference_guess``)
-        self._rows = NumericFunction(ca.Function(f"{self.name}_rows", [z, p], [g, cost]).expand())
+        #: g(z, p) and the cost, evaluated two or three times per solve (the guess, the
+        #: row screen's choice, the screened result's full rows)
+        rows = ca.Function(f"{self.name}_rows", [z, p], [g, cost]).expand()
+        self._rows = NumericFunction(rows)
         self._last_evaluation: tuple | None = None  # (z, p, g, cost) of _evaluate
+        # With generated solvers, the rows are compiled too (4× faster than CasADi's
+        # virtual machine, the same values); until then they run in the machine.
+        self._rows_library: GeneratedFunction | None = None
+        if options.solver.backend is SolverBackend.SQP_GENERATED:
+            self._rows_library = GeneratedFunction(
+                rows, self._rows.use_library, options.solver.optimization
+            )
+        self._rows_registered = False
         if build_solver:
             self.solver(options.solver)
             if self.screen is not None:
                 self.screen.family.solver(options.solver)
+            self._register_rows()
         self._lam_x = np.zeros(z.numel())
         self._lam_g = np.zeros(g.numel())
         self._previous: ShortPathResult | None = None
@@ -417,13 +430,21 @@ class ShortPathSolver:
         return self._family.solver(options)
 
     def prepare(self) -> None:
-        """Build (and compile) the solver and the retry solver now, in parallel."""
+        """Build (and compile) the solver, the retry solver and the compiled rows now,
+        in parallel."""
         with parallel_builds():
             self.solver(self.options.solver)
             if self.screen is not None:
                 self.screen.family.solver(self.options.solver)
             if self.options.retry_solver is not None:
                 self.solver(self.options.retry_solver)
+            self._register_rows()
+
+    def _register_rows(self) -> None:
+        """Build the compiled rows with the solvers (once)."""
+        if self._rows_library is not None and not self._rows_registered:
+            self._rows_registered = True
+            register_build(self._rows_library)
 
     @property
     def family(self) -> NlpFamily:

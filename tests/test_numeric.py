@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.nlp import GeneratedFunction, deferred_builds, register_build
 from secmpc_casadi.numeric import NumericFunction
 
 
@@ -68,3 +69,29 @@ def test_threads_get_buffers_of_their_own():
     for thread in threads:
         thread.join()
     assert not wrong
+
+
+def test_the_compiled_library_gives_the_same_values_in_every_thread():
+    function, rng = _function(), np.random.default_rng(2)
+    numeric = NumericFunction(function)
+    with deferred_builds() as pending:  # joins the solvers' builds, not built yet
+        library = GeneratedFunction(function, numeric.use_library)
+        register_build(library)
+    assert pending == [library] and not library.built and not numeric.compiled
+    library.build()
+    assert library.built and numeric.compiled
+    inputs = [(rng.normal(size=3), rng.normal(size=2)) for _ in range(4)]
+    expected = [NumericFunction(function)(x, p) for x, p in inputs]
+    results = {}
+
+    def work(index):
+        results[index] = numeric(*inputs[index])
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(len(inputs))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for index, values in enumerate(expected):
+        for got, want in zip(results[index], values, strict=True):
+            np.testing.assert_array_equal(got, want)

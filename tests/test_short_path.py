@@ -350,3 +350,17 @@ def test_a_fallback_that_runs_into_a_new_obstacle_brakes_to_a_hold(problem, monk
     np.testing.assert_allclose(blocked.positions[0], q)
     assert np.linalg.norm(blocked.velocities[-1]) == 0.0
     assert np.linalg.norm(blocked.positions - ahead[:3], axis=1).min() > ahead[3]
+
+
+def test_the_rows_are_compiled_with_a_generated_solver_and_keep_their_values(problem):
+    compiled = ShortPathSolver(problem)
+    in_the_machine = ShortPathSolver(problem, build_solver=False)  # rows compile in prepare
+    assert compiled._rows.compiled and not in_the_machine._rows.compiled
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        z = rng.normal(size=compiled.lbx.size)
+        p = rng.normal(size=compiled.parameter_layout(False).size)
+        for got, want in zip(compiled._rows(z, p), in_the_machine._rows(z, p), strict=True):
+            np.testing.assert_array_equal(got, want)
+    in_the_machine.prepare()
+    assert in_the_machine._rows.compiled
