@@ -829,6 +829,7 @@ class SecMPC:
     def _step_phases(self, time: float, spline: CubicSpline) -> tuple[np.ndarray, np.ndarray]:
         """Phase k(t_i) active at each short-path step and its waypoint's dofs."""
         steps = self.short_path.step_times
-        phases = step_phases(time, steps, spline.times[1:], self.phase, self.problem.num_phases)
-        dofs = np.array([self.dofs_of_phase(k) for k in phases]).reshape(len(steps), -1)
+        K = self.problem.num_phases
+        phases = step_phases(time, steps, spline.times[1:], self.phase, K)
+        dofs = self._dofs[np.minimum(phases, K) - 1]  # dofs_of_phase(k) of every step
         return phases, dofs

@@ -706,9 +706,17 @@ class ShortPathSolver:
                     self._lam_x[:], self._lam_g[:] = 0, 0
                 self._last_rows = np.asarray(result.g, dtype=float).ravel() / self._scales
                 path = self._result(
-                    time, q, v, result, phases, iterations, solve_ms, reference, reference_at_knots
+                    time,
+                    q,
+                    v,
+                    result,
+                    phases,
+                    iterations,
+                    solve_ms,
+                    reference,
+                    reference_at_knots,
+                    (violation, worst),
                 )
-                path = dataclasses.replace(path, max_violation=violation, worst_constraint=worst)
                 self._previous = path
                 return path
         self._lam_x[:], self._lam_g[:] = 0, 0
@@ -826,8 +834,10 @@ class ShortPathSolver:
         solve_ms,
         reference: CubicSpline,
         reference_at_knots: np.ndarray,
+        violation: tuple[float, str | None] = (0.0, None),
     ) -> ShortPathResult:
-        """The path of a solve (``reference_at_knots``: ξ* at t_0..t_N)."""
+        """The path of a solve (``reference_at_knots``: ξ* at t_0..t_N; ``violation``: its
+        largest violation and the worst row)."""
         N, dt = self.options.num_steps, self.options.step_s
         times = time + dt * np.arange(N + 1)
         positions = np.vstack([q, np.asarray(result.x).reshape(N, -1)])
@@ -851,8 +861,7 @@ class ShortPathSolver:
             result.status,
             iterations,
             solve_ms,
-            0.0,
-            None,
+            *violation,
             reference=reference,
             deviation=deviation,
         )

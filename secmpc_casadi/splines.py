@@ -205,12 +205,26 @@ class CubicSpline:
         s = np.minimum(np.maximum(t, self._start), self._end) - self.times[piece]
         a, b, c, d = self._coefficients[:, piece]
         s = s[:, None]
+        # Horner's scheme in place: the same operations in the same order as
+        # ((a s + b) s + c) s + d (the same doubles), without a temporary per operation;
+        # the cycle evaluates splines a dozen times per period.
         if derivative == 0:
-            value = ((a * s + b) * s + c) * s + d
-        elif derivative == 1:
-            value = (3 * a * s + 2 * b) * s + c
-        elif derivative == 2:
-            value = 6 * a * s + 2 * b
+            value = a * s
+            value += b
+            value *= s
+            value += c
+            value *= s
+            value += d
+        elif derivative == 1:  # (3 a s + 2 b) s + c
+            value = 3 * a
+            value *= s
+            value += 2 * b
+            value *= s
+            value += c
+        elif derivative == 2:  # 6 a s + 2 b
+            value = 6 * a
+            value *= s
+            value += 2 * b
         else:
             value = 6 * a
         if derivative > 0:
