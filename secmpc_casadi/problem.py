@@ -707,8 +707,10 @@ def row_violations(
     violation = np.where(equality, np.abs(rows), np.maximum(rows, 0.0))
     violation = np.where(np.isfinite(violation), violation, np.inf)
     worst = int(np.argmax(violation))
-    # Violations are ≥ 0, so a masked max from 0 is the max over the rows of each kind
-    # (0 with none) without copying them out.
-    max_eq = float(np.max(violation, where=equality, initial=0.0))
-    max_ineq = float(np.max(violation, where=~equality, initial=0.0))
-    return max_eq, max_ineq, str(labels[worst]), float(violation[worst])
+    top = float(violation[worst])
+    # The worst row's kind has the largest violation; only the other kind needs a max
+    # (this runs several times per control cycle).
+    others = violation[~equality] if equality[worst] else violation[equality]
+    other = float(others.max()) if others.size else 0.0
+    max_eq, max_ineq = (top, other) if equality[worst] else (other, top)
+    return max_eq, max_ineq, str(labels[worst]), top
