@@ -97,6 +97,10 @@ class NumericFunction:
         :class:`~secmpc_casadi.nlp.GeneratedFunction`), from now on, in every thread."""
         self._library = Path(library)
         self._local = threading.local()  # every thread's next call makes new buffers
+        # Load it for this thread now (checking its hash reads the whole file): the thread
+        # that builds is usually the one that evaluates, whose first cycle is then not
+        # the slow one.
+        self._buffers()
 
     @property
     def compiled(self) -> bool:
