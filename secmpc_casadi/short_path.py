@@ -35,12 +35,14 @@ import numpy.typing as npt
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.nlp import (
+    GeneratedFunction,
     NlpFamily,
     NlpInputs,
     NlpResult,
     NlpSolver,
     SolverStatus,
     parallel_builds,
+    register_build,
 )
 from secmpc_casadi.numeric import NumericFunction
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend, check_positive_or_none
@@ -339,6 +341,8 @@ class ShortPathSolver:
         self._labels: tuple[RowLabel, ...] = tuple(labels)
         self._scales = np.array(scales)
         self._equality = np.array([label.equality for label in labels], dtype=bool)
+        #: lbg of every row where it is active (0 for an equality, −inf for an inequality)
+        self._active_lower = np.where(self._equality, 0.0, -np.inf)
         g = ca.vertcat(*blocks) if blocks else ca.MX(0, 1)
         z, self._decision_layout = stack(
             [("q", q, "q_i, robot configuration at t_i = iΔ, one row per step i = 1..N", (N, nq))]
@@ -381,13 +385,24 @@ class ShortPathSolver:
                 common_labels,
                 options.screened_rows,
             )
-        #: g(z, p), evaluated at ξ* to choose the initial guess (``reference_guess``)
-        self._rows = NumericFunction(ca.Function(f"{self.name}_rows", [z, p], [g, cost]).expand())
+        #: g(z, p) and the cost, evaluated two or three times per solve (the guess, the
+        #: row screen's choice, the screened result's full rows)
+        rows = ca.Function(f"{self.name}_rows", [z, p], [g, cost]).expand()
+        self._rows = NumericFunction(rows)
         self._last_evaluation: tuple | None = None  # (z, p, g, cost) of _evaluate
+        # With generated solvers, the rows are compiled too (4× faster than CasADi's
+        # virtual machine, the same values); until then they run in the machine.
+        self._rows_library: GeneratedFunction | None = None
+        if options.solver.backend is SolverBackend.SQP_GENERATED:
+            self._rows_library = GeneratedFunction(
+                rows, self._rows.use_library, options.solver.optimization
+            )
+        self._rows_registered = False
         if build_solver:
             self.solver(options.solver)
             if self.screen is not None:
                 self.screen.family.solver(options.solver)
+            self._register_rows()
         self._lam_x = np.zeros(z.numel())
         self._lam_g = np.zeros(g.numel())
         self._previous: ShortPathResult | None = None
@@ -415,13 +430,21 @@ class ShortPathSolver:
         return self._family.solver(options)
 
     def prepare(self) -> None:
-        """Build (and compile) the solver and the retry solver now, in parallel."""
+        """Build (and compile) the solver, the retry solver and the compiled rows now,
+        in parallel."""
         with parallel_builds():
             self.solver(self.options.solver)
             if self.screen is not None:
                 self.screen.family.solver(self.options.solver)
             if self.options.retry_solver is not None:
                 self.solver(self.options.retry_solver)
+            self._register_rows()
+
+    def _register_rows(self) -> None:
+        """Build the compiled rows with the solvers (once)."""
+        if self._rows_library is not None and not self._rows_registered:
+            self._rows_registered = True
+            register_build(self._rows_library)
 
     @property
     def family(self) -> NlpFamily:
@@ -465,7 +488,7 @@ class ShortPathSolver:
         others are free (±inf)."""
         phases = np.asarray(phases, dtype=int)
         active = (phases[self._row_step] == self._row_phase) | (self._row_phase == 0)
-        lbg = np.where(active, np.where(self._equality, 0.0, -np.inf), -np.inf)
+        lbg = np.where(active, self._active_lower, -np.inf)
         ubg = np.where(active, 0.0, np.inf)
         return lbg, ubg, active
 
@@ -486,9 +509,20 @@ class ShortPathSolver:
         the previous path at the step times (the reference beyond it or without one),
         clipped to the bounds; ``warm`` passes the last multipliers, zero for the rows
         inactive now."""
+        inputs, _, _ = self._inputs(time, q, v, reference, phases, dofs, parameters, home, warm)
+        return inputs
+
+    def _inputs(
+        self, time, q, v, reference: CubicSpline, phases, dofs, parameters, home, warm: bool
+    ) -> tuple[NlpInputs, np.ndarray, np.ndarray]:
+        """:meth:`solver_inputs`, with what :meth:`solve` reuses from them: which rows are
+        active, and ξ* at t_0..t_N, shape (N + 1, nq)."""
         home = self.problem.home if home is None else home
+        N, dt = self.options.num_steps, self.options.step_s
+        # t_0..t_N; t_1..t_N equal time + step_times exactly (the same products).
+        reference_at_knots = reference.position(time + dt * np.arange(N + 1))
+        reference_q = reference_at_knots[1:]  # (N, nq)
         times = time + self.step_times
-        reference_q = reference.position(times)  # (N, nq)
         p = self._parameter_layout.pack(
             {
                 "q_start": q,
@@ -508,7 +542,8 @@ class ShortPathSolver:
         # start at zero, or the QP of the first iteration is built on stale activity.
         lam_x = self._lam_x.copy() if warm else np.zeros(self.lbx.size)
         lam_g = np.where(active, self._lam_g, 0.0) if warm else np.zeros(lbg.size)
-        return NlpInputs(z0, p, self.lbx, self.ubx, lbg, ubg, lam_x, lam_g)
+        inputs = NlpInputs(z0, p, self.lbx, self.ubx, lbg, ubg, lam_x, lam_g)
+        return inputs, active, reference_at_knots
 
     def _evaluate(self, z: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:
         """g(z, p), the scaled rows, and the cost at the decision vector ``z`` (the last
@@ -620,9 +655,10 @@ class ShortPathSolver:
         on it) by more than a hold braking from (q, v) would, or there is none, that
         hold (``hold``).
         """
-        inputs = self.solver_inputs(time, q, v, reference, phases, dofs, parameters, home)
+        inputs, active, reference_at_knots = self._inputs(
+            time, q, v, reference, phases, dofs, parameters, home, True
+        )
         z0, p, lbx, ubx, lbg, ubg, lam_x, lam_g = inputs.values()
-        active = self.constraint_bounds(phases)[2]
         first = (self.options.solver, self.options.warm_multipliers)
         attempts = [(*first, ubg, False)]
         culled = self.culled_rows(active)
@@ -669,8 +705,18 @@ class ShortPathSolver:
                 else:
                     self._lam_x[:], self._lam_g[:] = 0, 0
                 self._last_rows = np.asarray(result.g, dtype=float).ravel() / self._scales
-                path = self._result(time, q, v, result, phases, iterations, solve_ms, reference)
-                path = dataclasses.replace(path, max_violation=violation, worst_constraint=worst)
+                path = self._result(
+                    time,
+                    q,
+                    v,
+                    result,
+                    phases,
+                    iterations,
+                    solve_ms,
+                    reference,
+                    reference_at_knots,
+                    (violation, worst),
+                )
                 self._previous = path
                 return path
         self._lam_x[:], self._lam_g[:] = 0, 0
@@ -772,27 +818,40 @@ class ShortPathSolver:
             return worst_bound, ("bounds (joint limits)" if worst_bound > 1e-4 else None)
         rows = np.asarray(result.g, dtype=float).ravel() / self._scales
         rows = np.where(active, rows, 0.0)  # inactive rows hold by definition
-        _, _, worst, worst_value = row_violations(self._labels, rows)
+        _, _, worst, worst_value = row_violations(self._labels, rows, self._equality)
         if worst_bound > worst_value:
             worst, worst_value = "bounds (joint limits)", worst_bound
         return worst_value, (worst if worst_value > 1e-4 else None)
 
     def _result(
-        self, time, q, v, result, phases, iterations, solve_ms, reference: CubicSpline
+        self,
+        time,
+        q,
+        v,
+        result,
+        phases,
+        iterations,
+        solve_ms,
+        reference: CubicSpline,
+        reference_at_knots: np.ndarray,
+        violation: tuple[float, str | None] = (0.0, None),
     ) -> ShortPathResult:
+        """The path of a solve (``reference_at_knots``: ξ* at t_0..t_N; ``violation``: its
+        largest violation and the worst row)."""
         N, dt = self.options.num_steps, self.options.step_s
         times = time + dt * np.arange(N + 1)
         positions = np.vstack([q, np.asarray(result.x).reshape(N, -1)])
-        offsets = positions - reference.position(times)
+        offsets = positions - reference_at_knots
+        reference_velocity = reference.velocity(times)
         rates = np.zeros_like(offsets)
         # At t_0 the path is at the start state with its velocity. A ξ* planned from this
         # state starts there (zero offset and rate); a ξ* kept from an earlier cycle (the
         # cutoff) does not, and the offset carries the difference.
-        rates[0] = v - reference.velocity(times[0])
+        rates[0] = v - reference_velocity[0]
         rates[1:-1] = (offsets[2:] - offsets[:-2]) / (2 * dt)
         rates[-1] = (offsets[-1] - offsets[-2]) / dt
         deviation = CubicSpline(times, offsets, rates)
-        velocities = reference.velocity(times) + rates
+        velocities = reference_velocity + rates
         velocities[0] = v
         return ShortPathResult(
             times,
@@ -802,8 +861,7 @@ class ShortPathSolver:
             result.status,
             iterations,
             solve_ms,
-            0.0,
-            None,
+            *violation,
             reference=reference,
             deviation=deviation,
         )
