@@ -56,6 +56,10 @@ NUM_WAYPOINTS, DIMENSION = 5, 7
 DENSE_SAMPLES = 20001
 PEERS = ("toppra", "ruckig")
 INSTALL_HINT = "pip install 'secmpc-casadi[peers]'"
+#: Ours at m > 1 (IPOPT): stop at this optimality error (the limits still to 1e-8).
+#: Measured (m = 3, the 20 default problems): 12 IPOPT iterations instead of 17, the same
+#: total times to 3 digits, no excess.
+OPTIMALITY_TOLERANCE = 1e-4
 _LARGE_JERK_FACTOR = 1000.0  # J = factor · A / V: a jerk limit V and A never let matter
 
 
@@ -71,6 +75,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-acceleration", type=float, default=2.0, help="A [unit/s²]")
     parser.add_argument(
         "--max-jerk", type=float, default=20.0, help="J of the jerk-limited ruckig comparison"
+    )
+    parser.add_argument(
+        "--optimality-tolerance",
+        type=float,
+        default=OPTIMALITY_TOLERANCE,
+        help="IPOPT's optimality tolerance of ours at m > 1 (TimingOptions.optimality_tolerance;"
+        " 0: the solver's own tolerance, 1e-8)",
     )
     parser.add_argument(
         "--tasks",
@@ -167,6 +178,7 @@ def _timing_options(args, pieces: int = 1, jerk: float | None = None) -> TimingO
         max_acceleration=args.max_acceleration,
         max_jerk=jerk,
         pieces_per_interval=pieces,
+        optimality_tolerance=getattr(args, "optimality_tolerance", None) or None,
     )
 
 
@@ -683,6 +695,7 @@ def _run(args: argparse.Namespace) -> dict:
             "max_velocity": args.max_velocity,
             "max_acceleration": args.max_acceleration,
             "max_jerk": args.max_jerk,
+            "optimality_tolerance": args.optimality_tolerance or None,
             "tasks": list(args.tasks),
             "quick": bool(args.quick),
         },

@@ -52,7 +52,12 @@ import secmpc_casadi.timing_limits as timing_limits
 from secmpc_casadi.convexify import HessianBlock, convexified_hessian
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.nlp import NlpFamily, NlpInputs, NlpResult, NlpSolver, SolverStatus
-from secmpc_casadi.options import NlpSolverOptions, QpSolver, SolverBackend
+from secmpc_casadi.options import (
+    NlpSolverOptions,
+    QpSolver,
+    SolverBackend,
+    check_positive_or_none,
+)
 from secmpc_casadi.splines import (
     CubicSpline,
     cubic_piece_coefficients,
@@ -69,10 +74,22 @@ MAX_PIECES_PER_INTERVAL = 8
 _HESSIAN_MARGIN = 1e-8  # smallest eigenvalue of each convexified Hessian block
 _USABLE = (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT, SolverStatus.TIME_LIMIT)
 #: IPOPT settings of the problems solved by IPOPT (limits, m > 1), under the options' raw
-#: ones: leave each barrier problem at 100 μ (default 10). Measured on the peers problems
-#: (m = 3, K = 5, d = 7, cold): 339 iterations instead of 370 over 20 problems, the same
-#: optima.
-_IPOPT_SETTINGS = {"ipopt.barrier_tol_factor": 100.0}
+#: ones. Leave each barrier problem at 100 μ (default 10): measured on the peers problems
+#: (m = 3, K = 5, d = 7, cold), 339 iterations instead of 370 over 20 problems, the same
+#: optima. The rest make each iteration cheaper on this small KKT system, which IPOPT's
+#: own bookkeeping dominates (the same iterates and optima on those 20 problems, m = 3
+#: and 4; 26 % less IPOPT time per solve together): no residual check of the search
+#: direction (``fast_step_computation``) and no forced iterative refinement of it, no
+#: MUMPS scaling (the rows are in the limits' units, the KKT matrix well scaled) and no
+#: gradient-based scaling of the NLP.
+_IPOPT_SETTINGS = {
+    "ipopt.barrier_tol_factor": 100.0,
+    "ipopt.fast_step_computation": "yes",
+    "ipopt.min_refinement_steps": 0,
+    "ipopt.mumps_scaling": 0,
+    "ipopt.mumps_permuting_scaling": 0,
+    "ipopt.nlp_scaling_method": "none",
+}
 #: IPOPT settings of a warm solve solved by IPOPT (limits, m > 1): start at the previous
 #: primal-dual point with the barrier near zero. Measured on the peers problems (m = 3,
 #: waypoints moved by 1 mm): 6–9 iterations instead of 18–23, the same optima to 1e-7.
@@ -108,6 +125,13 @@ class TimingOptions:
         tangent_velocities: optimize only the magnitude of each waypoint velocity along
             the direction x_{k+1} − x_{k−1} (the reference implementation's tangent mode).
         pieces_per_interval: m ≥ 1 cubic pieces per waypoint interval, see the module.
+        optimality_tolerance: IPOPT's overall optimality tolerance (``ipopt.tol``) for
+            the problems it solves (limits with m > 1), the constraint tolerance staying
+            at ``solver.tolerance``; ``None``: ``solver.tolerance``. IPOPT's iterates keep
+            the inequality rows from the feasible cold start on, so a looser value stops
+            earlier at a feasible, slightly longer timing (measured on the peers problems,
+            m = 3: 1e-4 takes 12 iterations instead of 17, the cost within 2e-5
+            relative). Ignored by the SQP backends.
         solver: backend, iteration cap and tolerance (with limits, the SQP backends use
             the QP solver DAQP whatever ``solver.qp_solver`` says).
     """
@@ -120,10 +144,12 @@ class TimingOptions:
     max_jerk: tuple[float, ...] | float | None = None
     tangent_velocities: bool = False
     pieces_per_interval: int = 1
+    optimality_tolerance: float | None = None
     solver: NlpSolverOptions = field(default_factory=NlpSolverOptions)
 
     def __post_init__(self) -> None:
         _check_costs(self.time_cost, self.ctrl_cost, self.tau_min)
+        check_positive_or_none("optimality_tolerance", self.optimality_tolerance)
         m = self.pieces_per_interval
         if not isinstance(m, int | np.integer) or not 1 <= m <= MAX_PIECES_PER_INTERVAL:
             raise InvalidOptionError(
@@ -156,6 +182,7 @@ class TimingOptions:
             self.max_jerk is not None,
             self.tangent_velocities,
             self.pieces_per_interval,
+            self.optimality_tolerance,
             self.solver.cache_key(),
         )
 
@@ -450,7 +477,9 @@ class TimingProblem:
         if self.solved_by_ipopt:
             # Measured: the SQP with DAQP needs ~10 ms per iteration here (DAQP's dense
             # setup is rows × n²) and does not converge in 50; IPOPT does in ~20.
-            raw = {**_IPOPT_SETTINGS, **solver_options.raw_options}
+            tolerance = options.optimality_tolerance
+            tolerance = {} if tolerance is None else {"ipopt.tol": float(tolerance)}
+            raw = {**_IPOPT_SETTINGS, **tolerance, **solver_options.raw_options}
             solver_options = replace(solver_options, backend=SolverBackend.IPOPT, raw_options=raw)
         if limit_symbols and solver_options.backend is not SolverBackend.IPOPT:
             # CasADi's eigen-clip fails on this connected Hessian beyond ~20 variables and

@@ -21,7 +21,7 @@ first piece may start above the velocity limit (a measured v₀): there the boun
 the rows and of the check is max(V, |v₀|).
 
 A feasible start: knot velocities clipped to a fraction of the velocity limit, then
-each piece lengthened (doubling, then bisection on the same rows) until its rows hold.
+each piece lengthened (doubling, then a grid search on the same rows) until its rows hold.
 With fixed knot velocities every row tends to a value inside the limits as h → ∞
 (acceleration and jerk → 0, velocity → a blend of v₀ and v₁), so such a duration
 exists whenever |v₀| is not above the limit.
@@ -44,7 +44,7 @@ SEGMENTS_PER_INTERVAL = 4
 _ROW_ORDER = ("max_jerk", "max_acceleration", "max_velocity")
 _GUESS_VELOCITY_FRACTION = 0.5  # knot velocities of the feasible start, of the limit
 _DOUBLINGS = 40
-_BISECTIONS = 8
+_GRID_POINTS, _GRID_ROUNDS = 16, 2  # the feasible start's resolution: 16^−2 = 2^−8
 
 
 def velocity_segments(pieces_per_interval: int) -> int:
@@ -123,14 +123,13 @@ def range_bounds(limits: dict[str, np.ndarray], v0: np.ndarray, pieces: int, seg
     shape (pieces · rows · d,): the limit of the row's quantity, and on the first piece
     max(V, |v₀|) for the velocity rows (as :func:`limit_violation` checks)."""
     counts = {name: len(names) for name, names in quantity_names(segments).items()}
-    per_piece = first_piece_allowance(limits, v0, pieces)
-    blocks = [
-        np.tile(per_piece[name][piece], (counts[name], 1))
-        for piece in range(pieces)
+    per_piece = first_piece_allowance(limits, v0, pieces)  # name → (pieces, d)
+    blocks = [  # (pieces, rows of the quantity, d) each, in row order
+        np.repeat(per_piece[name][:, None, :], counts[name], axis=1)
         for name in _ROW_ORDER
         if name in limits
     ]
-    return np.concatenate(blocks, axis=0).ravel()
+    return np.concatenate(blocks, axis=1).ravel()
 
 
 def limit_range_names(limits, segments: int) -> tuple[str, ...]:
@@ -183,35 +182,43 @@ def feasible_durations(
         segments: the velocity segments N of the rows to satisfy.
 
     Returns:
-        Per piece, a duration within 2^−8 of the shortest feasible one above the start
-        (where doubling finds one; else the start times 2^40, which the solver then
-        takes from there).
+        Per piece, the first feasible duration of the doublings ``durations`` · 2^k
+        (k = 0..40), then, where that is a doubling, the shortest feasible one of a
+        2^−8-fine grid between it and its half (where no doubling is feasible: the
+        start times 2^40, which the solver then takes from there). Each stage is one
+        vectorized evaluation of the rows on all candidates (a grid of 2^8 points as
+        two rounds of 16).
     """
-    pieces = (positions[:-1], velocities[:-1], positions[1:], velocities[1:])
-
+    start = np.asarray(durations, dtype=float)
+    if not limits:
+        return start.copy()
+    knots = (positions[:-1], velocities[:-1], positions[1:], velocities[1:])
     bounds = {name: np.asarray(bound, dtype=float) for name, bound in limits.items()}
 
     def feasible(h: np.ndarray) -> np.ndarray:
-        quantities = limited_quantities(*pieces, h[:, None], segments)
-        ok = np.ones(len(h), dtype=bool)
-        for name, bound in bounds.items():  # values (quantities, pieces, d) against bound
-            ok &= np.all(np.abs(np.stack(quantities[name])) <= bound, axis=(0, 2))
+        """Do the rows hold at the candidate durations h, shape (candidates, K)?"""
+        quantities = limited_quantities(*knots, h[..., None], segments)
+        ok = np.ones(h.shape, dtype=bool)
+        for name, bound in bounds.items():  # (quantities, candidates, K, d) against bound
+            ok &= np.all(np.abs(np.stack(quantities[name])) <= bound, axis=(0, 3))
         return ok
 
-    high = np.asarray(durations, dtype=float).copy()
-    if not limits:
-        return high
-    ok = feasible(high)
-    for _ in range(_DOUBLINGS):
-        if ok.all():
-            break
-        high = np.where(ok, high, 2.0 * high)
-        ok = feasible(high)
-    low = np.where(high > durations, high / 2.0, high)  # infeasible where doubled
-    for _ in range(_BISECTIONS):
-        middle = 0.5 * (low + high)
-        good = feasible(middle)
-        high, low = np.where(good, middle, high), np.where(good, low, middle)
+    pieces = np.arange(len(start))
+    doublings = start * 2.0 ** np.arange(_DOUBLINGS + 1)[:, None]
+    ok = feasible(doublings)
+    first = np.where(ok.any(axis=0), np.argmax(ok, axis=0), _DOUBLINGS)
+    high = doublings[first, pieces]
+    low = np.where(first > 0, high / 2.0, high)  # infeasible where doubled
+    fractions = np.arange(1, _GRID_POINTS + 1)[:, None] / _GRID_POINTS
+    for _ in range(_GRID_ROUNDS):  # the shortest feasible grid point in (low, high]
+        candidates = low + fractions * (high - low)
+        good = feasible(candidates)
+        good[-1] = True  # high itself: feasible (or the last doubling)
+        index = np.argmax(good, axis=0)
+        high, low = (
+            candidates[index, pieces],
+            np.where(index > 0, candidates[index - 1, pieces], low),
+        )
     return high
 
 

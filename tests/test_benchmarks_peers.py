@@ -23,6 +23,7 @@ def quick(tmp_path_factory):
 
 def test_the_quick_run_keeps_the_limits_and_measures_every_solver(quick):
     assert quick["settings"]["quick"] and quick["environment"]["cores"] >= 1
+    assert quick["settings"]["optimality_tolerance"] == peers.OPTIMALITY_TOLERANCE
     for m, rows in quick["ours"].items():
         assert all(row["usable"] and row["excess"] <= 1e-6 for row in rows), m
     one, two = quick["ours"]["1"], quick["ours"]["2"]

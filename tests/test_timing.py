@@ -456,6 +456,27 @@ def test_a_warm_solve_with_several_pieces_reaches_the_cold_optimum():
     assert dense_excess(warm, HARD_LIMITS) <= 1e-6
 
 
+def test_a_looser_optimality_tolerance_stops_earlier_feasible_and_near_the_optimum():
+    rng = np.random.default_rng(SEED)
+    x0, _, waypoints = random_timing_problem(rng, 3, 2)
+    options = TimingOptions(ctrl_cost=1e-4, pieces_per_interval=3, **HARD_LIMITS)
+    loose = dataclasses.replace(options, optimality_tolerance=1e-4)
+    assert loose.structure_key() != options.structure_key()
+    tight = problem(3, 2, options).solve(x0, np.zeros(2), waypoints)
+    early = problem(3, 2, loose).solve(x0, np.zeros(2), waypoints)
+    assert early.status is SolverStatus.SOLVED and early.usable
+    assert early.iterations <= tight.iterations
+    assert dense_excess(early, HARD_LIMITS) <= 1e-6  # the rows still hold to 1e-8
+    assert tight.cost <= early.cost <= tight.cost * (1 + 1e-3)
+    np.testing.assert_allclose(early.tau, tight.tau, rtol=1e-2)
+
+
+@pytest.mark.parametrize("tolerance", [0.0, -1e-4, float("nan"), "1e-4"])
+def test_bad_optimality_tolerances_are_rejected(tolerance):
+    with pytest.raises(InvalidOptionError, match="optimality_tolerance"):
+        TimingOptions(optimality_tolerance=tolerance)
+
+
 @pytest.mark.parametrize("pieces", [0, 9, 1.5])
 def test_bad_pieces_per_interval_are_rejected(pieces):
     with pytest.raises(InvalidOptionError, match="pieces_per_interval"):
