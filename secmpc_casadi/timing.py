@@ -78,7 +78,7 @@ _USABLE = (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT, SolverStatus.TIME_
 #: (m = 3, K = 5, d = 7, cold), 339 iterations instead of 370 over 20 problems, the same
 #: optima. The rest make each iteration cheaper on this small KKT system, which IPOPT's
 #: own bookkeeping dominates (the same iterates and optima on those 20 problems, m = 3
-#: and 4; 26 % less IPOPT time per solve together): no residual check of the search
+#: and 4; 24 % less IPOPT time per solve together): no residual check of the search
 #: direction (``fast_step_computation``) and no forced iterative refinement of it, no
 #: MUMPS scaling (the rows are in the limits' units, the KKT matrix well scaled) and no
 #: gradient-based scaling of the NLP.
