@@ -469,6 +469,11 @@ def test_a_looser_optimality_tolerance_stops_earlier_feasible_and_near_the_optim
     assert dense_excess(early, HARD_LIMITS) <= 1e-6  # the rows still hold to 1e-8
     assert tight.cost <= early.cost <= tight.cost * (1 + 1e-3)
     np.testing.assert_allclose(early.tau, tight.tau, rtol=1e-2)
+    moved = waypoints + 1e-3  # a warm solve with the same tolerance: the cold one's optimum
+    warm = problem(3, 2, loose).solve(x0, np.zeros(2), moved, warm_start=early)
+    cold = problem(3, 2, options).solve(x0, np.zeros(2), moved)
+    assert warm.usable and warm.retries == 0 and dense_excess(warm, HARD_LIMITS) <= 1e-6
+    assert cold.cost <= warm.cost <= cold.cost * (1 + 1e-3)
 
 
 @pytest.mark.parametrize("tolerance", [0.0, -1e-4, float("nan"), "1e-4"])
