@@ -714,7 +714,7 @@ class SecMPC:
         previous = self._commanded if self._commanded is not None else self.short_path.previous
         if radius is None or previous is None or time > previous.times[-1]:
             return q, qdot
-        q_reference, v_reference = previous.position(time), previous.velocity(time)
+        q_reference, v_reference = previous.state(time)
         distance = float(np.linalg.norm(q_reference - q))
         if distance <= radius:
             return q_reference, v_reference

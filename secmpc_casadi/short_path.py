@@ -223,6 +223,19 @@ class ShortPathResult:
         value = self.reference.velocity(t) + self.deviation.velocity(t)
         return np.where(inside[..., None] if value.ndim > 1 else inside, value, 0.0)
 
+    def state(self, t: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`position`, :meth:`velocity`) at t, each spline's pieces looked up once
+        (the reference filter asks for both every cycle)."""
+        if self.reference is None or self.deviation is None:
+            return self.spline().state(t)
+        reference_position, reference_velocity = self.reference.state(t)
+        deviation_position, deviation_velocity = self.deviation.state(t)
+        value = reference_velocity + deviation_velocity
+        t_array = np.asarray(t, dtype=float)
+        inside = (t_array >= self.times[0]) & (t_array <= self.times[-1])
+        velocity = np.where(inside[..., None] if value.ndim > 1 else inside, value, 0.0)
+        return reference_position + deviation_position, velocity
+
     def acceleration(self, t: npt.ArrayLike) -> np.ndarray:
         """Commanded acceleration (feed-forward for a tracking controller)."""
         if self.reference is None or self.deviation is None:
@@ -516,12 +529,13 @@ class ShortPathSolver:
         self, time, q, v, reference: CubicSpline, phases, dofs, parameters, home, warm: bool
     ) -> tuple[NlpInputs, np.ndarray, np.ndarray]:
         """:meth:`solver_inputs`, with what :meth:`solve` reuses from them: which rows are
-        active, and ξ* at t_0..t_N, shape (N + 1, nq)."""
+        active, and ξ*, ξ̇* at t_0..t_N, shape (N + 1, nq) each."""
         home = self.problem.home if home is None else home
         N, dt = self.options.num_steps, self.options.step_s
-        # t_0..t_N; t_1..t_N equal time + step_times exactly (the same products).
-        reference_at_knots = reference.position(time + dt * np.arange(N + 1))
-        reference_q = reference_at_knots[1:]  # (N, nq)
+        # t_0..t_N; t_1..t_N equal time + step_times exactly (the same products). The
+        # velocities are those of the result (see :meth:`_result`).
+        reference_at_knots = reference.state(time + dt * np.arange(N + 1))
+        reference_q = reference_at_knots[0][1:]  # (N, nq)
         times = time + self.step_times
         p = self._parameter_layout.pack(
             {
@@ -534,9 +548,11 @@ class ShortPathSolver:
             }
         )
         lbg, ubg, active = self.constraint_bounds(phases)
-        guess = self._warm_guess(times, reference_q)
-        if guess is not reference_q and self._keeps_rows(reference_q, p, lbg, ubg):
-            guess = reference_q
+        guess = reference_q
+        # ξ* is the guess whenever it keeps the rows: the previous path is needed only when
+        # it does not (and there is one).
+        if not self._starts_at_reference() and not self._keeps_rows(reference_q, p, lbg, ubg):
+            guess = self._warm_guess(times, reference_q)
         z0 = np.clip(guess.ravel(), self.lbx, self.ubx)
         # Rows whose phase is not active at their step are free: their multipliers must
         # start at zero, or the QP of the first iteration is built on stale activity.
@@ -799,7 +815,13 @@ class ShortPathSolver:
             hold=True,
         )
 
+    def _starts_at_reference(self) -> bool:
+        """Whether the guess is ξ* whatever the rows say (no previous path to start
+        from)."""
+        return self._previous is None or self._previous.hold
+
     def _warm_guess(self, times: np.ndarray, reference_q: np.ndarray) -> np.ndarray:
+        """The previous path at the step times (ξ* beyond its end, or without one)."""
         previous = self._previous
         if previous is None or previous.hold:
             return reference_q
@@ -833,16 +855,16 @@ class ShortPathSolver:
         iterations,
         solve_ms,
         reference: CubicSpline,
-        reference_at_knots: np.ndarray,
+        reference_at_knots: tuple[np.ndarray, np.ndarray],
         violation: tuple[float, str | None] = (0.0, None),
     ) -> ShortPathResult:
-        """The path of a solve (``reference_at_knots``: ξ* at t_0..t_N; ``violation``: its
-        largest violation and the worst row)."""
+        """The path of a solve (``reference_at_knots``: ξ*, ξ̇* at t_0..t_N; ``violation``:
+        its largest violation and the worst row)."""
         N, dt = self.options.num_steps, self.options.step_s
         times = time + dt * np.arange(N + 1)
         positions = np.vstack([q, np.asarray(result.x).reshape(N, -1)])
-        offsets = positions - reference_at_knots
-        reference_velocity = reference.velocity(times)
+        reference_position, reference_velocity = reference_at_knots
+        offsets = positions - reference_position
         rates = np.zeros_like(offsets)
         # At t_0 the path is at the start state with its velocity. A ξ* planned from this
         # state starts there (zero offset and rate); a ξ* kept from an earlier cycle (the

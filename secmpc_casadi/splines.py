@@ -22,6 +22,9 @@ the cubic piece cost, is
 
 from __future__ import annotations
 
+import bisect
+import math
+
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
@@ -145,12 +148,9 @@ class CubicSpline:
         self.velocities = velocities
         self._inner_times = times[1:-1]  # a time's piece: the inner knots at or before it
         self._start, self._end = float(times[0]), float(times[-1])
-        tau = tau[:, None]
-        self._coefficients = np.stack(
-            cubic_piece_coefficients(
-                positions[:-1], velocities[:-1], positions[1:], velocities[1:], tau
-            )
-        )  # (4, K, d): a, b, c, d
+        self._knots = times.tolist()  # for the scalar look-up (bisect)
+        self._inner_knots = self._knots[1:-1]
+        self._coefficients = _hermite_coefficients(positions, velocities, tau[:, None])
 
     @classmethod
     def from_timing(
@@ -167,11 +167,17 @@ class CubicSpline:
         The final knot velocity v_K is zero, as in the timing problem.
         """
         waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
-        dimension = waypoints.shape[1]
-        vels = np.asarray(vels, dtype=float).reshape(-1, dimension)
-        times = start_time + np.concatenate([[0.0], np.cumsum(np.asarray(tau, dtype=float))])
-        positions = np.vstack([np.reshape(x0, (1, dimension)), waypoints])
-        velocities = np.vstack([np.reshape(v0, (1, dimension)), vels, np.zeros((1, dimension))])
+        count, dimension = waypoints.shape
+        # Filled in place rather than stacked (the cycle builds ξ* this way every period).
+        times = np.zeros(count + 1)
+        np.cumsum(np.asarray(tau, dtype=float), out=times[1:])
+        times += start_time
+        positions = np.empty((count + 1, dimension))
+        positions[0] = np.reshape(x0, dimension)
+        positions[1:] = waypoints
+        velocities = np.zeros((count + 1, dimension))
+        velocities[0] = np.reshape(v0, dimension)
+        velocities[1:-1] = np.reshape(vels, (-1, dimension))
         return cls(times, positions, velocities)
 
     @property
@@ -196,41 +202,41 @@ class CubicSpline:
         """
         if derivative not in (0, 1, 2, 3):
             raise InvalidInputError(f"derivative must be 0, 1, 2 or 3, got {derivative}")
+        s, coefficients, outside = self._pieces(t)
+        value = _horner(s, coefficients, derivative)
+        if derivative > 0:
+            value[outside] = 0.0
+        return value
+
+    def state(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """(ξ(t), ξ̇(t)) from one look-up of the pieces, the values of :meth:`position`
+        and :meth:`velocity` (the cycle asks for both at the same times)."""
+        s, coefficients, outside = self._pieces(t)
+        velocity = _horner(s, coefficients, 1)
+        velocity[outside] = 0.0
+        return _horner(s, coefficients, 0), velocity
+
+    def _pieces(self, t: ArrayLike) -> tuple:
+        """The offsets s into their pieces, the pieces' coefficients (4, ..., d) and where
+        t lies outside [t_0, t_K]: for a scalar t a float, a (4, d) view and a bool, for
+        an array (n, 1), (4, n, d) and (n,) (a scalar skips numpy's array set-up: the
+        cycle evaluates its splines at one time several times per period)."""
+        if isinstance(t, float):  # numpy's float64 too
+            if not math.isfinite(t):
+                raise InvalidInputError(f"evaluation time is NaN or inf: {t}")
+            piece = bisect.bisect_right(self._inner_knots, t)
+            s = min(max(t, self._start), self._end) - self._knots[piece]
+            return s, self._coefficients[:, piece], t < self._start or t > self._end
         t = np.asarray(t, dtype=float)
-        scalar = t.ndim == 0
+        if t.ndim == 0:
+            return self._pieces(float(t))
         t = t.reshape(-1)
         if not np.isfinite(t).all():
             raise InvalidInputError(f"evaluation times contain NaN or inf: {t}")
         piece = self._inner_times.searchsorted(t, side="right")
         s = np.minimum(np.maximum(t, self._start), self._end) - self.times[piece]
-        a, b, c, d = self._coefficients[:, piece]
-        s = s[:, None]
-        # Horner's scheme in place: the same operations in the same order as
-        # ((a s + b) s + c) s + d (the same doubles), without a temporary per operation;
-        # the cycle evaluates splines a dozen times per period.
-        if derivative == 0:
-            value = a * s
-            value += b
-            value *= s
-            value += c
-            value *= s
-            value += d
-        elif derivative == 1:  # (3 a s + 2 b) s + c
-            value = 3 * a
-            value *= s
-            value += 2 * b
-            value *= s
-            value += c
-        elif derivative == 2:  # 6 a s + 2 b
-            value = 6 * a
-            value *= s
-            value += 2 * b
-        else:
-            value = 6 * a
-        if derivative > 0:
-            outside = (t < self._start) | (t > self._end)
-            value[outside] = 0.0
-        return value[0] if scalar else value
+        outside = (t < self._start) | (t > self._end)
+        return s[:, None], self._coefficients[:, piece], outside
 
     def position(self, t: ArrayLike) -> np.ndarray:
         """ξ(t)."""
@@ -272,3 +278,55 @@ class CubicSpline:
                 )
             )
         )
+
+
+def _hermite_coefficients(positions: np.ndarray, velocities: np.ndarray, tau: np.ndarray):
+    """The (4, K, d) coefficients (a, b, c, d) of :func:`cubic_piece_coefficients` for
+    knots (K + 1, d) and durations (K, 1): the same operations in the same order (the
+    same doubles), written into one array instead of stacked from temporaries."""
+    x0, v0, x1, v1 = positions[:-1], velocities[:-1], positions[1:], velocities[1:]
+    coefficients = np.empty((4, *x0.shape))
+    a, b = coefficients[0], coefficients[1]
+    delta = x1 - x0
+    np.multiply(-2.0, delta, out=a)  # a = (−2 δ + τ (v1 + v0)) / τ³
+    term = v1 + v0
+    term *= tau
+    a += term
+    a /= tau**3
+    np.multiply(3.0, delta, out=b)  # b = (3 δ − τ (v1 + 2 v0)) / τ²
+    np.multiply(2.0, v0, out=term)
+    np.add(v1, term, out=term)
+    term *= tau
+    b -= term
+    b /= tau**2
+    coefficients[2] = v0
+    coefficients[3] = x0
+    return coefficients
+
+
+def _horner(s, coefficients: np.ndarray, derivative: int) -> np.ndarray:
+    """The ``derivative`` of a t³ + b t² + c t + d at offsets s (see
+    :meth:`CubicSpline._pieces`) by Horner's scheme in place: the same operations in the
+    same order as ((a s + b) s + c) s + d (the same doubles), without a temporary per
+    operation."""
+    a, b, c, d = coefficients
+    if derivative == 0:
+        value = a * s
+        value += b
+        value *= s
+        value += c
+        value *= s
+        value += d
+    elif derivative == 1:  # (3 a s + 2 b) s + c
+        value = 3 * a
+        value *= s
+        value += 2 * b
+        value *= s
+        value += c
+    elif derivative == 2:  # 6 a s + 2 b
+        value = 6 * a
+        value *= s
+        value += 2 * b
+    else:
+        value = 6 * a
+    return value
