@@ -211,10 +211,18 @@ def compiled_status(
     stats = np.asarray(stats, dtype=float)
     if stats.shape != (len(generated_sqp.STATS_FIELDS),):
         raise ValueError(f"stats must have the {len(generated_sqp.STATS_FIELDS)} STATS_FIELDS")
-    # Plain floats: this runs after every generated solve, and indexing a numpy array by
-    # position is cheaper than building a mapping of its fields each time.
-    iterations, primal, dual, step_norm, _, time_limit, _, _ = stats.tolist()
-    if code != 0 or not math.isfinite(f) or not np.isfinite(x).all():
+    finite = math.isfinite(f) and bool(np.isfinite(x).all())
+    return _compiled_status(code, stats.tolist(), finite, tolerance, cap)
+
+
+def _compiled_status(
+    code: int, stats: list[float], finite: bool, tolerance: float, cap: int
+) -> SolverStatus:
+    """:func:`compiled_status` of checked statistics (plain floats: this runs after every
+    generated solve, and indexing a list by position is cheaper than numpy or a mapping
+    of the fields); ``finite``: whether x and f are."""
+    iterations, primal, dual, step_norm, _, time_limit, _, _ = stats
+    if code != 0 or not finite:
         return SolverStatus.FAILED
     if primal < tolerance and dual < tolerance:
         return SolverStatus.SOLVED
@@ -423,12 +431,12 @@ class NlpSolver:
         code = compiled()
         solve_ms = (time.perf_counter() - start) * 1e3
         self._read_stats(compiled.memory, self._stats_address)
-        iterations, primal, _dual, _step, failed_qps, _timed_out, best, _elapsed = (
-            self._stats.tolist()
-        )
+        stats = self._stats.tolist()
+        iterations, primal, _dual, _step, failed_qps, _timed_out, best, _elapsed = stats
         x, f, g, lam_x, lam_g = (out.copy() for out in compiled.outputs[:5])  # not λ_p
         f = float(f[0])
-        status = compiled_status(code, self._stats, x, f, self.options.tolerance, cap)
+        finite = math.isfinite(f) and bool(np.isfinite(x).all())
+        status = _compiled_status(code, stats, finite, self.options.tolerance, cap)
         return NlpResult(
             x,
             f,

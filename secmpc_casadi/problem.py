@@ -494,7 +494,7 @@ class SequenceProblem:
             raise InvalidInputError(f"{what} must be {self.nq} numbers, got {shown}") from None
         if array.shape != (self.nq,):
             raise InvalidInputError(f"{what} must have shape ({self.nq},), got {array.shape}")
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise InvalidInputError(f"{what} is not finite: {array}")
         return array
 

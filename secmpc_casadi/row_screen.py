@@ -140,9 +140,8 @@ class RowScreen:
             None if lam_g is None else lam_g[index],
             **keywords,
         )
-        full_g = np.full(lbg.size, np.nan)
-        if np.isfinite(result.x).all():
-            full_g = rows(result.x)
+        finite = np.isfinite(result.x).all()
+        full_g = rows(result.x) if finite else np.full(lbg.size, np.nan)
         full_lam = np.zeros(lbg.size)
         full_lam[index] = result.lam_g
         return dataclasses.replace(result, g=full_g, lam_g=full_lam)

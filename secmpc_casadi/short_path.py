@@ -553,7 +553,7 @@ class ShortPathSolver:
         # it does not (and there is one).
         if not self._starts_at_reference() and not self._keeps_rows(reference_q, p, lbg, ubg):
             guess = self._warm_guess(times, reference_q)
-        z0 = np.clip(guess.ravel(), self.lbx, self.ubx)
+        z0 = guess.ravel().clip(self.lbx, self.ubx)
         # Rows whose phase is not active at their step are free: their multipliers must
         # start at zero, or the QP of the first iteration is built on stale activity.
         lam_x = self._lam_x.copy() if warm else np.zeros(self.lbx.size)
@@ -581,12 +581,12 @@ class ShortPathSolver:
         [constraint units] (0 if none; inf if a row is not finite)."""
         if not len(g):
             return 0.0
-        if not np.all(np.isfinite(g)):
+        if not np.isfinite(g).all():
             return math.inf
         return max(float((np.maximum(g - ubg, lbg - g) / self._scales).max()), 0.0)
 
     def _within_bounds(self, z: np.ndarray) -> bool:
-        return not (np.any(z < self.lbx) or np.any(z > self.ubx))
+        return not ((z < self.lbx).any() or (z > self.ubx).any())
 
     def _keeps_rows(self, positions: np.ndarray, p: np.ndarray, lbg, ubg) -> bool:
         """Whether ``positions`` (N, nq) keep the bounds and every active row
@@ -599,7 +599,7 @@ class ShortPathSolver:
         if not len(lbg):
             return True
         g, _ = self._evaluate(z, p)
-        return bool(np.all(np.isfinite(g)) and np.all(g <= ubg) and np.all(g >= lbg - 1e-9))
+        return bool(np.isfinite(g).all() and (g <= ubg).all() and (g >= lbg - 1e-9).all())
 
     def _no_worse_than_guess(self, result: NlpResult, z0, p, lbg, ubg) -> NlpResult:
         """A solve stopped early (cap, budget, small step) returns its best iterate;
@@ -715,7 +715,7 @@ class ShortPathSolver:
             # step (STEP_TOO_SMALL) near the optimum is as good as it gets this cycle.
             usable = result.status is not SolverStatus.INFEASIBLE
             acceptable = self.options.acceptable_violation
-            if usable and np.all(np.isfinite(result.x)) and violation <= acceptable:
+            if usable and np.isfinite(result.x).all() and violation <= acceptable:
                 if warm:
                     self._lam_x, self._lam_g = result.lam_x, result.lam_g
                 else:
@@ -834,7 +834,7 @@ class ShortPathSolver:
         x = np.asarray(result.x, dtype=float)
         bound = np.maximum(np.maximum(self.lbx - x, x - self.ubx), 0.0)
         worst_bound = float(bound.max()) if bound.size else 0.0
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             return math.inf, "solver returned NaN"
         if not len(self._labels):
             return worst_bound, ("bounds (joint limits)" if worst_bound > 1e-4 else None)

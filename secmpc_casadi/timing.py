@@ -236,7 +236,7 @@ class TimingResult:
         return (
             self.status in _USABLE
             and self.limit_violation <= LIMIT_TOLERANCE
-            and bool(np.all(np.isfinite(self.decision)))
+            and bool(np.isfinite(self.decision).all())
         )
 
     def knot_velocities(self) -> np.ndarray:
@@ -742,7 +742,8 @@ class TimingProblem:
             )
         positions = np.vstack([x0, waypoints])
         with np.errstate(over="ignore", invalid="ignore"):
-            finite = np.all(np.isfinite(np.sum(np.diff(positions, axis=0) ** 2, axis=1)))
+            steps = positions[1:] - positions[:-1]  # np.diff, without its wrapper
+            finite = np.isfinite((steps**2).sum(axis=1)).all()
         if not finite:  # |Δ|² overflows (waypoints beyond 1e154): no usable answer
             return self._failed(x0, v0, waypoints)
         costs = (time_cost, ctrl_cost, tau_min)
@@ -757,8 +758,8 @@ class TimingProblem:
             attempts = [self._attempt(self._robust_nlp(), problem, initial, lam_x, lam_g)]
             self._seeded_retry(attempts, problem, costs, self._robust_nlp(), seed_attempts)
             return _pick(attempts, K, tau_min, seed_attempts)
-        dual = lam_g is not None and bool(np.any(lam_g != 0))
-        first = self._warm_nlp() if self.solved_by_ipopt and dual else self._nlp
+        dual = self.solved_by_ipopt and lam_g is not None and bool((lam_g != 0).any())
+        first = self._warm_nlp() if dual else self._nlp
         attempts = [self._attempt(first, problem, initial, lam_x, lam_g)]
         if not _acceptable(attempts[-1], K, tau_min) and warm_start is not None:
             # A warm SQP can step out of τ ≥ τ_min on an indefinite QP; start over cold.
@@ -1027,7 +1028,7 @@ def _acceptable(result: TimingResult, num_waypoints: int, tau_min: float) -> boo
     return (
         result.status in (SolverStatus.SOLVED, SolverStatus.ITERATION_LIMIT)
         and result.usable
-        and bool(np.all(result.decision[:num_waypoints] >= tau_min - 1e-9))
+        and bool((result.decision[:num_waypoints] >= tau_min - 1e-9).all())
     )
 
 
@@ -1075,7 +1076,7 @@ def checked_array(name: str, value: ArrayLike, shape: tuple[int, ...]) -> np.nda
             array = array.reshape(shape)
         else:
             raise InvalidInputError(f"{name} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise InvalidInputError(f"{name} contains NaN or inf: {array.tolist()}")
     return array.copy()
 

@@ -465,7 +465,7 @@ class WaypointsNlp:
             hold=hold,
         )
         result = self.solver(options, owner).solve(*inputs.values(), time_budget_s=time_budget_s)
-        finite = np.all(np.isfinite(result.lam_x)) and np.all(np.isfinite(result.lam_g))
+        finite = np.isfinite(result.lam_x).all() and np.isfinite(result.lam_g).all()
         if control and finite:
             self.lam_x, self.lam_g = result.lam_x, result.lam_g
         return result
@@ -709,7 +709,7 @@ class WaypointsSolver:
                 self._submit(nlp, guess, arguments, starting, time)
         feasible, max_eq, max_ineq, worst, worst_value = verdict
         solved_q, solved_dofs = nlp.unpack(np.asarray(result.x, dtype=float))
-        if np.all(np.isfinite(result.x)):
+        if np.isfinite(result.x).all():
             self._q[rows], self._dofs[rows] = solved_q, solved_dofs
         self._warm_multipliers = feasible and not use_cold  # IPOPT multipliers upset qrqp
         outcome = WaypointsResult(
@@ -775,7 +775,7 @@ class WaypointsSolver:
         """(feasible, max_eq, max_ineq, worst label or None, worst value)."""
         max_eq, max_ineq, worst, worst_value = nlp.violations(result)
         tolerance = self.options.feasibility_tolerance
-        finite = bool(np.all(np.isfinite(result.x)))
+        finite = bool(np.isfinite(result.x).all())
         feasible = finite and max(max_eq, max_ineq) <= tolerance
         if not finite:
             worst, worst_value = "solver returned NaN", math.inf
