@@ -368,6 +368,8 @@ class SecMPC:
         self._valid_since: dict[str, float] = {}  # sub-problem → time of its last own solution
         self._commanded: ShortPathResult | None = None  # the last cycle's path
         self._reached_since: float | None = None  # φ̂_κ within θ̂ since (progress_after_s)
+        #: (k, measurement, error) of the last waypoint check (see _waypoint_error)
+        self._waypoint_check: tuple[int, _Measurement, float] | None = None
 
     def prepare(self) -> None:
         """Build every sub-problem this controller can need: generate all the solvers'
@@ -421,6 +423,18 @@ class SecMPC:
         (rows,) = function(q, self.dofs_of_phase(k), parameters)
         max_eq, max_ineq, _, _ = self.problem.violations(k, Role.WAYPOINT_CHECK, rows)
         return max(max_eq, max_ineq)
+
+    def _waypoint_error(self, k: int, measured: _Measurement) -> float:
+        """:meth:`waypoint_error` at this cycle's measurement, checked once per phase: the
+        transition check and the hold check ask for the same. (A measurement object
+        belongs to one cycle; the dofs of x_k change within one only with the cyclic roll,
+        which makes a new measurement.)"""
+        check = self._waypoint_check
+        if check is not None and check[0] == k and check[1] is measured:
+            return check[2]
+        error = self.waypoint_error(k, measured.q, measured.vector)
+        self._waypoint_check = (k, measured, error)
+        return error
 
     def running_error(
         self, k: int, q: np.ndarray, v: np.ndarray, parameters: np.ndarray
@@ -623,7 +637,7 @@ class SecMPC:
         watched = self.options.progress_after_s is not None
         if not (expected or self.options.progress_when_reached or watched):
             return measured, NOT_CHECKED
-        error = self.waypoint_error(self.phase, measured.q, measured.vector)
+        error = self._waypoint_error(self.phase, measured)
         reached = error <= self.options.waypoint_tolerance
         stalled = watched and self._reached_long_enough(measured.time, reached)
         early = self.options.progress_when_reached or stalled
@@ -666,10 +680,7 @@ class SecMPC:
         backtracks: list[tuple[int, int]] = []
         was_done = self.sequence.done and CycleEvent.DONE not in events
         if self.options.recheck_done and was_done:
-            if (
-                self.waypoint_error(K, measured.q, measured.vector)
-                > self.options.waypoint_tolerance
-            ):
+            if self._waypoint_error(K, measured) > self.options.waypoint_tolerance:
                 backtracks.append((K + 1, K))  # the result was undone: re-enter phase K
                 self._go_back(K)
         running: tuple[float, str | None] = (0.0, None)
@@ -715,7 +726,8 @@ class SecMPC:
         if radius is None or previous is None or time > previous.times[-1]:
             return q, qdot
         q_reference, v_reference = previous.state(time)
-        distance = float(np.linalg.norm(q_reference - q))
+        offset = q_reference - q
+        distance = math.sqrt(offset.dot(offset))  # np.linalg.norm's sum, without its checks
         if distance <= radius:
             return q_reference, v_reference
         weight = radius / distance  # share of the way from measured to reference
@@ -731,8 +743,7 @@ class SecMPC:
             return True
         if not self.options.hold_reached_waypoint:
             return False
-        error = self.waypoint_error(self.phase, measured.q, measured.vector)
-        return error <= self.options.waypoint_tolerance
+        return self._waypoint_error(self.phase, measured) <= self.options.waypoint_tolerance
 
     def _solve_waypoints(
         self,
@@ -746,7 +757,12 @@ class SecMPC:
         if self.sequence.done:
             return None, SubProblemReport(None, 0, 0.0)
         result = self.waypoints.solve(
-            self.phase, q_start, measured.parameters, home=measured.home, hold=hold
+            self.phase,
+            q_start,
+            measured.parameters,
+            home=measured.home,
+            hold=hold,
+            parameter_vector=measured.vector,
         )
         if not result.feasible:
             events.append(CycleEvent.WAYPOINTS_FALLBACK)

@@ -536,7 +536,6 @@ class ShortPathSolver:
         # velocities are those of the result (see :meth:`_result`).
         reference_at_knots = reference.state(time + dt * np.arange(N + 1))
         reference_q = reference_at_knots[0][1:]  # (N, nq)
-        times = time + self.step_times
         p = self._parameter_layout.pack(
             {
                 "q_start": q,
@@ -552,7 +551,7 @@ class ShortPathSolver:
         # ξ* is the guess whenever it keeps the rows: the previous path is needed only when
         # it does not (and there is one).
         if not self._starts_at_reference() and not self._keeps_rows(reference_q, p, lbg, ubg):
-            guess = self._warm_guess(times, reference_q)
+            guess = self._warm_guess(time + self.step_times, reference_q)
         z0 = guess.ravel().clip(self.lbx, self.ubx)
         # Rows whose phase is not active at their step are free: their multipliers must
         # start at zero, or the QP of the first iteration is built on stale activity.

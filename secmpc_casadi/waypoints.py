@@ -644,6 +644,7 @@ class WaypointsSolver:
         dofs_start: npt.ArrayLike | None = None,
         time: float = 0.0,
         hold: bool = False,
+        parameter_vector: np.ndarray | None = None,
     ) -> WaypointsResult:
         """Solve for x_{κ:K} from the measured configuration.
 
@@ -657,6 +658,9 @@ class WaypointsSolver:
             time: the caller's clock [s], recorded with a background submission.
             hold: hold the waypoints' null-space part (w_hold instead of w_q, see the
                 module docstring); ignored without a feasible solution to hold.
+            parameter_vector: ``parameters`` as ``problem.parameter_vector`` packed them,
+                when the caller has (the cycle, whose measurement gate checked them):
+                they are not checked and packed again.
 
         Raises:
             InvalidInputError: wrong shapes, NaN/inf or unknown names, before any solve.
@@ -664,7 +668,8 @@ class WaypointsSolver:
         problem = self.problem
         phase = problem.check_phase(phase)
         q = problem.check_configuration(q, "measured q")
-        parameter_vector = problem.parameter_vector(parameters)
+        if parameter_vector is None:
+            parameter_vector = problem.parameter_vector(parameters)
         home = problem.home if home is None else problem.check_configuration(home, "home")
         rows = slice(phase - 1, None)
         adopted = self._adopt_background(phase)
