@@ -306,6 +306,14 @@ class SecMPCOptions:
 _CAPPED = (SolverStatus.ITERATION_LIMIT, SolverStatus.TIME_LIMIT)
 
 
+#: the fallback event of each sub-problem
+_FALLBACKS = {
+    "waypoints": CycleEvent.WAYPOINTS_FALLBACK,
+    "timing": CycleEvent.TIMING_FALLBACK,
+    "short_path": CycleEvent.SHORT_PATH_FALLBACK,
+}
+
+
 @dataclass(frozen=True)
 class _Measurement:
     """One cycle's validated input."""
@@ -593,13 +601,8 @@ class SecMPC:
     def _stale(self, time: float, events: list[CycleEvent]) -> dict[str, float]:
         """The sub-problems that ran on an earlier solution this cycle, with how long ago
         their last own valid solution was."""
-        fallbacks = {
-            "waypoints": CycleEvent.WAYPOINTS_FALLBACK,
-            "timing": CycleEvent.TIMING_FALLBACK,
-            "short_path": CycleEvent.SHORT_PATH_FALLBACK,
-        }
         stale = {}
-        for name, event in fallbacks.items():
+        for name, event in _FALLBACKS.items():
             if event in events or (name != "waypoints" and CycleEvent.HOLD in events):
                 stale[name] = time - self._valid_since.get(name, 0.0)
             else:

@@ -861,7 +861,9 @@ class ShortPathSolver:
         its largest violation and the worst row)."""
         N, dt = self.options.num_steps, self.options.step_s
         times = time + dt * np.arange(N + 1)
-        positions = np.vstack([q, np.asarray(result.x).reshape(N, -1)])
+        positions = np.empty((N + 1, q.size))  # [q; x], filled rather than stacked
+        positions[0] = q
+        positions[1:] = np.asarray(result.x).reshape(N, -1)
         reference_position, reference_velocity = reference_at_knots
         offsets = positions - reference_position
         rates = np.zeros_like(offsets)

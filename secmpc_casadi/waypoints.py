@@ -512,9 +512,7 @@ class WaypointsNlp:
 
     def violations(self, result: NlpResult) -> tuple[float, float, str | None, float]:
         """Unscaled violations of the constraint rows and the bounds of ``result``."""
-        rows = np.asarray(result.g, dtype=float).ravel() / np.where(
-            self._scales.size, self._scales, 1.0
-        )
+        rows = np.asarray(result.g, dtype=float).ravel() / self._scales
         max_eq, max_ineq, worst, worst_value = row_violations(self.labels, rows, self._equality)
         x = np.asarray(result.x, dtype=float)
         bound = np.maximum(np.maximum(self.lbx - x, x - self.ubx), 0.0)
