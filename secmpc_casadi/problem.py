@@ -227,9 +227,13 @@ class RowLabel:
     equality: bool
     scale: float
 
-    def __str__(self) -> str:
+    def __post_init__(self) -> None:
+        # Formatted once: the cycle names its worst row several times per period.
         where = f"phase {self.phase}" if self.phase else EVERY_PHASE
-        return f"{where} {self.role.family}: {self.constraint}"
+        object.__setattr__(self, "_text", f"{where} {self.role.family}: {self.constraint}")
+
+    def __str__(self) -> str:
+        return self._text
 
 
 class SequenceProblem:

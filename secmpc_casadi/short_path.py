@@ -230,10 +230,10 @@ class ShortPathResult:
             return self.spline().state(t)
         reference_position, reference_velocity = self.reference.state(t)
         deviation_position, deviation_velocity = self.deviation.state(t)
-        value = reference_velocity + deviation_velocity
+        velocity = reference_velocity + deviation_velocity
         t_array = np.asarray(t, dtype=float)
         inside = (t_array >= self.times[0]) & (t_array <= self.times[-1])
-        velocity = np.where(inside[..., None] if value.ndim > 1 else inside, value, 0.0)
+        velocity[~inside] = 0.0  # as velocity(t)'s np.where, in place
         return reference_position + deviation_position, velocity
 
     def acceleration(self, t: npt.ArrayLike) -> np.ndarray:
@@ -529,13 +529,14 @@ class ShortPathSolver:
         self, time, q, v, reference: CubicSpline, phases, dofs, parameters, home, warm: bool
     ) -> tuple[NlpInputs, np.ndarray, np.ndarray]:
         """:meth:`solver_inputs`, with what :meth:`solve` reuses from them: which rows are
-        active, and ξ*, ξ̇* at t_0..t_N, shape (N + 1, nq) each."""
+        active, and (t_0..t_N, ξ*, ξ̇* there, shape (N + 1, nq) each)."""
         home = self.problem.home if home is None else home
         N, dt = self.options.num_steps, self.options.step_s
         # t_0..t_N; t_1..t_N equal time + step_times exactly (the same products). The
         # velocities are those of the result (see :meth:`_result`).
-        reference_at_knots = reference.state(time + dt * np.arange(N + 1))
-        reference_q = reference_at_knots[0][1:]  # (N, nq)
+        knot_times = time + dt * np.arange(N + 1)
+        reference_at_knots = (knot_times, *reference.state(knot_times))
+        reference_q = reference_at_knots[1][1:]  # (N, nq)
         p = self._parameter_layout.pack(
             {
                 "q_start": q,
@@ -854,19 +855,18 @@ class ShortPathSolver:
         iterations,
         solve_ms,
         reference: CubicSpline,
-        reference_at_knots: tuple[np.ndarray, np.ndarray],
+        reference_at_knots: tuple[np.ndarray, np.ndarray, np.ndarray],
         violation: tuple[float, str | None] = (0.0, None),
     ) -> ShortPathResult:
-        """The path of a solve (``reference_at_knots``: ξ*, ξ̇* at t_0..t_N; ``violation``:
-        its largest violation and the worst row)."""
+        """The path of a solve (``reference_at_knots``: t_0..t_N, ξ* and ξ̇* there;
+        ``violation``: its largest violation and the worst row)."""
         N, dt = self.options.num_steps, self.options.step_s
-        times = time + dt * np.arange(N + 1)
         positions = np.empty((N + 1, q.size))  # [q; x], filled rather than stacked
         positions[0] = q
         positions[1:] = np.asarray(result.x).reshape(N, -1)
-        reference_position, reference_velocity = reference_at_knots
+        times, reference_position, reference_velocity = reference_at_knots
         offsets = positions - reference_position
-        rates = np.zeros_like(offsets)
+        rates = np.empty_like(offsets)  # every row is set below
         # At t_0 the path is at the start state with its velocity. A ξ* planned from this
         # state starts there (zero offset and rate); a ξ* kept from an earlier cycle (the
         # cutoff) does not, and the offset carries the difference.

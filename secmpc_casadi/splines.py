@@ -127,8 +127,10 @@ class CubicSpline:
 
     def __init__(self, times: ArrayLike, positions: ArrayLike, velocities: ArrayLike):
         times = np.asarray(times, dtype=float)
-        positions = np.atleast_2d(np.asarray(positions, dtype=float))
-        velocities = np.atleast_2d(np.asarray(velocities, dtype=float))
+        positions = np.asarray(positions, dtype=float)
+        velocities = np.asarray(velocities, dtype=float)
+        if positions.ndim < 2 or velocities.ndim < 2:  # one dof given as a vector
+            positions, velocities = np.atleast_2d(positions), np.atleast_2d(velocities)
         if times.ndim != 1 or times.size < 2:
             raise InvalidInputError(f"times must be a vector of K+1 >= 2 knots, got {times.shape}")
         expected = (times.size, positions.shape[1])
