@@ -145,7 +145,7 @@ class MeasurementGate:
             self._fail(f"parameters must be a mapping name -> array, got {parameters!r}", rejected)
             parameters = None
         given = dict(parameters or {})
-        unknown = sorted(set(given) - {p.name for p in self.problem.parameters})
+        unknown = sorted(given.keys() - self._slices.keys())  # the problem's parameter names
         if unknown:
             self._fail(
                 f"{self.problem.name}: unknown parameters {unknown}; expected "

@@ -446,10 +446,10 @@ class SequenceProblem:
         """
         if not isinstance(values, Mapping):
             raise InvalidInputError(f"parameters must be a mapping name -> array, got {values!r}")
-        expected = {p.name for p in self.parameters}
-        missing = sorted(expected - set(values))
-        unknown = sorted(set(values) - expected)
-        if missing or unknown:
+        if values.keys() != self._parameters_by_name.keys():
+            expected = set(self._parameters_by_name)
+            missing = sorted(expected - set(values))
+            unknown = sorted(set(values) - expected)
             raise InvalidInputError(
                 f"{self.name}: parameters missing {missing}, unknown {unknown}; "
                 f"expected {sorted(expected)}"

@@ -677,8 +677,9 @@ class ShortPathSolver:
         z0, p, lbx, ubx, lbg, ubg, lam_x, lam_g = inputs.values()
         first = (self.options.solver, self.options.warm_multipliers)
         attempts = [(*first, ubg, False)]
-        culled = self.culled_rows(active)
-        if culled.any():
+        culling = self.options.cull_margin is not None
+        culled = self.culled_rows(active) if culling else None
+        if culling and culled.any():
             attempts = [(*first, np.where(culled, np.inf, ubg), False), (*first, ubg, False)]
         if self.screen is not None:
             attempts.insert(0, (*first, ubg, True))
@@ -720,7 +721,8 @@ class ShortPathSolver:
                     self._lam_x, self._lam_g = result.lam_x, result.lam_g
                 else:
                     self._lam_x[:], self._lam_g[:] = 0, 0
-                self._last_rows = np.asarray(result.g, dtype=float).ravel() / self._scales
+                if culling:  # the rows the next cycle's culling compares with its margin
+                    self._last_rows = np.asarray(result.g, dtype=float).ravel() / self._scales
                 path = self._result(
                     time,
                     q,
