@@ -429,8 +429,7 @@ class SecMPC:
         manipulation dofs."""
         function = self.problem.numeric_function(k, Role.WAYPOINT_CHECK)
         (rows,) = function(q, self.dofs_of_phase(k), parameters)
-        max_eq, max_ineq, _, _ = self.problem.violations(k, Role.WAYPOINT_CHECK, rows)
-        return max(max_eq, max_ineq)
+        return self.problem.largest_violation(k, Role.WAYPOINT_CHECK, rows)
 
     def _waypoint_error(self, k: int, measured: _Measurement) -> float:
         """:meth:`waypoint_error` at this cycle's measurement, checked once per phase: the
@@ -850,5 +849,5 @@ class SecMPC:
         steps = self.short_path.step_times
         K = self.problem.num_phases
         phases = step_phases(time, steps, spline.times[1:], self.phase, K)
-        dofs = self._dofs[np.minimum(phases, K) - 1]  # dofs_of_phase(k) of every step
+        dofs = self._dofs[phases - 1]  # dofs_of_phase(k) of every step (k ≤ K)
         return phases, dofs

@@ -688,12 +688,26 @@ class SequenceProblem:
         Returns:
             ``(max_eq, max_ineq, worst_label, worst_value)``; label ``None`` if no rows.
         """
+        return row_violations(self.row_labels(k, role), rows, self._equality_mask(k, role))
+
+    def largest_violation(self, k: int, role: Role | str, rows: npt.ArrayLike) -> float:
+        """The largest violation of a phase's rows, ``max(max_eq, max_ineq)`` of
+        :meth:`violations` (0 without rows, inf for a row that is not finite), without
+        naming the worst row."""
+        rows = np.asarray(rows, dtype=float).ravel()
+        if rows.size == 0:
+            return 0.0
+        return float(_row_violation(rows, self._equality_mask(k, role)).max())
+
+    def _equality_mask(self, k: int, role: Role | str) -> np.ndarray:
+        """Which of a phase's rows are equalities (kept: the cycle checks rows every
+        period)."""
         key = (k, Role(role))
         equality = self._equality.get(key)
-        if equality is None:  # the cycle checks rows every period: the mask is kept
+        if equality is None:
             labels = self.row_labels(k, role)
             equality = self._equality[key] = np.array([lb.equality for lb in labels], bool)
-        return row_violations(self.row_labels(k, role), rows, equality)
+        return equality
 
 
 def row_violations(
@@ -708,8 +722,7 @@ def row_violations(
         return 0.0, 0.0, None, 0.0
     if equality is None:
         equality = np.array([label.equality for label in labels], dtype=bool)
-    violation = np.where(equality, np.abs(rows), np.maximum(rows, 0.0))
-    violation = np.where(np.isfinite(violation), violation, np.inf)
+    violation = _row_violation(rows, equality)
     worst = int(np.argmax(violation))
     top = float(violation[worst])
     # The worst row's kind has the largest violation; only the other kind needs a max
@@ -718,3 +731,10 @@ def row_violations(
     other = float(others.max()) if others.size else 0.0
     max_eq, max_ineq = (top, other) if equality[worst] else (other, top)
     return max_eq, max_ineq, str(labels[worst]), top
+
+
+def _row_violation(rows: np.ndarray, equality: np.ndarray) -> np.ndarray:
+    """Each row's violation: |φ| for an equality, max(φ, 0) for an inequality, inf where
+    it is not finite."""
+    violation = np.where(equality, np.abs(rows), np.maximum(rows, 0.0))
+    return np.where(np.isfinite(violation), violation, np.inf)

@@ -257,7 +257,7 @@ def step_phases(
     knots = np.asarray(knot_times, dtype=float)
     upcoming = knots[knots >= time]  # a kept ξ* (cutoff) still has passed knots
     passed = np.searchsorted(upcoming, times, side="left")
-    return np.minimum(min(phase, num_phases) + passed, num_phases).astype(int)
+    return np.minimum(min(phase, num_phases) + passed, num_phases).astype(int, copy=False)
 
 
 #: statuses of a solve that stopped before convergence and returned its best iterate

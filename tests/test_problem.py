@@ -704,6 +704,18 @@ def test_problem_violations_use_the_phase_labels(pushing_problem: SequenceProble
     assert worst == "phase 4 waypoint: stick_forward_and_down"
 
 
+def test_largest_violation_is_the_larger_of_both_kinds(pushing_problem: SequenceProblem) -> None:
+    rng = np.random.default_rng(3)
+    count = len(pushing_problem.row_labels(4, "waypoint"))
+    for _ in range(20):
+        rows = rng.normal(scale=0.1, size=count)
+        max_eq, max_ineq, _, _ = pushing_problem.violations(4, "waypoint", rows)
+        assert pushing_problem.largest_violation(4, "waypoint", rows) == max(max_eq, max_ineq)
+    rows[1] = np.nan
+    assert pushing_problem.largest_violation(4, "waypoint", rows) == math.inf
+    assert pushing_problem.largest_violation(1, "running_short_path", []) == 0.0
+
+
 def test_each_transcription_carries_its_scopes(kinematics: Kinematics) -> None:
     running = tuple(
         inequality(f"{scope.value}_rows", lambda s: s.q[0], scope=scope) for scope in Scope
