@@ -23,7 +23,6 @@ row's index in the full NLP's g.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -144,4 +143,6 @@ class RowScreen:
         full_g = rows(result.x) if finite else np.full(lbg.size, np.nan)
         full_lam = np.zeros(lbg.size)
         full_lam[index] = result.lam_g
-        return dataclasses.replace(result, g=full_g, lam_g=full_lam)
+        # A copy through vars(): dataclasses.replace reads the fields anew on every call,
+        # which was a tenth of the screen's Python time.
+        return NlpResult(**{**vars(result), "g": full_g, "lam_g": full_lam})
