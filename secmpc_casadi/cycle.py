@@ -511,7 +511,7 @@ class SecMPC:
             phase=self.phase,
             passed=self.sequence.passed,
             status=cycle_status(events, bool(stale)),
-            tau=timing.tau.copy(),
+            tau=timing.tau,  # the plan's report holds a copy of its own
             waypoints=self._q[remaining].copy(),
             waypoint_dofs=self._dofs[remaining].copy(),
             events=events,

@@ -517,8 +517,9 @@ class WaypointsNlp:
         x = np.asarray(result.x, dtype=float)
         bound = np.maximum(np.maximum(self.lbx - x, x - self.ubx), 0.0)
         bound = np.where(np.isfinite(bound), bound, np.inf)
-        if bound.size and bound.max() > max_ineq:
-            max_ineq = float(bound.max())
+        worst_bound = float(bound.max()) if bound.size else -math.inf
+        if worst_bound > max_ineq:
+            max_ineq = worst_bound
             if max_ineq > worst_value:
                 worst, worst_value = "bounds (joint or dof limits)", max_ineq
         return max_eq, max_ineq, worst, worst_value
@@ -710,9 +711,9 @@ class WaypointsSolver:
                 verdict = self._verdict(nlp, result)
             else:
                 self._submit(nlp, guess, arguments, starting, time)
-        feasible, max_eq, max_ineq, worst, worst_value = verdict
+        feasible, max_eq, max_ineq, worst, worst_value, finite = verdict
         solved_q, solved_dofs = nlp.unpack(np.asarray(result.x, dtype=float))
-        if np.isfinite(result.x).all():
+        if finite:
             self._q[rows], self._dofs[rows] = solved_q, solved_dofs
         self._warm_multipliers = feasible and not use_cold  # IPOPT multipliers upset qrqp
         outcome = WaypointsResult(
@@ -775,7 +776,8 @@ class WaypointsSolver:
         return finished
 
     def _verdict(self, nlp: WaypointsNlp, result: NlpResult):
-        """(feasible, max_eq, max_ineq, worst label or None, worst value)."""
+        """(feasible, max_eq, max_ineq, worst label or None, worst value, whether x is
+        finite)."""
         max_eq, max_ineq, worst, worst_value = nlp.violations(result)
         tolerance = self.options.feasibility_tolerance
         finite = bool(np.isfinite(result.x).all())
@@ -784,4 +786,4 @@ class WaypointsSolver:
             worst, worst_value = "solver returned NaN", math.inf
         elif worst_value <= tolerance:
             worst = None
-        return feasible, max_eq, max_ineq, worst, worst_value
+        return feasible, max_eq, max_ineq, worst, worst_value, finite
