@@ -1066,7 +1066,7 @@ def _unit(vector: ca.SX) -> ca.SX:
 
 def checked_array(name: str, value: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
     try:
-        array = np.asarray(value, dtype=float)
+        array = np.array(value, dtype=float)  # a copy of its own, which the result keeps
     except (TypeError, ValueError) as error:
         raise InvalidInputError(
             f"{name} must be a numeric array of shape {shape}: {error}"
@@ -1078,7 +1078,7 @@ def checked_array(name: str, value: ArrayLike, shape: tuple[int, ...]) -> np.nda
             raise InvalidInputError(f"{name} must have shape {shape}, got {array.shape}")
     if not np.isfinite(array).all():
         raise InvalidInputError(f"{name} contains NaN or inf: {array.tolist()}")
-    return array.copy()
+    return array
 
 
 def _solve_single_piece(x0, v0, waypoints, time_cost, ctrl_cost, tau_min) -> TimingResult:
