@@ -378,6 +378,10 @@ class CompiledFunction:
         self._res = result_array(*(r.ctypes.data if r.size else None for r in self.outputs))
         self._arg_address = ctypes.addressof(self._arg)
         self._res_address = ctypes.addressof(self._res)
+        # Kept rather than read per call: each ``ndarray.ctypes`` builds a helper object
+        # (two per call, a few microseconds, on every solve and row evaluation).
+        self._iw_address = self._iw.ctypes.data
+        self._w_address = self._w.ctypes.data
 
     def _checkout(self) -> int:
         # The reference taken here is never given back: when the generated code's count
@@ -394,11 +398,7 @@ class CompiledFunction:
     def __call__(self) -> int:
         """Evaluate on the current :attr:`inputs`, writing :attr:`outputs`; returns the C status."""
         return self._entry(
-            self._arg_address,
-            self._res_address,
-            self._iw.ctypes.data,
-            self._w.ctypes.data,
-            self._memory,
+            self._arg_address, self._res_address, self._iw_address, self._w_address, self._memory
         )
 
     def symbol(self, suffix: str) -> Callable:

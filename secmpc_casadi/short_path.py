@@ -565,15 +565,12 @@ class ShortPathSolver:
         """g(z, p), the scaled rows, and the cost at the decision vector ``z`` (the last
         evaluation is remembered: the guess check and the row screen ask for the same)."""
         last = self._last_evaluation
-        if last is not None and np.array_equal(last[0], z) and np.array_equal(last[1], p):
+        # p by identity: one solve packs one parameter vector and never writes to it (the
+        # entry keeps it alive, so no later array can take its id).
+        if last is not None and last[1] is p and np.array_equal(last[0], z):
             return last[2].copy(), last[3]
         g, cost = self._rows(z, p)
-        self._last_evaluation = (
-            np.array(z, dtype=float),
-            np.array(p, dtype=float),
-            g.copy(),
-            float(cost[0]),
-        )
+        self._last_evaluation = (np.array(z, dtype=float), p, g.copy(), float(cost[0]))
         return g, float(cost[0])
 
     def _excess(self, g: np.ndarray, lbg, ubg) -> float:
