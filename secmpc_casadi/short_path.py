@@ -231,9 +231,14 @@ class ShortPathResult:
         reference_position, reference_velocity = self.reference.state(t)
         deviation_position, deviation_velocity = self.deviation.state(t)
         velocity = reference_velocity + deviation_velocity
-        t_array = np.asarray(t, dtype=float)
-        inside = (t_array >= self.times[0]) & (t_array <= self.times[-1])
-        velocity[~inside] = 0.0  # as velocity(t)'s np.where, in place
+        # Zero outside the horizon, as velocity(t)'s np.where, in place (the reference
+        # filter's one time without an array set-up).
+        if isinstance(t, float):
+            if not self.times[0] <= t <= self.times[-1]:
+                velocity[:] = 0.0
+        else:
+            t_array = np.asarray(t, dtype=float)
+            velocity[~((t_array >= self.times[0]) & (t_array <= self.times[-1]))] = 0.0
         return reference_position + deviation_position, velocity
 
     def acceleration(self, t: npt.ArrayLike) -> np.ndarray:

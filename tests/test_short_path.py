@@ -9,7 +9,7 @@ import pytest
 from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.nlp import NlpResult, SolverStatus
 from secmpc_casadi.problems import point_sequence
-from secmpc_casadi.short_path import ShortPathOptions, ShortPathSolver
+from secmpc_casadi.short_path import ShortPathOptions, ShortPathResult, ShortPathSolver
 from secmpc_casadi.splines import CubicSpline
 from tests.solver_doubles import FailingSolver
 
@@ -364,3 +364,31 @@ def test_the_rows_are_compiled_with_a_generated_solver_and_keep_their_values(pro
             np.testing.assert_array_equal(got, want)
     in_the_machine.prepare()
     assert in_the_machine._rows.compiled
+
+
+def test_a_path_state_is_its_position_and_velocity():
+    rng = np.random.default_rng(5)
+    reference = CubicSpline([0.0, 0.4, 1.3], rng.normal(size=(3, 3)), rng.normal(size=(3, 3)))
+    times = 0.2 + 0.1 * np.arange(11)
+    deviation = CubicSpline(times, rng.normal(size=(11, 3)), rng.normal(size=(11, 3)))
+    path = ShortPathResult(
+        times,
+        rng.normal(size=(11, 3)),
+        rng.normal(size=(11, 3)),
+        np.ones(10, dtype=int),
+        None,
+        0,
+        0.0,
+        0.0,
+        None,
+        reference=reference,
+        deviation=deviation,
+    )
+    for t in [0.0, 0.2, 0.25, 0.7, 1.2, 1.25, 2.0, np.float64(0.33), 1]:
+        position, velocity = path.state(t)
+        assert np.array_equal(position, path.position(t))
+        assert np.array_equal(velocity, path.velocity(t))
+    grid = np.linspace(-0.1, 1.5, 23)
+    position, velocity = path.state(grid)
+    assert np.array_equal(position, path.position(grid))
+    assert np.array_equal(velocity, path.velocity(grid))

@@ -117,6 +117,28 @@ def test_from_timing_puts_zero_final_velocity():
     assert spline.duration == 3.0
 
 
+def test_state_is_position_and_velocity_from_one_look_up():
+    spline = random_spline(np.random.default_rng(RNG_SEED))
+    inside = np.linspace(spline.times[0], spline.times[-1], 17)
+    for t in [*inside, spline.times[0] - 1.0, spline.times[-1] + 1.0, np.float64(0.3), 1]:
+        position, velocity = spline.state(t)
+        assert np.array_equal(position, spline.position(t))
+        assert np.array_equal(velocity, spline.velocity(t))
+    times = np.concatenate([inside, [spline.times[-1] + 1.0]])
+    position, velocity = spline.state(times)
+    assert np.array_equal(position, spline.position(times))
+    assert np.array_equal(velocity, spline.velocity(times))
+
+
+@pytest.mark.parametrize("derivative", [0, 1, 2, 3])
+def test_a_scalar_time_evaluates_as_a_one_time_array(derivative):
+    spline = random_spline(np.random.default_rng(RNG_SEED))
+    for t in [*spline.times, 0.77, spline.times[0] - 0.5, spline.times[-1] + 0.5]:
+        value = spline.evaluate(float(t), derivative)
+        assert value.shape == (spline.dimension,)
+        assert np.array_equal(value, spline.evaluate(np.array([t]), derivative)[0])
+
+
 @pytest.mark.parametrize(
     "times, message",
     [([0.0, 0.0], "strictly increasing"), ([0.0, np.nan], "NaN"), ([0.0], "K\\+1 >= 2")],
