@@ -354,3 +354,16 @@ def test_a_held_solve_passes_the_held_weight():
     assert weights == [options.waypoint_proximal_weight, 500.0, 0.0]
     with pytest.raises(InvalidOptionError, match="held_proximal_weight"):
         WaypointsOptions(held_proximal_weight=-1.0)
+
+
+def test_a_packed_parameter_vector_solves_as_the_mapping():
+    """The cycle hands over the parameters its gate packed: the same solve as from the
+    mapping."""
+    problem = _plane_then_goal()
+    from_mapping, from_vector = WaypointsSolver(problem), WaypointsSolver(problem)
+    packed = problem.parameter_vector(GOAL)
+    for q in (np.zeros(3), np.array([0.2, 0.1, 0.0])):
+        expected = from_mapping.solve(1, q, GOAL)
+        result = from_vector.solve(1, q, GOAL, parameter_vector=packed)
+        np.testing.assert_array_equal(result.q, expected.q)
+        assert result.iterations == expected.iterations
