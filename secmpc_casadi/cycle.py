@@ -306,6 +306,14 @@ class SecMPCOptions:
 _CAPPED = (SolverStatus.ITERATION_LIMIT, SolverStatus.TIME_LIMIT)
 
 
+#: the fallback event of each sub-problem
+_FALLBACKS = {
+    "waypoints": CycleEvent.WAYPOINTS_FALLBACK,
+    "timing": CycleEvent.TIMING_FALLBACK,
+    "short_path": CycleEvent.SHORT_PATH_FALLBACK,
+}
+
+
 @dataclass(frozen=True)
 class _Measurement:
     """One cycle's validated input."""
@@ -368,6 +376,8 @@ class SecMPC:
         self._valid_since: dict[str, float] = {}  # sub-problem → time of its last own solution
         self._commanded: ShortPathResult | None = None  # the last cycle's path
         self._reached_since: float | None = None  # φ̂_κ within θ̂ since (progress_after_s)
+        #: (k, measurement, error) of the last waypoint check (see _waypoint_error)
+        self._waypoint_check: tuple[int, _Measurement, float] | None = None
 
     def prepare(self) -> None:
         """Build every sub-problem this controller can need: generate all the solvers'
@@ -419,8 +429,19 @@ class SecMPC:
         manipulation dofs."""
         function = self.problem.numeric_function(k, Role.WAYPOINT_CHECK)
         (rows,) = function(q, self.dofs_of_phase(k), parameters)
-        max_eq, max_ineq, _, _ = self.problem.violations(k, Role.WAYPOINT_CHECK, rows)
-        return max(max_eq, max_ineq)
+        return self.problem.largest_violation(k, Role.WAYPOINT_CHECK, rows)
+
+    def _waypoint_error(self, k: int, measured: _Measurement) -> float:
+        """:meth:`waypoint_error` at this cycle's measurement, checked once per phase: the
+        transition check and the hold check ask for the same. (A measurement object
+        belongs to one cycle; the dofs of x_k change within one only with the cyclic roll,
+        which makes a new measurement.)"""
+        check = self._waypoint_check
+        if check is not None and check[0] == k and check[1] is measured:
+            return check[2]
+        error = self.waypoint_error(k, measured.q, measured.vector)
+        self._waypoint_check = (k, measured, error)
+        return error
 
     def running_error(
         self, k: int, q: np.ndarray, v: np.ndarray, parameters: np.ndarray
@@ -490,7 +511,7 @@ class SecMPC:
             phase=self.phase,
             passed=self.sequence.passed,
             status=cycle_status(events, bool(stale)),
-            tau=timing.tau.copy(),
+            tau=timing.tau,  # the plan's report holds a copy of its own
             waypoints=self._q[remaining].copy(),
             waypoint_dofs=self._dofs[remaining].copy(),
             events=events,
@@ -579,13 +600,8 @@ class SecMPC:
     def _stale(self, time: float, events: list[CycleEvent]) -> dict[str, float]:
         """The sub-problems that ran on an earlier solution this cycle, with how long ago
         their last own valid solution was."""
-        fallbacks = {
-            "waypoints": CycleEvent.WAYPOINTS_FALLBACK,
-            "timing": CycleEvent.TIMING_FALLBACK,
-            "short_path": CycleEvent.SHORT_PATH_FALLBACK,
-        }
         stale = {}
-        for name, event in fallbacks.items():
+        for name, event in _FALLBACKS.items():
             if event in events or (name != "waypoints" and CycleEvent.HOLD in events):
                 stale[name] = time - self._valid_since.get(name, 0.0)
             else:
@@ -623,7 +639,7 @@ class SecMPC:
         watched = self.options.progress_after_s is not None
         if not (expected or self.options.progress_when_reached or watched):
             return measured, NOT_CHECKED
-        error = self.waypoint_error(self.phase, measured.q, measured.vector)
+        error = self._waypoint_error(self.phase, measured)
         reached = error <= self.options.waypoint_tolerance
         stalled = watched and self._reached_long_enough(measured.time, reached)
         early = self.options.progress_when_reached or stalled
@@ -666,10 +682,7 @@ class SecMPC:
         backtracks: list[tuple[int, int]] = []
         was_done = self.sequence.done and CycleEvent.DONE not in events
         if self.options.recheck_done and was_done:
-            if (
-                self.waypoint_error(K, measured.q, measured.vector)
-                > self.options.waypoint_tolerance
-            ):
+            if self._waypoint_error(K, measured) > self.options.waypoint_tolerance:
                 backtracks.append((K + 1, K))  # the result was undone: re-enter phase K
                 self._go_back(K)
         running: tuple[float, str | None] = (0.0, None)
@@ -714,8 +727,9 @@ class SecMPC:
         previous = self._commanded if self._commanded is not None else self.short_path.previous
         if radius is None or previous is None or time > previous.times[-1]:
             return q, qdot
-        q_reference, v_reference = previous.position(time), previous.velocity(time)
-        distance = float(np.linalg.norm(q_reference - q))
+        q_reference, v_reference = previous.state(time)
+        offset = q_reference - q
+        distance = math.sqrt(offset.dot(offset))  # np.linalg.norm's sum, without its checks
         if distance <= radius:
             return q_reference, v_reference
         weight = radius / distance  # share of the way from measured to reference
@@ -731,8 +745,7 @@ class SecMPC:
             return True
         if not self.options.hold_reached_waypoint:
             return False
-        error = self.waypoint_error(self.phase, measured.q, measured.vector)
-        return error <= self.options.waypoint_tolerance
+        return self._waypoint_error(self.phase, measured) <= self.options.waypoint_tolerance
 
     def _solve_waypoints(
         self,
@@ -746,7 +759,12 @@ class SecMPC:
         if self.sequence.done:
             return None, SubProblemReport(None, 0, 0.0)
         result = self.waypoints.solve(
-            self.phase, q_start, measured.parameters, home=measured.home, hold=hold
+            self.phase,
+            q_start,
+            measured.parameters,
+            home=measured.home,
+            hold=hold,
+            parameter_vector=measured.vector,
         )
         if not result.feasible:
             events.append(CycleEvent.WAYPOINTS_FALLBACK)
@@ -831,5 +849,5 @@ class SecMPC:
         steps = self.short_path.step_times
         K = self.problem.num_phases
         phases = step_phases(time, steps, spline.times[1:], self.phase, K)
-        dofs = self._dofs[np.minimum(phases, K) - 1]  # dofs_of_phase(k) of every step
+        dofs = self._dofs[phases - 1]  # dofs_of_phase(k) of every step (k ≤ K)
         return phases, dofs

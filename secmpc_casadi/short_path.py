@@ -223,6 +223,24 @@ class ShortPathResult:
         value = self.reference.velocity(t) + self.deviation.velocity(t)
         return np.where(inside[..., None] if value.ndim > 1 else inside, value, 0.0)
 
+    def state(self, t: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`position`, :meth:`velocity`) at t, each spline's pieces looked up once
+        (the reference filter asks for both every cycle)."""
+        if self.reference is None or self.deviation is None:
+            return self.spline().state(t)
+        reference_position, reference_velocity = self.reference.state(t)
+        deviation_position, deviation_velocity = self.deviation.state(t)
+        velocity = reference_velocity + deviation_velocity
+        # Zero outside the horizon, as velocity(t)'s np.where, in place (the reference
+        # filter's one time without an array set-up).
+        if isinstance(t, float):
+            if not self.times[0] <= t <= self.times[-1]:
+                velocity[:] = 0.0
+        else:
+            t_array = np.asarray(t, dtype=float)
+            velocity[~((t_array >= self.times[0]) & (t_array <= self.times[-1]))] = 0.0
+        return reference_position + deviation_position, velocity
+
     def acceleration(self, t: npt.ArrayLike) -> np.ndarray:
         """Commanded acceleration (feed-forward for a tracking controller)."""
         if self.reference is None or self.deviation is None:
@@ -244,7 +262,7 @@ def step_phases(
     knots = np.asarray(knot_times, dtype=float)
     upcoming = knots[knots >= time]  # a kept ξ* (cutoff) still has passed knots
     passed = np.searchsorted(upcoming, times, side="left")
-    return np.minimum(min(phase, num_phases) + passed, num_phases).astype(int)
+    return np.minimum(min(phase, num_phases) + passed, num_phases).astype(int, copy=False)
 
 
 #: statuses of a solve that stopped before convergence and returned its best iterate
@@ -516,13 +534,14 @@ class ShortPathSolver:
         self, time, q, v, reference: CubicSpline, phases, dofs, parameters, home, warm: bool
     ) -> tuple[NlpInputs, np.ndarray, np.ndarray]:
         """:meth:`solver_inputs`, with what :meth:`solve` reuses from them: which rows are
-        active, and ξ* at t_0..t_N, shape (N + 1, nq)."""
+        active, and (t_0..t_N, ξ*, ξ̇* there, shape (N + 1, nq) each)."""
         home = self.problem.home if home is None else home
         N, dt = self.options.num_steps, self.options.step_s
-        # t_0..t_N; t_1..t_N equal time + step_times exactly (the same products).
-        reference_at_knots = reference.position(time + dt * np.arange(N + 1))
-        reference_q = reference_at_knots[1:]  # (N, nq)
-        times = time + self.step_times
+        # t_0..t_N; t_1..t_N equal time + step_times exactly (the same products). The
+        # velocities are those of the result (see :meth:`_result`).
+        knot_times = time + dt * np.arange(N + 1)
+        reference_at_knots = (knot_times, *reference.state(knot_times))
+        reference_q = reference_at_knots[1][1:]  # (N, nq)
         p = self._parameter_layout.pack(
             {
                 "q_start": q,
@@ -534,10 +553,12 @@ class ShortPathSolver:
             }
         )
         lbg, ubg, active = self.constraint_bounds(phases)
-        guess = self._warm_guess(times, reference_q)
-        if guess is not reference_q and self._keeps_rows(reference_q, p, lbg, ubg):
-            guess = reference_q
-        z0 = np.clip(guess.ravel(), self.lbx, self.ubx)
+        guess = reference_q
+        # ξ* is the guess whenever it keeps the rows: the previous path is needed only when
+        # it does not (and there is one).
+        if not self._starts_at_reference() and not self._keeps_rows(reference_q, p, lbg, ubg):
+            guess = self._warm_guess(time + self.step_times, reference_q)
+        z0 = guess.ravel().clip(self.lbx, self.ubx)
         # Rows whose phase is not active at their step are free: their multipliers must
         # start at zero, or the QP of the first iteration is built on stale activity.
         lam_x = self._lam_x.copy() if warm else np.zeros(self.lbx.size)
@@ -549,15 +570,12 @@ class ShortPathSolver:
         """g(z, p), the scaled rows, and the cost at the decision vector ``z`` (the last
         evaluation is remembered: the guess check and the row screen ask for the same)."""
         last = self._last_evaluation
-        if last is not None and np.array_equal(last[0], z) and np.array_equal(last[1], p):
+        # p by identity: one solve packs one parameter vector and never writes to it (the
+        # entry keeps it alive, so no later array can take its id).
+        if last is not None and last[1] is p and np.array_equal(last[0], z):
             return last[2].copy(), last[3]
         g, cost = self._rows(z, p)
-        self._last_evaluation = (
-            np.array(z, dtype=float),
-            np.array(p, dtype=float),
-            g.copy(),
-            float(cost[0]),
-        )
+        self._last_evaluation = (np.array(z, dtype=float), p, g.copy(), float(cost[0]))
         return g, float(cost[0])
 
     def _excess(self, g: np.ndarray, lbg, ubg) -> float:
@@ -565,12 +583,12 @@ class ShortPathSolver:
         [constraint units] (0 if none; inf if a row is not finite)."""
         if not len(g):
             return 0.0
-        if not np.all(np.isfinite(g)):
+        if not np.isfinite(g).all():
             return math.inf
         return max(float((np.maximum(g - ubg, lbg - g) / self._scales).max()), 0.0)
 
     def _within_bounds(self, z: np.ndarray) -> bool:
-        return not (np.any(z < self.lbx) or np.any(z > self.ubx))
+        return not ((z < self.lbx).any() or (z > self.ubx).any())
 
     def _keeps_rows(self, positions: np.ndarray, p: np.ndarray, lbg, ubg) -> bool:
         """Whether ``positions`` (N, nq) keep the bounds and every active row
@@ -583,7 +601,7 @@ class ShortPathSolver:
         if not len(lbg):
             return True
         g, _ = self._evaluate(z, p)
-        return bool(np.all(np.isfinite(g)) and np.all(g <= ubg) and np.all(g >= lbg - 1e-9))
+        return bool(np.isfinite(g).all() and (g <= ubg).all() and (g >= lbg - 1e-9).all())
 
     def _no_worse_than_guess(self, result: NlpResult, z0, p, lbg, ubg) -> NlpResult:
         """A solve stopped early (cap, budget, small step) returns its best iterate;
@@ -661,8 +679,9 @@ class ShortPathSolver:
         z0, p, lbx, ubx, lbg, ubg, lam_x, lam_g = inputs.values()
         first = (self.options.solver, self.options.warm_multipliers)
         attempts = [(*first, ubg, False)]
-        culled = self.culled_rows(active)
-        if culled.any():
+        culling = self.options.cull_margin is not None
+        culled = self.culled_rows(active) if culling else None
+        if culling and culled.any():
             attempts = [(*first, np.where(culled, np.inf, ubg), False), (*first, ubg, False)]
         if self.screen is not None:
             attempts.insert(0, (*first, ubg, True))
@@ -699,12 +718,13 @@ class ShortPathSolver:
             # step (STEP_TOO_SMALL) near the optimum is as good as it gets this cycle.
             usable = result.status is not SolverStatus.INFEASIBLE
             acceptable = self.options.acceptable_violation
-            if usable and np.all(np.isfinite(result.x)) and violation <= acceptable:
+            if usable and np.isfinite(result.x).all() and violation <= acceptable:
                 if warm:
                     self._lam_x, self._lam_g = result.lam_x, result.lam_g
                 else:
                     self._lam_x[:], self._lam_g[:] = 0, 0
-                self._last_rows = np.asarray(result.g, dtype=float).ravel() / self._scales
+                if culling:  # the rows the next cycle's culling compares with its margin
+                    self._last_rows = np.asarray(result.g, dtype=float).ravel() / self._scales
                 path = self._result(
                     time,
                     q,
@@ -799,7 +819,13 @@ class ShortPathSolver:
             hold=True,
         )
 
+    def _starts_at_reference(self) -> bool:
+        """Whether the guess is ξ* whatever the rows say (no previous path to start
+        from)."""
+        return self._previous is None or self._previous.hold
+
     def _warm_guess(self, times: np.ndarray, reference_q: np.ndarray) -> np.ndarray:
+        """The previous path at the step times (ξ* beyond its end, or without one)."""
         previous = self._previous
         if previous is None or previous.hold:
             return reference_q
@@ -812,7 +838,7 @@ class ShortPathSolver:
         x = np.asarray(result.x, dtype=float)
         bound = np.maximum(np.maximum(self.lbx - x, x - self.ubx), 0.0)
         worst_bound = float(bound.max()) if bound.size else 0.0
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             return math.inf, "solver returned NaN"
         if not len(self._labels):
             return worst_bound, ("bounds (joint limits)" if worst_bound > 1e-4 else None)
@@ -833,17 +859,18 @@ class ShortPathSolver:
         iterations,
         solve_ms,
         reference: CubicSpline,
-        reference_at_knots: np.ndarray,
+        reference_at_knots: tuple[np.ndarray, np.ndarray, np.ndarray],
         violation: tuple[float, str | None] = (0.0, None),
     ) -> ShortPathResult:
-        """The path of a solve (``reference_at_knots``: ξ* at t_0..t_N; ``violation``: its
-        largest violation and the worst row)."""
+        """The path of a solve (``reference_at_knots``: t_0..t_N, ξ* and ξ̇* there;
+        ``violation``: its largest violation and the worst row)."""
         N, dt = self.options.num_steps, self.options.step_s
-        times = time + dt * np.arange(N + 1)
-        positions = np.vstack([q, np.asarray(result.x).reshape(N, -1)])
-        offsets = positions - reference_at_knots
-        reference_velocity = reference.velocity(times)
-        rates = np.zeros_like(offsets)
+        positions = np.empty((N + 1, q.size))  # [q; x], filled rather than stacked
+        positions[0] = q
+        positions[1:] = np.asarray(result.x).reshape(N, -1)
+        times, reference_position, reference_velocity = reference_at_knots
+        offsets = positions - reference_position
+        rates = np.empty_like(offsets)  # every row is set below
         # At t_0 the path is at the start state with its velocity. A ξ* planned from this
         # state starts there (zero offset and rate); a ξ* kept from an earlier cycle (the
         # cutoff) does not, and the offset carries the difference.

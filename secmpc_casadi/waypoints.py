@@ -465,7 +465,7 @@ class WaypointsNlp:
             hold=hold,
         )
         result = self.solver(options, owner).solve(*inputs.values(), time_budget_s=time_budget_s)
-        finite = np.all(np.isfinite(result.lam_x)) and np.all(np.isfinite(result.lam_g))
+        finite = np.isfinite(result.lam_x).all() and np.isfinite(result.lam_g).all()
         if control and finite:
             self.lam_x, self.lam_g = result.lam_x, result.lam_g
         return result
@@ -512,15 +512,14 @@ class WaypointsNlp:
 
     def violations(self, result: NlpResult) -> tuple[float, float, str | None, float]:
         """Unscaled violations of the constraint rows and the bounds of ``result``."""
-        rows = np.asarray(result.g, dtype=float).ravel() / np.where(
-            self._scales.size, self._scales, 1.0
-        )
+        rows = np.asarray(result.g, dtype=float).ravel() / self._scales
         max_eq, max_ineq, worst, worst_value = row_violations(self.labels, rows, self._equality)
         x = np.asarray(result.x, dtype=float)
         bound = np.maximum(np.maximum(self.lbx - x, x - self.ubx), 0.0)
         bound = np.where(np.isfinite(bound), bound, np.inf)
-        if bound.size and bound.max() > max_ineq:
-            max_ineq = float(bound.max())
+        worst_bound = float(bound.max()) if bound.size else -math.inf
+        if worst_bound > max_ineq:
+            max_ineq = worst_bound
             if max_ineq > worst_value:
                 worst, worst_value = "bounds (joint or dof limits)", max_ineq
         return max_eq, max_ineq, worst, worst_value
@@ -644,6 +643,7 @@ class WaypointsSolver:
         dofs_start: npt.ArrayLike | None = None,
         time: float = 0.0,
         hold: bool = False,
+        parameter_vector: np.ndarray | None = None,
     ) -> WaypointsResult:
         """Solve for x_{κ:K} from the measured configuration.
 
@@ -657,6 +657,9 @@ class WaypointsSolver:
             time: the caller's clock [s], recorded with a background submission.
             hold: hold the waypoints' null-space part (w_hold instead of w_q, see the
                 module docstring); ignored without a feasible solution to hold.
+            parameter_vector: ``parameters`` as ``problem.parameter_vector`` packed them,
+                when the caller has (the cycle, whose measurement gate checked them):
+                they are not checked and packed again.
 
         Raises:
             InvalidInputError: wrong shapes, NaN/inf or unknown names, before any solve.
@@ -664,7 +667,8 @@ class WaypointsSolver:
         problem = self.problem
         phase = problem.check_phase(phase)
         q = problem.check_configuration(q, "measured q")
-        parameter_vector = problem.parameter_vector(parameters)
+        if parameter_vector is None:
+            parameter_vector = problem.parameter_vector(parameters)
         home = problem.home if home is None else problem.check_configuration(home, "home")
         rows = slice(phase - 1, None)
         adopted = self._adopt_background(phase)
@@ -707,9 +711,9 @@ class WaypointsSolver:
                 verdict = self._verdict(nlp, result)
             else:
                 self._submit(nlp, guess, arguments, starting, time)
-        feasible, max_eq, max_ineq, worst, worst_value = verdict
+        feasible, max_eq, max_ineq, worst, worst_value, finite = verdict
         solved_q, solved_dofs = nlp.unpack(np.asarray(result.x, dtype=float))
-        if np.all(np.isfinite(result.x)):
+        if finite:
             self._q[rows], self._dofs[rows] = solved_q, solved_dofs
         self._warm_multipliers = feasible and not use_cold  # IPOPT multipliers upset qrqp
         outcome = WaypointsResult(
@@ -772,13 +776,14 @@ class WaypointsSolver:
         return finished
 
     def _verdict(self, nlp: WaypointsNlp, result: NlpResult):
-        """(feasible, max_eq, max_ineq, worst label or None, worst value)."""
+        """(feasible, max_eq, max_ineq, worst label or None, worst value, whether x is
+        finite)."""
         max_eq, max_ineq, worst, worst_value = nlp.violations(result)
         tolerance = self.options.feasibility_tolerance
-        finite = bool(np.all(np.isfinite(result.x)))
+        finite = bool(np.isfinite(result.x).all())
         feasible = finite and max(max_eq, max_ineq) <= tolerance
         if not finite:
             worst, worst_value = "solver returned NaN", math.inf
         elif worst_value <= tolerance:
             worst = None
-        return feasible, max_eq, max_ineq, worst, worst_value
+        return feasible, max_eq, max_ineq, worst, worst_value, finite
