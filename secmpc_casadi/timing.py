@@ -436,6 +436,15 @@ class TimingProblem:
                 *((name, symbol, limit_meaning[name]) for name, symbol in limit_symbols.items()),
             ]
         )
+        # p with the limits (fixed per problem) packed once; each solve copies it and
+        # writes the start state, waypoints and costs into their blocks (_parameters).
+        layout = self._parameter_layout
+        self._parameter_template = layout.pack(
+            {block.name: np.zeros(block.size) for block in layout} | self.limits
+        )
+        self._parameter_slices = tuple(
+            layout.block(name).slice for name in ("x0", "v0", "waypoints", "time_cost", "ctrl_cost")
+        )
         # IPOPT gets each limited quantity once as a two-sided row (numeric bounds, see
         # _bounds): half the slacks and multipliers of ±q − L ≤ 0, measured 1.7× faster.
         two_sided = self.solved_by_ipopt
@@ -851,10 +860,17 @@ class TimingProblem:
         return cold, None, None, cold, []
 
     def _parameters(self, x0, v0, waypoints, time_cost, ctrl_cost) -> np.ndarray:
-        """The packed p (see :meth:`parameter_layout`)."""
-        values = {"x0": x0, "v0": v0, "waypoints": waypoints}
-        values |= {"time_cost": time_cost, "ctrl_cost": ctrl_cost, **self.limits}
-        return self._parameter_layout.pack(values)
+        """The packed p (see :meth:`parameter_layout`) of checked (d,), (d,), (K, d) arrays
+        and costs: the same doubles as ``parameter_layout.pack``, into a copy of the
+        limits' template."""
+        parameters = self._parameter_template.copy()
+        x0_at, v0_at, waypoints_at, time_cost_at, ctrl_cost_at = self._parameter_slices
+        parameters[x0_at] = x0
+        parameters[v0_at] = v0
+        parameters[waypoints_at] = waypoints.ravel()
+        parameters[time_cost_at] = time_cost
+        parameters[ctrl_cost_at] = ctrl_cost
+        return parameters
 
     def solver_inputs(
         self,
