@@ -454,7 +454,20 @@ class SequenceProblem:
                 f"{self.name}: parameters missing {missing}, unknown {unknown}; "
                 f"expected {sorted(expected)}"
             )
+        # Every cycle packs its parameters: convert them all and check the whole vector
+        # once; only a bad one takes the loop of check_parameter, which names it.
         vector = np.empty(self.nparam)
+        try:
+            for parameter in self.parameters:
+                array = np.asarray(values[parameter.name], dtype=float).ravel()
+                if array.shape != (parameter.size,):
+                    break
+                vector[self._parameter_slices[parameter.name]] = array
+            else:
+                if np.isfinite(vector).all():
+                    return vector
+        except (TypeError, ValueError):
+            pass
         for parameter in self.parameters:
             value = self.check_parameter(parameter.name, values[parameter.name])
             vector[self._parameter_slices[parameter.name]] = value

@@ -505,6 +505,13 @@ def test_parameter_vector_non_finite_entry_raises(
         pushing_problem.parameter_vector({**PUSHING_SCENE, "green_box": [0.7, 0.1, value, 0]})
 
 
+def test_parameter_vector_names_the_first_bad_entry(pushing_problem: SequenceProblem) -> None:
+    # A non-finite red box before a green box of the wrong size: the red box is named.
+    scene = {**PUSHING_SCENE, "red_box": [0.5, math.nan, 0.04, 0.0], "green_box": [0.7]}
+    with pytest.raises(InvalidInputError, match=r"parameter 'red_box' is not finite"):
+        pushing_problem.parameter_vector(scene)
+
+
 def test_parameter_vector_needs_a_mapping(pushing_problem: SequenceProblem) -> None:
     with pytest.raises(InvalidInputError, match=r"parameters must be a mapping name -> array"):
         pushing_problem.parameter_vector(np.zeros(8))
