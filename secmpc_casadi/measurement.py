@@ -136,28 +136,26 @@ class MeasurementGate:
                     lambda value: self.problem.check_configuration(value, "measured qdot"),
                 ),
             ]
-        else:
-            fields = [
-                ("q", q, lambda _: prechecked["q"]),
-                ("qdot", qdot, lambda _: prechecked["qdot"]),
-            ]
-        if parameters is not None and not isinstance(parameters, Mapping):
-            self._fail(f"parameters must be a mapping name -> array, got {parameters!r}", rejected)
-            parameters = None
-        given = dict(parameters or {})
-        unknown = sorted(given.keys() - self._slices.keys())  # the problem's parameter names
-        if unknown:
-            self._fail(
-                f"{self.problem.name}: unknown parameters {unknown}; expected "
-                f"{sorted(p.name for p in self.problem.parameters)}",
-                rejected,
-            )
-        for parameter in self.problem.parameters:
-            if packed is None:
+            if parameters is not None and not isinstance(parameters, Mapping):
+                message = f"parameters must be a mapping name -> array, got {parameters!r}"
+                self._fail(message, rejected)
+                parameters = None
+            given = dict(parameters or {})
+            unknown = sorted(given.keys() - self._slices.keys())  # the problem's parameters
+            if unknown:
+                self._fail(
+                    f"{self.problem.name}: unknown parameters {unknown}; expected "
+                    f"{sorted(p.name for p in self.problem.parameters)}",
+                    rejected,
+                )
+            for parameter in self.problem.parameters:
                 validate = lambda value, p=parameter: self.problem.check_parameter(p.name, value)  # noqa: E731
-            else:
-                validate = lambda _, p=parameter: prechecked[p.name]  # noqa: E731
-            fields.append((parameter.name, given.get(parameter.name), validate))
+                fields.append((parameter.name, given.get(parameter.name), validate))
+        else:
+            # The whole-input checks passed: every field is given (a missing one raised),
+            # a mapping of exactly the problem's names, and checked (no validate).
+            names = ("q", "qdot", *(parameter.name for parameter in self.problem.parameters))
+            fields = [(name, prechecked[name], None) for name in names]
         values, replaced = {}, set()
         for name, value, validate in fields:
             values[name], fresh = self._field(name, value, validate, stamp, rejected)
@@ -213,14 +211,14 @@ class MeasurementGate:
 
     def _field(self, name, value, validate, stamp: float, rejected: list[str]):
         """The field's value and whether it is this cycle's (else the last valid one, or
-        ``None`` when there never was one)."""
+        ``None`` when there never was one); ``validate`` ``None``: ``value`` is checked."""
         if value is None:
             reason = "no new measurement"
             if self.policy is MeasurementPolicy.RAISE:
                 raise InvalidInputError(f"measured {name} is missing")
         else:
             try:
-                checked = validate(value)
+                checked = value if validate is None else validate(value)
             except InvalidInputError as error:
                 if self.policy is MeasurementPolicy.RAISE:
                     raise
