@@ -139,6 +139,12 @@ class CubicSpline:
                 f"positions and velocities must have shape {expected} (K+1 knots × d), got "
                 f"{positions.shape} and {velocities.shape}"
             )
+        self._set_knots(times, positions, velocities)
+
+    def _set_knots(self, times: np.ndarray, positions: np.ndarray, velocities: np.ndarray):
+        """Check the knots are finite and the times increasing, and keep them (float
+        arrays of shapes (K+1,), (K+1, d), (K+1, d), as :meth:`__init__` checked or
+        :meth:`from_timing` built them)."""
         for name, array in (("times", times), ("positions", positions), ("velocities", velocities)):
             if not np.isfinite(array).all():
                 raise InvalidInputError(f"spline {name} contain NaN or inf: {array}")
@@ -170,9 +176,13 @@ class CubicSpline:
         """
         waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
         count, dimension = waypoints.shape
-        # Filled in place rather than stacked (the cycle builds ξ* this way every period).
+        # Filled in place rather than stacked (the cycle builds ξ* this way every period),
+        # in the shapes the constructor checks, so only the knots' values are checked.
+        tau = np.asarray(tau, dtype=float).ravel()
+        if tau.size != count:
+            raise InvalidInputError(f"tau must have {count} entries (one per waypoint), got {tau}")
         times = np.zeros(count + 1)
-        np.cumsum(np.asarray(tau, dtype=float), out=times[1:])
+        times[1:] = tau.cumsum()
         times += start_time
         positions = np.empty((count + 1, dimension))
         positions[0] = np.reshape(x0, dimension)
@@ -180,7 +190,9 @@ class CubicSpline:
         velocities = np.zeros((count + 1, dimension))
         velocities[0] = np.reshape(v0, dimension)
         velocities[1:-1] = np.reshape(vels, (-1, dimension))
-        return cls(times, positions, velocities)
+        spline = cls.__new__(cls)
+        spline._set_knots(times, positions, velocities)
+        return spline
 
     @property
     def dimension(self) -> int:

@@ -117,6 +117,29 @@ def test_from_timing_puts_zero_final_velocity():
     assert spline.duration == 3.0
 
 
+def test_from_timing_equals_the_constructor_on_its_knots():
+    spline = CubicSpline.from_timing(
+        [0, 0], [1, 0], [[1, 0], [2, 1]], [1.0, 2.0], [[0.5, 0.5]], 4.0
+    )
+    same = CubicSpline(spline.times, spline.positions, spline.velocities)
+    t = np.linspace(3.5, 7.5, 9)
+    for derivative in range(4):
+        assert np.array_equal(spline.evaluate(t, derivative), same.evaluate(t, derivative))
+
+
+@pytest.mark.parametrize(
+    ("tau", "vels", "match"),
+    [
+        ([1.0], [[0.5, 0.5]], r"tau must have 2 entries"),
+        ([1.0, -2.0], [[0.5, 0.5]], r"strictly increasing"),
+        ([1.0, 2.0], [[0.5, np.nan]], r"spline velocities contain NaN"),
+    ],
+)
+def test_from_timing_checks_its_knots(tau, vels, match):
+    with pytest.raises(InvalidInputError, match=match):
+        CubicSpline.from_timing([0, 0], [1, 0], [[1, 0], [2, 1]], tau, vels)
+
+
 def test_state_is_position_and_velocity_from_one_look_up():
     spline = random_spline(np.random.default_rng(RNG_SEED))
     inside = np.linspace(spline.times[0], spline.times[-1], 17)
