@@ -362,6 +362,7 @@ class TimingProblem:
         self._warm_ipopt: NlpSolver | None = None
         self._per_knot = 1 if self.options.tangent_velocities else self.dimension
         self._seed: TimingProblem | None = None
+        self._fixed_bounds: tuple | None = None  # (τ_min, bounds) without limits: _bounds
         if self.limits and self.pieces_per_interval > 1:
             # A cold solve that fails is retried from the one-cubic optimum: near-optimal,
             # and where m divides 4 a feasible point (the same velocity control points).
@@ -904,7 +905,7 @@ class TimingProblem:
         return NlpInputs(
             initial,
             self._parameters(x0, v0, waypoints, time_cost, ctrl_cost),
-            *self._bounds(x0, v0, waypoints, tau_min),
+            *(bound.copy() for bound in self._bounds(x0, v0, waypoints, tau_min)),
             np.zeros(nx) if lam_x is None else lam_x,
             np.zeros(ng) if lam_g is None else lam_g,
         )
@@ -949,6 +950,19 @@ class TimingProblem:
         return replace(solution, limit_violation=violation, status=status)
 
     def _bounds(self, x0, v0, waypoints, tau_min) -> tuple:
+        """(lbx, ubx, lbg, ubg), not to be written to. Without limits they depend on τ_min
+        alone and are kept (read-only) for the next solve with the same τ_min."""
+        fixed = self._fixed_bounds
+        if fixed is not None and fixed[0] == tau_min:
+            return fixed[1]
+        bounds = self._new_bounds(x0, v0, waypoints, tau_min)
+        if not self.limits:
+            for bound in bounds:
+                bound.flags.writeable = False
+            self._fixed_bounds = (tau_min, bounds)
+        return bounds
+
+    def _new_bounds(self, x0, v0, waypoints, tau_min) -> tuple:
         K, m, d = self.num_waypoints, self.pieces_per_interval, self.dimension
         nx = self._family.nx
         lbx, ubx = np.full(nx, -np.inf), np.full(nx, np.inf)

@@ -498,3 +498,18 @@ def test_single_piece_that_overflows_fails_instead_of_raising():
     with np.errstate(over="ignore"):
         result = TimingProblem(1, 2).solve([0.0, 0.0], [0.0, 0.0], [[1e300, 1e300]])
     assert result.status is SolverStatus.FAILED and np.isnan(result.tau[0])
+
+
+def test_solver_inputs_are_the_callers_to_change():
+    # Without limits the bounds are kept between solves; solver_inputs hands out copies.
+    rng = np.random.default_rng(SEED)
+    x0, v0, waypoints = random_timing_problem(rng, 3, 2)
+    timing = problem(3, 2)
+    before = timing.solve(x0, v0, waypoints)
+    inputs = timing.solver_inputs(x0, v0, waypoints)
+    assert np.all(inputs.lbx[:3] == timing.options.tau_min)
+    inputs.lbx[:] = 1.0
+    inputs.ubx[:] = 2.0
+    after = timing.solve(x0, v0, waypoints)
+    np.testing.assert_array_equal(after.decision, before.decision)
+    assert timing.solver_inputs(x0, v0, waypoints).lbx[0] == timing.options.tau_min
