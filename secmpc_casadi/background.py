@@ -7,9 +7,13 @@ solution (shifted), and adopts the job's result on a later cycle, once it is rea
 after checking it against the measurement of that cycle).
 
 The worker is one thread. Each job calls solver instances of its own (never the control
-path's), and CasADi and the compiled solvers release the GIL while they compute. On
-Linux the thread runs with ``SCHED_IDLE`` priority, so that on a shared core it only
-computes while the control loop is idle.
+path's). The compiled solvers (``ctypes`` calls) release the GIL while they compute; a
+CasADi IPOPT call does not all the time: a Python loop beside a background IPOPT solve
+waited for the GIL about 40 % of the solve's time, in stretches of up to 5 ms. On Linux
+the thread runs with ``SCHED_IDLE`` priority, so that on a shared core it only computes
+while the control loop is idle; the simulations grant it the idle part of each period
+(below), where no cycle waits for the GIL. A robot's control process would need the
+worker in a process of its own to be free of it.
 
 When is a result ready?
 
