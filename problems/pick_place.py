@@ -136,6 +136,11 @@ def collision_model(kinematics: sm.Kinematics, links=COLLISION_LINKS) -> sm.Coll
     model = sm.CollisionModel.from_urdf(
         sm.example_robot_urdf("panda"), kinematics, spheres_per_link=links, links=list(links)
     )
+    return _with_pads(model)
+
+
+def _with_pads(model: sm.CollisionModel) -> sm.CollisionModel:
+    """``model`` with one sphere per fingertip pad added (:data:`PAD_SPHERES`)."""
     for frame, centre in PAD_SPHERES:
         model.add_sphere(frame, centre, PAD_RADIUS)
     return model
@@ -183,10 +188,8 @@ def _descent(scene: PickPlaceScene):
 
 
 def _pad_model(kinematics: sm.Kinematics) -> sm.CollisionModel:
-    pads = sm.CollisionModel(kinematics)
-    for frame, centre in PAD_SPHERES:
-        pads.add_sphere(frame, centre, PAD_RADIUS)
-    return pads
+    """The fingertip pads' spheres alone."""
+    return _with_pads(sm.CollisionModel(kinematics))
 
 
 def _pads_clear_while_grasping(kinematics: sm.Kinematics, scene: PickPlaceScene):
