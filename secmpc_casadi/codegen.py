@@ -12,15 +12,25 @@ external process, so one thread per running compiler is enough) and reports each
 solver, cached or compiled, on the ``secmpc_casadi.codegen`` logger at ``INFO`` (quiet
 unless the application shows it; the ``secmpc`` command does, on stderr).
 
-Compile flags: ``-shared -fPIC`` and an optimization level, ``-O2`` unless
-``NlpSolverOptions.optimization`` chooses another; the level is part of the cache key.
+Compile flags: ``-shared -fPIC``, an optimization level, ``-O2`` unless
+``NlpSolverOptions.optimization`` chooses another, and the CPU target, ``-march=native``
+unless ``SECMPC_CPU_TARGET=generic``; all of them are part of the cache key.
 ``-O1`` compiles the pushing task's solvers in about 30 % less compiler CPU time, but
 its waypoints and short-path solvers then solve 4–25 % slower (``docs/solvers.md``), so
-``-O2`` stays the default.
+``-O2`` stays the default. ``-march=native`` lets the compiler use the instructions of
+the CPU it runs on (FMA, AVX2): pushing's waypoints solve about a quarter faster per
+iteration, the short path about 5 % (its QPs run in the prebuilt DAQP). Such a library
+runs only on CPUs with the same instructions, so the cache key of a native build also
+holds the CPU's identity (its model and feature flags), and a cache directory shared by
+different machines never hands one of them another's library. The C export
+(:mod:`secmpc_casadi.export`) builds for the generic target: it is meant to be carried
+to another machine.
 
 Set ``SECMPC_CACHE_DIR`` to move the cache (default ``~/.cache/secmpc-casadi``),
-``SECMPC_CC`` to choose the compiler (default ``cc``) and ``SECMPC_COMPILE_JOBS`` to
-bound the parallel compilers (default: the CPUs this process may use).
+``SECMPC_CC`` to choose the compiler (default ``cc``), ``SECMPC_CPU_TARGET`` to
+``generic`` for libraries that run on any CPU of the architecture (default ``native``)
+and ``SECMPC_COMPILE_JOBS`` to bound the parallel compilers (default: the CPUs this
+process may use).
 """
 
 from __future__ import annotations
@@ -32,6 +42,7 @@ import functools
 import hashlib
 import logging
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -82,9 +93,47 @@ def compiler_version(command: str) -> str:
     return f"{result.returncode}\n{result.stdout}\n{result.stderr}"
 
 
+#: ``SECMPC_CPU_TARGET`` values and their compiler flags.
+CPU_TARGETS = {"native": ("-march=native",), "generic": ()}
+
+
+def cpu_target() -> str:
+    """The CPU target of compiled libraries, from ``SECMPC_CPU_TARGET`` (default
+    ``native``); raises naming the bad value."""
+    target = os.environ.get("SECMPC_CPU_TARGET", "native").strip().lower() or "native"
+    if target not in CPU_TARGETS:
+        raise CodegenError(
+            f"SECMPC_CPU_TARGET must be one of {', '.join(CPU_TARGETS)}, got {target!r}"
+        )
+    return target
+
+
+@functools.cache
+def cpu_identity() -> str:
+    """What a native build depends on: the CPU's model and instruction-set flags (from
+    ``/proc/cpuinfo`` on Linux, else :func:`platform.processor`)."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        lines = []
+    wanted = ("model name", "flags", "Features", "CPU implementer", "CPU part")
+    fields = {}
+    for line in lines:
+        key, _, value = line.partition(":")
+        key = key.strip()
+        if key in wanted and key not in fields:
+            fields[key] = (
+                " ".join(sorted(value.split())) if key in ("flags", "Features") else value.strip()
+            )
+    if not fields:
+        return f"{platform.machine()} {platform.processor()}"
+    return "; ".join(f"{key}: {fields[key]}" for key in wanted if key in fields)
+
+
 def compile_flags(level: OptimizationLevel) -> tuple[str, ...]:
-    """The compiler flags of a library at ``level``."""
-    return (OptimizationLevel(level).value, *BASE_FLAGS)
+    """The compiler flags of a library at ``level``, for the CPU target of
+    :func:`cpu_target`."""
+    return (OptimizationLevel(level).value, *BASE_FLAGS, *CPU_TARGETS[cpu_target()])
 
 
 def generate_source(function: ca.Function) -> str:
@@ -136,6 +185,7 @@ class LibrarySource:
                 *self.flags,
                 *self.link_flags,
                 ca.__version__,
+                *((cpu_identity(),) if "-march=native" in self.flags else ()),
             ]
         )
         digest = hashlib.sha256(key.encode()).hexdigest()[:20]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from secmpc_casadi import cache, codegen
-from secmpc_casadi.exceptions import UntrustedLibraryError
+from secmpc_casadi.exceptions import CodegenError, UntrustedLibraryError
 from secmpc_casadi.options import OptimizationLevel
 
 # A library whose constructor leaves a mark: it shows whether a file was ever loaded.
@@ -120,6 +120,36 @@ def test_the_compiler_version_is_asked_once_per_process():
     first = codegen.compiler_version(command)
     assert codegen.compiler_version(command) is first
     assert codegen.compiler_version.cache_info().misses == 1
+
+
+def test_the_cpu_target_keys_the_cache_and_a_native_build_holds_the_cpu(monkeypatch):
+    source = codegen.generate_source(function())
+    monkeypatch.delenv("SECMPC_CPU_TARGET", raising=False)
+    native = codegen.LibrarySource("square", source)
+    assert "-march=native" in native.flags
+    here = native.library()
+    monkeypatch.setattr(codegen, "cpu_identity", lambda: "another CPU")
+    assert native.library() != here
+    monkeypatch.setenv("SECMPC_CPU_TARGET", "generic")
+    generic = codegen.LibrarySource("square", source)
+    assert not any(flag.startswith("-march") for flag in generic.flags)
+    assert generic.library() != here
+    library = codegen.compile_source(source, "square")
+    assert library == generic.library()
+    assert codegen.compile_flags(OptimizationLevel.O2) == ("-O2", *codegen.BASE_FLAGS)
+
+
+def test_an_unknown_cpu_target_is_named(monkeypatch):
+    monkeypatch.setenv("SECMPC_CPU_TARGET", "pentium")
+    with pytest.raises(CodegenError, match="SECMPC_CPU_TARGET.*'pentium'"):
+        codegen.compile_flags(OptimizationLevel.O2)
+
+
+def test_the_cpu_identity_names_the_instruction_set():
+    identity = codegen.cpu_identity()
+    assert identity and identity == codegen.cpu_identity()
+    if os.path.exists("/proc/cpuinfo") and "flags" in open("/proc/cpuinfo").read():
+        assert "flags:" in identity
 
 
 def test_the_optimization_level_keys_the_cache():

@@ -361,7 +361,8 @@ def test_the_rows_are_compiled_with_a_generated_solver_and_keep_their_values(pro
         z = rng.normal(size=compiled.lbx.size)
         p = rng.normal(size=compiled.parameter_layout(False).size)
         for got, want in zip(compiled._rows(z, p), in_the_machine._rows(z, p), strict=True):
-            np.testing.assert_array_equal(got, want)
+            # The same arithmetic up to rounding: a native build fuses multiply-adds.
+            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13)
     in_the_machine.prepare()
     assert in_the_machine._rows.compiled
 

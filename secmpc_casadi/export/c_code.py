@@ -547,6 +547,8 @@ run: main
 #   make -j4        the same, four compilers at a time (the large solvers take a while)
 #   make run        build and run the example program
 #   make OPT=-O1    another optimization level (the library compiles with {OPTIMIZATION})
+#   make OPT='{OPTIMIZATION} -march=native'  for this machine's CPU only, as the library
+#                   builds by default (faster; the default build runs on any CPU)
 # CC, CFLAGS, LDFLAGS and LDLIBS may be overridden as usual.
 
 OPT = {OPTIMIZATION}{external}
