@@ -115,6 +115,18 @@ WAYPOINTS_BUDGET_S, TIMING_BUDGET_S, SHORT_PATH_BUDGET_S = 0.003, 0.0015, 0.004
 SCREENED_ROWS = 8
 #: QP iterations per SQP iteration of the default waypoints solver.
 WAYPOINTS_QP_ITERATIONS = 10
+#: The tolerance of :meth:`SecMPCOptions.with_warm_tolerance` (the default solvers stop
+#: at 1e-8), which the pushing and pick-and-place scenarios use:
+#:
+#: - pick-and-place, replaying the warm solves of a MuJoCo run with the box stolen from
+#:   the hand (seed 0): one SQP step from the previous cycle's solution leaves the four
+#:   waypoints of phase 1 within 4e-8 rad of the converged ones (median; p90 2e-3) with
+#:   the dual infeasibility at 3e-6, and the short paths that took three iterations near
+#:   the grasp within 8e-6 rad; seeds 0–19 and 40–59 with `default` and `all`
+#:   interventions all succeeded;
+#: - pushing, seeds 0–29 on the honest clock (MuJoCo, 2 workers): `default` 28/30 →
+#:   30/30, `all` 25/30 → 26/30, cycle median 2.08 → 1.75 and 3.09 → 2.21 ms.
+WARM_SOLVER_TOLERANCE = 1e-5
 
 
 def _default_waypoints() -> WaypointsOptions:
@@ -301,6 +313,26 @@ class SecMPCOptions:
                 raise InvalidOptionError(
                     f"{name} must be one of {valid}, got {getattr(self, name)!r}"
                 ) from None
+
+    def with_warm_tolerance(self, tolerance: float = WARM_SOLVER_TOLERANCE) -> SecMPCOptions:
+        """These options with the warm waypoints and short path SQPs stopping at
+        ``tolerance`` (primal and dual, in the solvers' scaled units) instead of theirs.
+
+        Each cycle starts these solves from the last cycle's solution, so one SQP step
+        usually lands within far less than the waypoint tolerance θ̂ and the short path's
+        acceptable violation of the converged answer, and what is left is solved the
+        next cycle; a tight tolerance then only buys iterations. The cold and retry
+        solvers (IPOPT) keep theirs."""
+        waypoints, short_path = self.waypoints, self.short_path
+        return dataclasses.replace(
+            self,
+            waypoints=dataclasses.replace(
+                waypoints, solver=dataclasses.replace(waypoints.solver, tolerance=tolerance)
+            ),
+            short_path=dataclasses.replace(
+                short_path, solver=dataclasses.replace(short_path.solver, tolerance=tolerance)
+            ),
+        )
 
 
 _CAPPED = (SolverStatus.ITERATION_LIMIT, SolverStatus.TIME_LIMIT)

@@ -8,7 +8,6 @@ grasp model and the interventions are described).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 from secmpc_casadi.problems import pick_place
@@ -27,34 +26,15 @@ from secmpc_casadi.sims.scenario import (
     run_scenario,
 )
 
-#: Primal and dual tolerance of the warm waypoints and short path SQPs (the cycle's
-#: default is 1e-8). Replaying the warm solves of a MuJoCo run with the box stolen from
-#: the hand (seed 0): one SQP step from the previous cycle's solution leaves the four
-#: waypoints of phase 1 within 4e-8 rad of the converged ones (median; p90 2e-3) with the
-#: dual infeasibility at 3e-6, and the short paths that took three iterations near the
-#: grasp within 8e-6 rad, far inside the waypoint tolerance θ̂ (1 cm) and the short
-#: path's acceptable violation (1 mm); at 1e-8 nearly every solve paid a second or third
-#: iteration to confirm digits no one uses. The next cycle starts from this one's
-#: solution, so what is left is solved then.
-SOLVER_TOLERANCE = 1e-5
-
 
 def pick_place_options(kinematic: bool = True) -> SecMPCOptions:
     """A box lost while carrying re-initiates from the pre-grasp approach; with physics,
     the reference filter at the joint controller's typical tracking error; the warm
-    waypoints and short path solves stop at :data:`SOLVER_TOLERANCE`."""
-    defaults = SecMPCOptions()
-    waypoints, short_path = defaults.waypoints, defaults.short_path
+    waypoints and short path solves stop at
+    :data:`~secmpc_casadi.cycle.WARM_SOLVER_TOLERANCE`."""
     return SecMPCOptions(
-        backtracking={3: 1, 4: 1},
-        filter_radius=None if kinematic else 0.02,
-        waypoints=dataclasses.replace(
-            waypoints, solver=dataclasses.replace(waypoints.solver, tolerance=SOLVER_TOLERANCE)
-        ),
-        short_path=dataclasses.replace(
-            short_path, solver=dataclasses.replace(short_path.solver, tolerance=SOLVER_TOLERANCE)
-        ),
-    )
+        backtracking={3: 1, 4: 1}, filter_radius=None if kinematic else 0.02
+    ).with_warm_tolerance()
 
 
 def _controller(kinematic: bool) -> SecMPC:

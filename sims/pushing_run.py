@@ -30,8 +30,10 @@ from secmpc_casadi.sims.scenario import (
 
 def pushing_options(kinematic: bool) -> SecMPCOptions:
     """Controller options: the paper's defaults; with physics, the reference filter at
-    the joint controller's typical tracking error."""
-    return SecMPCOptions() if kinematic else SecMPCOptions(filter_radius=0.02)
+    the joint controller's typical tracking error; the warm waypoints and short path
+    solves stop at :data:`~secmpc_casadi.cycle.WARM_SOLVER_TOLERANCE`."""
+    options = SecMPCOptions() if kinematic else SecMPCOptions(filter_radius=0.02)
+    return options.with_warm_tolerance()
 
 
 def _controller(kinematic: bool) -> SecMPC:

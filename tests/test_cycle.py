@@ -3,12 +3,13 @@ waypoints, backtracking, temporal consistency, fallbacks and bad input."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-from secmpc_casadi.cycle import CycleEvent, SecMPC, SecMPCOptions
+from secmpc_casadi.cycle import WARM_SOLVER_TOLERANCE, CycleEvent, SecMPC, SecMPCOptions
 from secmpc_casadi.cycle_log import CycleLog
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
 from secmpc_casadi.problems import point_sequence
@@ -362,3 +363,27 @@ def test_a_phase_whose_waypoint_holds_but_whose_time_never_runs_out_progresses(p
         assert progressed_at is None
     else:
         assert progressed_at == pytest.approx(after, abs=0.031)
+
+
+def test_a_warm_tolerance_changes_only_the_warm_solvers_tolerance():
+    defaults = SecMPCOptions(filter_radius=0.02)
+    options = defaults.with_warm_tolerance()
+    for name in ("waypoints", "short_path"):
+        solver, default = getattr(options, name).solver, getattr(defaults, name).solver
+        assert solver.tolerance == WARM_SOLVER_TOLERANCE != default.tolerance
+        assert solver == dataclasses.replace(default, tolerance=WARM_SOLVER_TOLERANCE)
+    # The cold and retry solvers keep theirs, and nothing else changes.
+    assert options.waypoints == dataclasses.replace(
+        defaults.waypoints, solver=options.waypoints.solver
+    )
+    assert options.short_path == dataclasses.replace(
+        defaults.short_path, solver=options.short_path.solver
+    )
+    assert (
+        dataclasses.replace(options, waypoints=defaults.waypoints, short_path=defaults.short_path)
+        == defaults
+    )
+    # A converged iterate is well inside what the cycle accepts as feasible.
+    assert WARM_SOLVER_TOLERANCE < options.waypoints.feasibility_tolerance
+    assert WARM_SOLVER_TOLERANCE < options.short_path.acceptable_violation
+    assert defaults.with_warm_tolerance(1e-6).short_path.solver.tolerance == 1e-6

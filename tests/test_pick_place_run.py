@@ -8,14 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from secmpc_casadi.cycle import SecMPC, SecMPCOptions
+from secmpc_casadi.cycle import WARM_SOLVER_TOLERANCE, SecMPC, SecMPCOptions
 from secmpc_casadi.problems import pick_place
 from secmpc_casadi.sims.harness import Clock
-from secmpc_casadi.sims.pick_place_run import (
-    SOLVER_TOLERANCE,
-    pick_place_options,
-    run_pick_place,
-)
+from secmpc_casadi.sims.pick_place_run import pick_place_options, run_pick_place
 
 IDEAL = Clock(realtime=False)  # deterministic: compute time is free
 
@@ -32,7 +28,7 @@ def test_options_loosen_only_the_warm_solvers_tolerance(kinematic):
     options, defaults = pick_place_options(kinematic), SecMPCOptions()
     for name in ("waypoints", "short_path"):
         solver, default = getattr(options, name).solver, getattr(defaults, name).solver
-        assert solver == dataclasses.replace(default, tolerance=SOLVER_TOLERANCE)
+        assert solver == dataclasses.replace(default, tolerance=WARM_SOLVER_TOLERANCE)
     # Cold starts and retries keep theirs; the rest of each sub-problem is the default.
     assert options.waypoints.cold_solver == defaults.waypoints.cold_solver
     assert options.short_path.retry_solver == defaults.short_path.retry_solver
@@ -40,8 +36,8 @@ def test_options_loosen_only_the_warm_solvers_tolerance(kinematic):
         defaults.waypoints
     )
     # Converged iterates are well inside what the cycle accepts as feasible.
-    assert SOLVER_TOLERANCE < options.waypoints.feasibility_tolerance
-    assert SOLVER_TOLERANCE < options.short_path.acceptable_violation
+    assert WARM_SOLVER_TOLERANCE < options.waypoints.feasibility_tolerance
+    assert WARM_SOLVER_TOLERANCE < options.short_path.acceptable_violation
 
 
 def test_static_pick_and_place_stacks_the_box(mpc):
@@ -63,7 +59,7 @@ def test_stolen_box_is_picked_again(mpc):
     assert log.column("phase")[index] == 1
     assert outcome.success
     assert world.task_error() <= 0.01
-    # Warm-started from the previous cycle, the waypoints converge to SOLVER_TOLERANCE in
+    # Warm-started from the previous cycle, the waypoints converge to WARM_SOLVER_TOLERANCE in
     # one SQP step in most cycles (at 1e-8 nearly every solve took two).
     iterations = log.column("waypoints_iterations")
     assert np.median(iterations[iterations > 0]) == 1
