@@ -174,6 +174,11 @@ class LibrarySource:
         """The compile flags (without the compiler, the file names and the link flags)."""
         return compile_flags(self.level)
 
+    @property
+    def native(self) -> bool:
+        """Whether the flags build for this machine's CPU (:data:`CPU_TARGETS`)."""
+        return set(CPU_TARGETS["native"]) <= set(self.flags)
+
     def library(self) -> Path:
         """The cached library's path, named by the hash of everything that builds it."""
         command = compiler()
@@ -185,7 +190,7 @@ class LibrarySource:
                 *self.flags,
                 *self.link_flags,
                 ca.__version__,
-                *((cpu_identity(),) if "-march=native" in self.flags else ()),
+                *((cpu_identity(),) if self.native else ()),
             ]
         )
         digest = hashlib.sha256(key.encode()).hexdigest()[:20]
