@@ -715,7 +715,12 @@ class WaypointsSolver:
         solved_q, solved_dofs = nlp.unpack(np.asarray(result.x, dtype=float))
         if finite:
             self._q[rows], self._dofs[rows] = solved_q, solved_dofs
-        self._warm_multipliers = feasible and not use_cold  # IPOPT multipliers upset qrqp
+        # IPOPT multipliers upset qrqp, and so do those of a solve that stopped short
+        # after a failed QP: a qrqp QP cycling on a degenerate active set (enforce a
+        # row, drop it for regularity, ...) returns multipliers that start the next
+        # cycle's QP on the same cycle, and the warm solve stalled at the same point.
+        stalled = result.failed_qps > 0 and result.status is not SolverStatus.SOLVED
+        self._warm_multipliers = feasible and not use_cold and not stalled
         outcome = WaypointsResult(
             phase,
             solved_q,

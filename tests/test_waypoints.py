@@ -326,6 +326,36 @@ def test_reset_forgets_the_multipliers_of_earlier_runs():
     assert again.iterations == fresh.iterations
 
 
+@pytest.mark.parametrize(
+    ("status", "warm_after"),
+    [(SolverStatus.FAILED, False), (SolverStatus.TIME_LIMIT, False), (SolverStatus.SOLVED, True)],
+)
+def test_a_solve_stopped_short_by_a_failed_qp_does_not_warm_start_the_next(status, warm_after):
+    """qrqp can cycle on a degenerate active set (enforce a row, drop it for regularity)
+    until its cap; a solve stopped short after such a QP must not hand its multipliers
+    to the next cycle, whose QP would start the same cycle (pushing stalled that way for
+    3 s, 3 ms a cycle). A solve that converged despite a failed QP keeps them."""
+    problem = _plane_then_goal()
+    solver = WaypointsSolver(problem)
+    compiled = solver.nlp(1).solver(solver.options.solver)
+    solve, calls = compiled.solve, []
+
+    def recording(*args, **kwargs):
+        calls.append((np.array(args[6]), np.array(args[7])))
+        result = solve(*args, **kwargs)
+        if len(calls) == 2:  # the second solve: as if one of its QPs failed
+            result = dataclasses.replace(result, status=status, failed_qps=1)
+        return result
+
+    compiled.solve = recording
+    for _ in range(4):  # the first is a cold start (IPOPT), then three warm solves
+        assert solver.solve(1, np.zeros(3), GOAL).feasible
+    assert len(calls) == 3
+    assert np.any(calls[1][1])  # the second warm solve started from multipliers
+    assert np.any(calls[2][1]) == warm_after
+    assert np.any(calls[2][0]) == (warm_after and np.any(calls[1][0]))
+
+
 def test_the_summary_says_feasible_first_and_how_the_solver_ended():
     problem = _plane_then_goal()
     result = WaypointsSolver(problem).solve(1, np.zeros(3), GOAL)
