@@ -10,12 +10,14 @@ shared by all waypoints. With the red centre :math:`b`, the stick tip :math:`s`,
 contact offset :math:`h` (box half width + tip radius) and the push height
 :math:`z_p`, the four phases are (constraints listed backward, as in the paper):
 
-4. ``push``: the placement touches the green box (:math:`\text{sd}(p, \text{green})`
-   equals the red cube's extent along the direction of closest approach, see
-   :func:`red_extent`) and the tip ends behind it, :math:`s = (p - h d, z_p)`. The
-   tip's end is a planning target (solved for, not checked: a box stopped by the green
-   one stops the tip short of it); what is checked, not solved for, is the task itself:
-   the measured red box touches the measured green box (:func:`box_gap`);
+4. ``push``: the red cube at the placement (with its measured yaw) touches the green
+   cube: their separating-axis separation is zero
+   (:func:`~secmpc_casadi.features.distances.square_square`: exact at contact, and
+   convex in the placement, so it falls steadily along a push line up to the contact);
+   the tip ends behind it, :math:`s = (p - h d, z_p)`. The tip's end is a planning
+   target (solved for, not checked: a box stopped by the green one stops the tip short
+   of it); what is checked, not solved for, is the task itself: the measured red box
+   touches the measured green box (:func:`box_gap`);
 3. ``push_contact``: the tip touches the red box opposite the placement,
    :math:`s = (b - h d, z_p)`, with :math:`p - b \parallel d`;
 2. ``pre_push``: the same, 3 cm further back;
@@ -77,6 +79,11 @@ class PushingScene:
             (tip included) and the green box (short path only).
         table_margin: clearance kept between the stick's spheres (tip included) and the
             table.
+        touch_softness: smoothing length of the max in the placement's touch with the
+            green box (:func:`~secmpc_casadi.features.distances.square_square`): the
+            planned cubes overlap by at most about 0.7 of it where the touching sides
+            switch (a corner against a corner). The measured touch is exact
+            (:func:`box_gap`).
     """
 
     red_half: float = 0.04
@@ -94,6 +101,7 @@ class PushingScene:
     arrival_tolerance: float = 0.005
     box_margin: float = 0.01
     table_margin: float = 0.005
+    touch_softness: float = 0.001
 
 
 def stick_kinematics(scene: PushingScene = PushingScene()) -> sm.Kinematics:
@@ -117,19 +125,6 @@ def contact_offset(scene: PushingScene, push_yaw, box_yaw):
     beta = push_yaw - box_yaw
     support = (ca.cos(beta) ** 8 + ca.sin(beta) ** 8) ** 0.125
     return scene.red_half / support + scene.tip_radius
-
-
-def red_extent(scene: PushingScene, red_yaw, normal):
-    r"""How far the red cube reaches from its centre along the unit vector ``normal``
-    (towards the green cube): the square's support function
-    :math:`a(|n^\top e_1| + |n^\top e_2|)`, with :math:`e_{1,2}` the red cube's axes and
-    each absolute value smoothed as :math:`\sqrt{x^2 + 0.05^2}` (at most 1 mm long).
-    Along the green cube's face normals this makes the touch exact; near its corners,
-    where the closest points are a green corner and a red face, it stops up to ~6 mm
-    short (seed 1 of the tests)."""
-    rotation = sm.geometry.yaw_rotation(red_yaw)
-    smooth = [ca.sqrt(ca.dot(normal, rotation[:2, i]) ** 2 + 0.05**2) for i in (0, 1)]
-    return scene.red_half * (smooth[0] + smooth[1])
 
 
 def box_gap(red, red_half: float, green, green_half: float) -> ca.SX:
@@ -274,16 +269,17 @@ def build(scene: PushingScene = PushingScene()) -> sm.SequenceProblem:
     kinematics = stick_kinematics(scene)
 
     def touches_green(s) -> ca.SX:
-        placement = s.dof("placement")
-        green = s.param("green_box")
-        centre = ca.vertcat(placement[:2], scene.red_half)
-        distance = sm.distances.point_box(
-            centre, green[:3], sm.geometry.yaw_rotation(green[3]), [scene.green_half] * 3
+        red, green = s.param("red_box"), s.param("green_box")
+        placement = ca.vertcat(s.dof("placement")[:2], 0.0)
+        return sm.distances.square_square(
+            placement,
+            red[3],
+            scene.red_half,
+            green[:3],
+            green[3],
+            scene.green_half,
+            softness=scene.touch_softness,
         )
-        # Direction of closest approach: the distance's gradient (face normal or radial).
-        gradient = ca.gradient(distance, placement)[:2]
-        normal = gradient / ca.sqrt(ca.sumsqr(gradient) + 1e-12)
-        return distance - red_extent(scene, s.param("red_box")[3], normal)
 
     def boxes_touch(s) -> ca.SX:
         return box_gap(s.param("red_box"), scene.red_half, s.param("green_box"), scene.green_half)

@@ -25,7 +25,9 @@ from secmpc_casadi.features.distances import (
     sphere_box,
     sphere_capsule,
     sphere_sphere,
+    square_square,
 )
+from secmpc_casadi.sims.pushing_world import square_gap
 
 SAMPLE_COUNT = 20
 FINITE_DIFFERENCE_STEP = 1e-6
@@ -491,6 +493,74 @@ def test_point_on_box_face_jacobian(face: str) -> None:
 # ----------------------------------------------------------------------------------------
 
 
+# ----------------------------------------------------------------------------------------
+# square_square
+# ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("b", "yaw_b", "expected"),
+    [
+        ([0.2, 0.0, 0.0], 0.0, 0.2 - 0.04 - 0.05),  # side by side
+        ([0.09, 0.0, 0.0], 0.0, 0.0),  # touching
+        ([0.07, 0.01, 0.0], 0.0, -0.02),  # overlapping by 2 cm along x
+        ([0.0, -0.2, 0.0], np.pi / 4, 0.2 - 0.04 - 0.05 * np.sqrt(2)),  # a corner to a side
+    ],
+)
+def test_square_square_closed_form(b, yaw_b, expected) -> None:
+    assert scalar(square_square([0, 0, 0], 0.0, 0.04, b, yaw_b, 0.05)) == pytest.approx(
+        expected, abs=1e-12
+    )
+
+
+def _random_squares(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    a = np.r_[rng.uniform(-0.2, 0.2, 2), 0.0, rng.uniform(-np.pi, np.pi)]
+    b = np.r_[rng.uniform(-0.2, 0.2, 2), 0.0, rng.uniform(-np.pi, np.pi)]
+    return a, b
+
+
+def test_square_square_against_the_polygon_distance() -> None:
+    """Zero exactly when the squares touch, a lower bound of their distance (by at most
+    1 - 1/sqrt 2 of it) when apart, the polygon distance near contact, and within
+    T ln 8 above the exact max when smoothed."""
+    rng = np.random.default_rng(0)
+    near = 0
+    for _ in range(2000):
+        a, b = _random_squares(rng)
+        exact = square_gap(a, 0.04, b, 0.05)
+        separation = scalar(square_square(a[:3], a[3], 0.04, b[:3], b[3], 0.05))
+        smooth = scalar(square_square(a[:3], a[3], 0.04, b[:3], b[3], 0.05, softness=1e-3))
+        if exact > 0:
+            assert (1 - 1 / np.sqrt(2)) * exact - 1e-12 <= separation <= exact + 1e-12
+        elif exact > -0.01:  # overlapping a little: minus the smallest penetration
+            assert separation == pytest.approx(exact, abs=1e-12)
+        if abs(exact) < 0.002:
+            near += 1
+            assert separation == pytest.approx(exact, abs=2e-4)
+        assert -1e-12 <= smooth - separation <= 1e-3 * np.log(8) + 1e-12
+    assert near >= 10
+
+
+def test_square_square_jacobian() -> None:
+    """Finite differences at seeded layouts away from the kinks: the switches of the
+    maximising axis (smoothed with softness 1 mm) and aligned or perpendicular axes."""
+    rng = np.random.default_rng(1)
+
+    def draw(rng):
+        a, b = _random_squares(rng)
+        return [a[:3], a[3], 0.04, b[:3], b[3], 0.05]
+
+    def smooth(sample):
+        relative = np.mod(sample[4] - sample[1], np.pi / 2)
+        return KINK_MARGIN < relative < np.pi / 2 - KINK_MARGIN
+
+    function = symbolic_function(
+        square_square, [(3, 1), (1, 1), (1, 1), (3, 1), (1, 1), (1, 1)], softness=1e-3
+    )
+    for sample in accepted_samples(draw, smooth, rng):
+        check_jacobian(function, pack(sample))
+
+
 def test_numeric_inputs_give_dm_and_symbolic_inputs_give_symbolic_expressions() -> None:
     assert isinstance(point_box([2, 0, 0], [0, 0, 0], np.eye(3), [1, 1, 1]), ca.DM)
     column = np.array([[2.0], [0.0], [0.0]])
@@ -523,6 +593,8 @@ def test_numeric_inputs_give_dm_and_symbolic_inputs_give_symbolic_expressions() 
             lambda: point_on_box_face([0, 0, 0], [0, 0, 0], np.eye(3), [1, 1, 1], "+x", [1, 2]),
             r"margin",
         ),
+        (lambda: square_square([0, 0, 0], [0, 1], 0.1, [1, 0, 0], 0, 0.1), r"yaw_a"),
+        (lambda: square_square([0, 0, 0], 0, 0.1, [1, 0, 0], 0, 0.1, softness=-1), r"softness"),
     ],
 )
 def test_bad_inputs_name_the_argument(call: Callable, message: str) -> None:

@@ -73,10 +73,10 @@ def test_pushing_waypoints_feasible_and_geometric(push_problem, push_solver, see
     np.testing.assert_allclose(tips[0][2], scene.push_height + scene.approach_height, atol=1e-6)
     np.testing.assert_allclose(tips[3][:2], [px, py] - h * direction, atol=1e-6)
     touch = _box_distance([px, py, scene.red_half], green, scene.green_half)
-    # Touching in the exact geometry of the two cubes, within the task's 1 cm: the model
-    # is exact for face contacts and leaves a few mm near corner-to-corner ones.
+    # Touching in the exact geometry of the two cubes: the row is exact at contact, and
+    # its smoothing lets the planned cubes overlap by at most T ln 8.
     gap = square_gap(np.array([px, py, 0.0, red[3]]), scene.red_half, green, scene.green_half)
-    assert -1e-3 <= gap <= 0.01
+    assert -scene.touch_softness * np.log(8) - 1e-4 <= gap <= 1e-4
     assert touch >= scene.red_half - 1e-6
     # The placement is straight ahead of the red box along the push direction.
     offset = np.array([px, py]) - red[:2]
@@ -85,6 +85,35 @@ def test_pushing_waypoints_feasible_and_geometric(push_problem, push_solver, see
     assert lateral <= scene.placement_line_tolerance + 1e-6
     assert np.all(result.q >= push_problem.q_lower - 1e-9)
     assert np.all(result.q <= push_problem.q_upper + 1e-9)
+
+
+def test_the_push_touch_row_is_the_cubes_gap_near_a_corner(push_problem):
+    """Along seed 1's push line, where a red face meets a green corner, the touch row
+    reads the cubes' exact gap and falls steadily to the contact. (The smooth estimate
+    it replaces, the centre's distance less the red cube's extent along the direction of
+    closest approach, read 6-9 mm low there: the push ended done at a 1.07 cm gap,
+    against the task's 1 cm.)"""
+    scene = pushing.PushingScene()
+    function = push_problem.waypoint_function(4)
+    labels = [label.constraint for label in push_problem.row_labels(4, "waypoint")]
+    row = labels.index("red_box_touches_green_box")
+    green = np.array([0.6186, -0.0891, 0.05, -0.0545])
+    yaw, push = -0.144, -1.18  # the red cube's yaw and the push direction of seed 1
+    direction = np.array([np.cos(push), np.sin(push)])
+    red = np.array([0.521, 0.008])  # the measured red box, 1.7 cm from touching
+    vector = push_problem.parameter_vector(
+        {**pushing.sample_parameters(np.random.default_rng(1)), "red_box": [*red, 0.04, yaw]}
+        | {"green_box": green}
+    )
+    rows, gaps = [], []
+    for s in np.linspace(0.0, 0.035, 15):  # placements along the push line
+        placement = red + s * direction
+        rows.append(np.asarray(function(np.zeros(push_problem.nq), [*placement, push], vector)))
+        gaps.append(square_gap(np.array([*placement, 0, yaw]), 0.04, green, scene.green_half))
+    rows = np.array([r.ravel()[row] for r in rows])
+    assert gaps[0] > 0.015 and gaps[-1] < 0  # from 1.5 cm apart to overlapping
+    np.testing.assert_allclose(rows, gaps, atol=1e-4)
+    assert np.all(np.diff(rows) < 0)
 
 
 @pytest.mark.parametrize("seed", SEEDS)

@@ -467,3 +467,75 @@ def point_on_box_face(
         limit = half_extents[axis] - margin
         rows += [local[axis] - limit, -local[axis] - limit]
     return equality, ca.vertcat(*rows)
+
+
+def square_square(
+    center_a: ExpressionLike,
+    yaw_a: ExpressionLike,
+    half_a: ExpressionLike,
+    center_b: ExpressionLike,
+    yaw_b: ExpressionLike,
+    half_b: ExpressionLike,
+    softness: float = 0.0,
+) -> Expression:
+    r"""Signed separation of two squares in the plane (e.g. cubes resting on a table),
+    by the separating-axis theorem.
+
+    Each square has a centre (its first two entries are used), a yaw :math:`\psi` and a
+    half width :math:`h`; its axes are :math:`e_{1,2}` and its support function along a
+    unit vector :math:`u` is :math:`\eta(u) = h\,(|u^\top e_1| + |u^\top e_2|)`. With
+    :math:`\Delta = c_b - c_a`, every axis :math:`u` of either square gives a separation
+
+    .. math::
+
+        s(u) = |u^\top \Delta| - \eta_a(u) - \eta_b(u),
+        \qquad
+        d = \max_{u \in \{e^a_1, e^a_2, e^b_1, e^b_2\}} s(u).
+
+    :math:`d` is exactly zero when the squares touch, equals their distance when the
+    closest points are a corner of one and a side of the other, and is below the distance
+    (by at most :math:`(1 - 1/\sqrt 2)` of it) when they are two corners. When they
+    overlap it is minus the smallest penetration along these axes. For fixed yaws
+    :math:`d` is a maximum of affine functions of each centre, so it is convex in it;
+    with ``softness`` :math:`T > 0` the max (over the eight signed pieces
+    :math:`\pm u^\top \Delta - \eta_a - \eta_b`) is smoothed as
+    :math:`T \log \sum \exp(s_i / T)` (still convex), which is at most :math:`T \ln 8`
+    above it and, near a switch between two axes, about :math:`T \ln 2`. The kinks left
+    are those of :math:`|u^\top e_i|` in the yaws (axes aligned or perpendicular).
+
+    Args:
+        center_a: Centre :math:`c_a` (3,) [m] (its z is ignored).
+        yaw_a: Yaw :math:`\psi_a` [rad] of square a.
+        half_a: Half width :math:`h_a` [m].
+        center_b: Centre :math:`c_b` (3,) [m] (its z is ignored).
+        yaw_b: Yaw :math:`\psi_b` [rad].
+        half_b: Half width :math:`h_b` [m].
+        softness: Smoothing length :math:`T` [m] of the max; 0 (default) takes the
+            exact max.
+
+    Returns:
+        Scalar signed separation [m].
+
+    Raises:
+        InvalidInputError: An input has the wrong shape or is not finite, or ``softness``
+            is negative.
+    """
+    center_a = _vector3(center_a, "center_a")
+    center_b = _vector3(center_b, "center_b")
+    yaw_a, yaw_b = _scalar(yaw_a, "yaw_a"), _scalar(yaw_b, "yaw_b")
+    half_a, half_b = _scalar(half_a, "half_a"), _scalar(half_b, "half_b")
+    if not (np.isfinite(softness) and softness >= 0):
+        raise InvalidInputError(f"softness must be a non-negative length, got {softness!r}")
+    axes_a = (ca.vertcat(ca.cos(yaw_a), ca.sin(yaw_a)), ca.vertcat(-ca.sin(yaw_a), ca.cos(yaw_a)))
+    axes_b = (ca.vertcat(ca.cos(yaw_b), ca.sin(yaw_b)), ca.vertcat(-ca.sin(yaw_b), ca.cos(yaw_b)))
+    delta = center_b[:2] - center_a[:2]
+    pieces = []
+    for u in (*axes_a, *axes_b):
+        support = half_a * (ca.fabs(ca.dot(u, axes_a[0])) + ca.fabs(ca.dot(u, axes_a[1])))
+        support += half_b * (ca.fabs(ca.dot(u, axes_b[0])) + ca.fabs(ca.dot(u, axes_b[1])))
+        projection = ca.dot(u, delta)
+        pieces += [projection - support, -projection - support]
+    pieces = ca.vertcat(*pieces)
+    if softness == 0:
+        return ca.mmax(pieces)
+    return softness * ca.logsumexp(pieces / softness)
