@@ -74,16 +74,20 @@ class PushingScene:
         obstacle_margin: clearance kept between the arm's collision spheres and the
             obstacle sphere and stick (short path only).
         arrival_tolerance: how close the measured red box must be to the green box for
-            the push waypoint to count as reached (monitored, not solved for).
+            the push waypoint to count as reached (monitored, not solved for), on top of
+            the waypoint check's tolerance θ̂ (1 cm by default): 0 makes the check the
+            task's own (the cubes within 1 cm).
         box_margin: clearance kept between the arm's and the stick's collision spheres
             (tip included) and the green box (short path only).
         table_margin: clearance kept between the stick's spheres (tip included) and the
             table.
-        touch_softness: smoothing length of the max in the placement's touch with the
-            green box (:func:`~secmpc_casadi.features.distances.square_square`): the
-            planned cubes overlap by at most about 0.7 of it where the touching sides
-            switch (a corner against a corner). The measured touch is exact
-            (:func:`box_gap`).
+        touch_softness: smoothing length T of the max in the placement's touch with
+            the green box (:func:`~secmpc_casadi.features.distances.square_square`).
+            It rounds the corners of the set of touching placements (radius about T):
+            the planned cubes overlap by up to T ln 2 where two touching sides meet, and
+            the push direction turns smoothly there instead of jumping from one side to
+            the other (pushing ``all``, seeds 0-9: 7-8/10 with 5 mm against 5-7/10 with
+            1 mm, same sitting). The measured touch is exact (:func:`box_gap`).
     """
 
     red_half: float = 0.04
@@ -98,10 +102,10 @@ class PushingScene:
     behind_margin: float = 0.02
     overshoot_tolerance: float = 0.02
     obstacle_margin: float = 0.02
-    arrival_tolerance: float = 0.005
+    arrival_tolerance: float = 0.0
     box_margin: float = 0.01
     table_margin: float = 0.005
-    touch_softness: float = 0.001
+    touch_softness: float = 0.005
 
 
 def stick_kinematics(scene: PushingScene = PushingScene()) -> sm.Kinematics:

@@ -77,7 +77,7 @@ def test_pushing_waypoints_feasible_and_geometric(push_problem, push_solver, see
     # its smoothing lets the planned cubes overlap by at most T ln 8.
     gap = square_gap(np.array([px, py, 0.0, red[3]]), scene.red_half, green, scene.green_half)
     assert -scene.touch_softness * np.log(8) - 1e-4 <= gap <= 1e-4
-    assert touch >= scene.red_half - 1e-6
+    assert touch >= scene.red_half - scene.touch_softness * np.log(8) - 1e-4
     # The placement is straight ahead of the red box along the push direction.
     offset = np.array([px, py]) - red[:2]
     assert offset @ direction > 0
@@ -89,7 +89,8 @@ def test_pushing_waypoints_feasible_and_geometric(push_problem, push_solver, see
 
 def test_the_push_touch_row_is_the_cubes_gap_near_a_corner(push_problem):
     """Along seed 1's push line, where a red face meets a green corner, the touch row
-    reads the cubes' exact gap and falls steadily to the contact. (The smooth estimate
+    reads the cubes' exact gap plus at most its smoothing, and falls steadily to the
+    contact. (The smooth estimate
     it replaces, the centre's distance less the red cube's extent along the direction of
     closest approach, read 6-9 mm low there: the push ended done at a 1.07 cm gap,
     against the task's 1 cm.)"""
@@ -112,7 +113,9 @@ def test_the_push_touch_row_is_the_cubes_gap_near_a_corner(push_problem):
         gaps.append(square_gap(np.array([*placement, 0, yaw]), 0.04, green, scene.green_half))
     rows = np.array([r.ravel()[row] for r in rows])
     assert gaps[0] > 0.015 and gaps[-1] < 0  # from 1.5 cm apart to overlapping
-    np.testing.assert_allclose(rows, gaps, atol=1e-4)
+    excess = rows - np.array(gaps)  # the smoothing's, at most T ln 2 where two sides tie
+    assert np.all(excess >= -1e-9)
+    assert np.all(excess <= scene.touch_softness * np.log(2) + 1e-9)
     assert np.all(np.diff(rows) < 0)
 
 
