@@ -90,10 +90,9 @@ def test_pushing_waypoints_feasible_and_geometric(push_problem, push_solver, see
 def test_the_push_touch_row_is_the_cubes_gap_near_a_corner(push_problem):
     """Along seed 1's push line, where a red face meets a green corner, the touch row
     reads the cubes' exact gap plus at most its smoothing, and falls steadily to the
-    contact. (The smooth estimate
-    it replaces, the centre's distance less the red cube's extent along the direction of
-    closest approach, read 6-9 mm low there: the push ended done at a 1.07 cm gap,
-    against the task's 1 cm.)"""
+    contact. (The smooth estimate it replaces, the centre's distance less the red
+    cube's extent along the direction of closest approach, read 6-9 mm low there: the
+    push ended done at a 1.07 cm gap, against the task's 1 cm.)"""
     scene = pushing.PushingScene()
     function = push_problem.waypoint_function(4)
     labels = [label.constraint for label in push_problem.row_labels(4, "waypoint")]
@@ -102,10 +101,9 @@ def test_the_push_touch_row_is_the_cubes_gap_near_a_corner(push_problem):
     yaw, push = -0.144, -1.18  # the red cube's yaw and the push direction of seed 1
     direction = np.array([np.cos(push), np.sin(push)])
     red = np.array([0.521, 0.008])  # the measured red box, 1.7 cm from touching
-    vector = push_problem.parameter_vector(
-        {**pushing.sample_parameters(np.random.default_rng(1)), "red_box": [*red, 0.04, yaw]}
-        | {"green_box": green}
-    )
+    scene_parameters = pushing.sample_parameters(np.random.default_rng(1))
+    scene_parameters.update(red_box=[*red, scene.red_half, yaw], green_box=green)
+    vector = push_problem.parameter_vector(scene_parameters)
     rows, gaps = [], []
     for s in np.linspace(0.0, 0.035, 15):  # placements along the push line
         placement = red + s * direction
