@@ -107,9 +107,12 @@ def test_the_push_touch_row_is_the_cubes_gap_near_a_corner(push_problem):
     rows, gaps = [], []
     for s in np.linspace(0.0, 0.035, 15):  # placements along the push line
         placement = red + s * direction
-        rows.append(np.asarray(function(np.zeros(push_problem.nq), [*placement, push], vector)))
-        gaps.append(square_gap(np.array([*placement, 0, yaw]), 0.04, green, scene.green_half))
-    rows = np.array([r.ravel()[row] for r in rows])
+        values = function(np.zeros(push_problem.nq), [*placement, push], vector)
+        rows.append(float(np.asarray(values).ravel()[row]))
+        gaps.append(
+            square_gap(np.array([*placement, 0, yaw]), scene.red_half, green, scene.green_half)
+        )
+    rows = np.array(rows)
     assert gaps[0] > 0.015 and gaps[-1] < 0  # from 1.5 cm apart to overlapping
     excess = rows - np.array(gaps)  # the smoothing's, at most T ln 2 where two sides tie
     assert np.all(excess >= -1e-9)

@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from secmpc_casadi.exceptions import InvalidInputError
+from secmpc_casadi.features.geometry import yaw_rotation
 
 DISTANCE_EPSILON: Final[float] = 1e-9
 r"""Smoothing length :math:`\varepsilon` [m] of :math:`\|x\|_\varepsilon` (module docstring)."""
@@ -526,15 +527,20 @@ def square_square(
     half_a, half_b = _scalar(half_a, "half_a"), _scalar(half_b, "half_b")
     if not (np.isfinite(softness) and softness >= 0):
         raise InvalidInputError(f"softness must be a non-negative length, got {softness!r}")
-    axes_a = (ca.vertcat(ca.cos(yaw_a), ca.sin(yaw_a)), ca.vertcat(-ca.sin(yaw_a), ca.cos(yaw_a)))
-    axes_b = (ca.vertcat(ca.cos(yaw_b), ca.sin(yaw_b)), ca.vertcat(-ca.sin(yaw_b), ca.cos(yaw_b)))
+    axes_a, axes_b = yaw_rotation(yaw_a)[:2, :2], yaw_rotation(yaw_b)[:2, :2]
+
+    def support(u: Expression, axes: Expression, half: Expression) -> Expression:
+        """η(u) = h (|uᵀe₁| + |uᵀe₂|), the square's reach along u."""
+        return half * ca.sum1(ca.fabs(axes.T @ u))
+
     delta = center_b[:2] - center_a[:2]
     pieces = []
-    for u in (*axes_a, *axes_b):
-        support = half_a * (ca.fabs(ca.dot(u, axes_a[0])) + ca.fabs(ca.dot(u, axes_a[1])))
-        support += half_b * (ca.fabs(ca.dot(u, axes_b[0])) + ca.fabs(ca.dot(u, axes_b[1])))
-        projection = ca.dot(u, delta)
-        pieces += [projection - support, -projection - support]
+    for axes in (axes_a, axes_b):
+        for i in (0, 1):
+            u = axes[:, i]
+            reach = support(u, axes_a, half_a) + support(u, axes_b, half_b)
+            projection = ca.dot(u, delta)
+            pieces += [projection - reach, -projection - reach]
     pieces = ca.vertcat(*pieces)
     if softness == 0:
         return ca.mmax(pieces)
