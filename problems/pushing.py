@@ -17,7 +17,10 @@ contact offset :math:`h` (box half width + tip radius) and the push height
    the tip ends behind it, :math:`s = (p - h d, z_p)`. The tip's end is a planning
    target (solved for, not checked: a box stopped by the green one stops the tip short
    of it); what is checked, not solved for, is the task itself: the measured red box
-   touches the measured green box (:func:`box_gap`);
+   touches the measured green box (:func:`box_gap`). The green centre lies at least
+   ``head_on_depth`` ahead of the placement along :math:`d` (planned, not checked), so
+   that the push ends head on against the green box, not sliding along one of its faces
+   or through it to its far side;
 3. ``push_contact``: the tip touches the red box opposite the placement,
    :math:`s = (b - h d, z_p)`, with :math:`p - b \parallel d`;
 2. ``pre_push``: the same, 3 cm further back;
@@ -88,6 +91,15 @@ class PushingScene:
             the push direction turns smoothly there instead of jumping from one side to
             the other (pushing ``all``, seeds 0-9: 7-8/10 with 5 mm against 5-7/10 with
             1 mm, same sitting). The measured touch is exact (:func:`box_gap`).
+        head_on_depth: how far ahead of the placement, along the push direction, the
+            green centre must lie (planned, not checked): the push ends against the
+            green box head on. Without it, warm solves after the boxes were moved kept
+            placements on the green box's far face (a push through it) or slid the red
+            box along one of its faces with the stick held sideways across the green
+            box, and the short path, kept 1 cm clear of it, stalled short of the
+            waypoint. Pushing on the honest clock, seeds 0-119, ``default`` / ``all``
+            succeeded 119 / 109 times without the row, 119 / 113 with 3 cm, and
+            116 / 113 with 4.5 cm (seed 28's start then has no feasible waypoints).
     """
 
     red_half: float = 0.04
@@ -106,6 +118,7 @@ class PushingScene:
     box_margin: float = 0.01
     table_margin: float = 0.005
     touch_softness: float = 0.005
+    head_on_depth: float = 0.03
 
 
 def stick_kinematics(scene: PushingScene = PushingScene()) -> sm.Kinematics:
@@ -221,6 +234,14 @@ def _placement_constraints(scene: PushingScene):
         sm.inequality(
             "placement_ahead_of_red_box",
             lambda s: -ca.dot(_direction(s)[:2], to_placement(s)) - scene.overshoot_tolerance,
+        ),
+        sm.inequality(
+            "green_box_ahead_of_placement",
+            lambda s: (
+                scene.head_on_depth
+                - ca.dot(_direction(s)[:2], s.param("green_box")[:2] - s.dof("placement")[:2])
+            ),
+            scope=sm.Scope.WAYPOINTS,
         ),
     )
 

@@ -120,6 +120,38 @@ def test_the_push_touch_row_is_the_cubes_gap_near_a_corner(push_problem):
     assert np.all(np.diff(rows) < 0)
 
 
+def test_a_push_planned_through_the_green_box_is_replanned_head_on(push_problem):
+    """From a placement on the green box's far face (seed 0 ``all`` planned one after the
+    boxes were moved: a push through the green box, which the arm could never finish),
+    the waypoints move it to a face the red box reaches first: the straight push keeps
+    the cubes apart until it ends against the green box, head on."""
+    scene = pushing.PushingScene()
+    parameters = pushing.sample_parameters(np.random.default_rng(0))
+    red, green = np.array([0.473, -0.033, 0.04, 0.18]), np.array([0.361, -0.165, 0.05, 0.648])
+    parameters.update(red_box=red, green_box=green)
+    ipopt = NlpSolverOptions(backend=SolverBackend.IPOPT, max_iterations=300)
+    nlp = WaypointsSolver(push_problem, WaypointsOptions(solver=ipopt, cold_solver=None)).nlp(1)
+    start = pushing.INITIAL_CONFIGURATION
+    far_face = np.tile([0.252, -0.166, -2.594], (4, 1))
+    halves = scene.red_half, scene.green_half
+
+    def gap(centre) -> float:
+        return square_gap(np.array([*centre, 0.0, red[3]]), halves[0], green, halves[1])
+
+    assert gap(far_face[0, :2]) < 0.005  # a touching placement, on the far face
+    vector = push_problem.parameter_vector(parameters)
+    guess = (np.tile(start, (4, 1)), far_face)
+    result = nlp.solve(*guess, start, far_face[0], push_problem.home, vector, False, ipopt)
+    max_eq, max_ineq, worst, _ = nlp.violations(result)
+    assert max(max_eq, max_ineq) <= 1e-6, worst
+    px, py, theta = nlp.unpack(np.asarray(result.x))[1][-1]
+    direction = np.array([np.cos(theta), np.sin(theta)])
+    assert direction @ (green[:2] - [px, py]) >= scene.head_on_depth - 1e-6
+    gaps = [gap(red[:2] + s * ([px, py] - red[:2])) for s in np.linspace(0.0, 1.0, 21)]
+    assert np.all(np.diff(gaps) < 0) and gaps[0] > 0.02  # closing in steadily
+    assert -scene.touch_softness * np.log(8) <= gaps[-1] <= 1e-4  # touching at the end
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_pick_place_waypoints_feasible_with_constant_grasp(pick_problem, pick_solver, seed):
     scene = pick_place.PickPlaceScene()
