@@ -20,7 +20,8 @@ contact offset :math:`h` (box half width + tip radius) and the push height
    touches the measured green box (:func:`box_gap`). The green centre lies at least
    ``head_on_depth`` ahead of the placement along :math:`d` (planned, not checked), so
    that the push ends head on against the green box, not sliding along one of its faces
-   or through it to its far side;
+   or through it to its far side, and a cost (``aim_weight``) pulls the push line
+   towards the green centre;
 3. ``push_contact``: the tip touches the red box opposite the placement,
    :math:`s = (b - h d, z_p)`, with :math:`p - b \parallel d`;
 2. ``pre_push``: the same, 3 cm further back;
@@ -100,6 +101,14 @@ class PushingScene:
             waypoint. Pushing on the honest clock, seeds 0-119, ``default`` / ``all``
             succeeded 119 / 109 times without the row, 119 / 113 with 3 cm, and
             116 / 113 with 4.5 cm (seed 28's start then has no feasible waypoints).
+        aim_weight: weight of the push waypoint's cost on the green centre's distance
+            from the push line [1/m²] (``aim_at_green_box``): it re-aims the push at the
+            green box as the red box drifts off its line (without it the plan followed
+            the box past the green box's corner and out of the arm's reach), and prefers
+            central pushes where the arm reaches them. A cost, not a bound: at most 6 cm
+            left 6 of 120 starts without waypoints. Pushing ``all``, seeds 0-119 on the
+            honest clock: 113/120 without the cost, 119/120 with 300, 112/120 with 1000
+            (5 runs touched the obstacle stick or the table).
     """
 
     red_half: float = 0.04
@@ -119,6 +128,7 @@ class PushingScene:
     table_margin: float = 0.005
     touch_softness: float = 0.005
     head_on_depth: float = 0.03
+    aim_weight: float = 3e2
 
 
 def stick_kinematics(scene: PushingScene = PushingScene()) -> sm.Kinematics:
@@ -237,13 +247,15 @@ def _placement_constraints(scene: PushingScene):
         ),
         sm.inequality(
             "green_box_ahead_of_placement",
-            lambda s: (
-                scene.head_on_depth
-                - ca.dot(_direction(s)[:2], s.param("green_box")[:2] - s.dof("placement")[:2])
-            ),
+            lambda s: scene.head_on_depth - ca.dot(_direction(s)[:2], _to_green(s)),
             scope=sm.Scope.WAYPOINTS,
         ),
     )
+
+
+def _to_green(s) -> ca.SX:
+    """From the placement to the green centre, in the table plane."""
+    return s.param("green_box")[:2] - s.dof("placement")[:2]
 
 
 #: Links of the arm whose collision spheres avoid obstacles, with spheres per link.
@@ -348,6 +360,13 @@ def build(scene: PushingScene = PushingScene()) -> sm.SequenceProblem:
                 stick_pose,
             ),
             pushing_line,
+            costs=(
+                sm.cost(
+                    "aim_at_green_box",
+                    lambda s: sm.geometry.cross_2d(_direction(s), _to_green(s)),
+                    scene.aim_weight,
+                ),
+            ),
         ),
     )
     return sm.SequenceProblem(

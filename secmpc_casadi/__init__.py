@@ -23,7 +23,15 @@ The scenarios, tasks and benchmarks of the paper are the subpackages
 """
 
 from secmpc_casadi.collision import CollisionModel, Sphere
-from secmpc_casadi.constraints import Constraint, ConstraintKind, Scope, equality, inequality
+from secmpc_casadi.constraints import (
+    Constraint,
+    ConstraintKind,
+    Cost,
+    Scope,
+    cost,
+    equality,
+    inequality,
+)
 from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 from secmpc_casadi.cycle_log import CycleLog
 from secmpc_casadi.cycle_report import CycleEvent, CycleReport, CycleStatus, SubProblemReport
@@ -73,6 +81,7 @@ __all__ = [
     "CollisionModel",
     "Constraint",
     "ConstraintKind",
+    "Cost",
     "CubicSpline",
     "CutoffReference",
     "CycleEvent",
@@ -127,6 +136,7 @@ __all__ = [
     "__version__",
     "available_robots",
     "constancy",
+    "cost",
     "distances",
     "equality",
     "example_robot_urdf",

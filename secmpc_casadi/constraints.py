@@ -129,32 +129,76 @@ class Constraint:
 
     def rows(self, symbols: Symbols) -> ca.SX:
         """The unscaled rows at ``symbols`` as a column; raises naming the constraint."""
-        try:
-            value = self.expression(symbols)
-        except InvalidInputError as error:
-            raise InvalidInputError(f"constraint {self.name!r}: {error}") from None
-        except SecMPCError:
-            raise  # names what is wrong itself (an unknown frame)
-        except Exception as error:  # the task's own code failed: say where
-            raise InvalidInputError(
-                f"constraint {self.name!r}: the expression raised {type(error).__name__}: {error}"
-            ) from error
-        if isinstance(value, int | float):
-            value = ca.SX(value)
-        if not isinstance(value, ca.SX | ca.DM):
-            raise InvalidInputError(
-                f"constraint {self.name!r}: expression must return a CasADi SX column, "
-                f"got {type(value).__name__}"
-            )
+        return _column(f"constraint {self.name!r}", self.expression, symbols)
+
+
+def _column(what: str, expression: Expression, symbols: Symbols) -> ca.SX:
+    """``expression(symbols)`` as an SX column; raises naming ``what``."""
+    try:
+        value = expression(symbols)
+    except InvalidInputError as error:
+        raise InvalidInputError(f"{what}: {error}") from None
+    except SecMPCError:
+        raise  # names what is wrong itself (an unknown frame)
+    except Exception as error:  # the task's own code failed: say where
+        raise InvalidInputError(
+            f"{what}: the expression raised {type(error).__name__}: {error}"
+        ) from error
+    if isinstance(value, int | float):
         value = ca.SX(value)
-        if value.numel() and value.shape[1] != 1:
-            if value.shape[0] != 1:
-                raise InvalidInputError(
-                    f"constraint {self.name!r}: expression must return a column, "
-                    f"got shape {value.shape}"
-                )
-            value = value.T
-        return ca.reshape(value, value.numel(), 1)
+    if not isinstance(value, ca.SX | ca.DM):
+        raise InvalidInputError(
+            f"{what}: expression must return a CasADi SX column, got {type(value).__name__}"
+        )
+    value = ca.SX(value)
+    if value.numel() and value.shape[1] != 1:
+        if value.shape[0] != 1:
+            raise InvalidInputError(
+                f"{what}: expression must return a column, got shape {value.shape}"
+            )
+        value = value.T
+    return ca.reshape(value, value.numel(), 1)
+
+
+@dataclass(frozen=True)
+class Cost:
+    r"""A least-squares term of the waypoints problem at its phase's waypoint,
+    :math:`w \, \|r(x_k)\|^2`: a preference among the waypoints the constraints allow
+    (e.g. "push at the target's centre where the arm can"), never a requirement.
+
+    Attributes:
+        name: identifier, e.g. ``"aim_at_green_box"``.
+        expression: factory ``symbols -> casadi column`` r (as a constraint's).
+        weight: w ≥ 0, in the units of the waypoints problem's cost (its step cost
+            ‖q_k − q_{k−1}‖² is in rad²).
+    """
+
+    name: str
+    expression: Expression
+    weight: float
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "Cost")
+        if not callable(self.expression):
+            raise InvalidInputError(
+                f"Cost {self.name!r}: expression must be callable(symbols), got {self.expression!r}"
+            )
+        weight = self.weight
+        if isinstance(weight, bool) or not isinstance(weight, int | float):
+            raise InvalidInputError(f"Cost {self.name!r}: weight must be a number, got {weight!r}")
+        if not (math.isfinite(weight) and weight >= 0):
+            raise InvalidInputError(
+                f"Cost {self.name!r}: weight must be finite and ≥ 0, got {weight!r}"
+            )
+
+    def rows(self, symbols: Symbols) -> ca.SX:
+        """r at ``symbols`` as a column; raises naming the cost."""
+        return _column(f"cost {self.name!r}", self.expression, symbols)
+
+
+def cost(name: str, expression: Expression, weight: float) -> Cost:
+    """Shorthand for ``Cost(name, expression, weight)``."""
+    return Cost(name, expression, weight)
 
 
 def equality(name: str, expression: Expression, scale: float = 1.0, scope: Scope = Scope.BOTH):

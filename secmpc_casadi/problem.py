@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
-from secmpc_casadi.constraints import Constraint, Scope, check_name, check_unique
+from secmpc_casadi.constraints import Constraint, Cost, Scope, check_name, check_unique
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.kinematics import FUNCTION_OPTIONS, Kinematics
 from secmpc_casadi.numeric import NumericFunction
@@ -185,12 +185,16 @@ class Phase:
             task has no gripper, or leaves it as it is). A grasp closes in the phase
             after the grasp waypoint: reaching x_k with the hand around the object is
             what makes closing sensible.
+        costs: least-squares terms the waypoints problem adds at x_k
+            (:class:`~secmpc_casadi.constraints.Cost`): preferences among the
+            waypoints the constraints allow.
     """
 
     name: str
     waypoint: Sequence[Constraint]
     running: Sequence[Constraint] = field(default_factory=tuple)
     gripper: GripperAction | None = None
+    costs: Sequence[Cost] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:
         check_name(self.name, "Phase")
@@ -211,6 +215,22 @@ class Phase:
             )
         object.__setattr__(self, "waypoint", waypoint)
         object.__setattr__(self, "running", running)
+        object.__setattr__(self, "costs", _costs(self.costs, f"phase {self.name!r} costs"))
+
+
+def _costs(costs: Sequence[Cost], where: str) -> tuple[Cost, ...]:
+    """The costs as a tuple; raise if one is not a :class:`Cost` or two share a name."""
+    if isinstance(costs, Cost) or not isinstance(costs, Sequence):
+        raise InvalidInputError(f"{where}: expected a sequence of Cost, got {costs!r}")
+    costs = tuple(costs)
+    names = set()
+    for item in costs:
+        if not isinstance(item, Cost):
+            raise InvalidInputError(f"{where}: expected Cost items, got {item!r}")
+        if item.name in names:
+            raise InvalidInputError(f"{where}: two costs are named {item.name!r}")
+        names.add(item.name)
+    return costs
 
 
 EVERY_PHASE = "every phase"
@@ -355,6 +375,7 @@ class SequenceProblem:
             offset += parameter.size
         self.nparam = offset
         self._functions: dict[tuple, tuple[ca.Function, tuple[RowLabel, ...]]] = {}
+        self._cost_functions: dict[tuple, ca.Function | None] = {}
         self._numeric: dict[tuple, NumericFunction] = {}
         self._equality: dict[tuple, np.ndarray] = {}  # (k, role) → equality mask of its rows
         for k in range(1, self.num_phases + 1):  # build now: bad specifications fail early
@@ -363,6 +384,7 @@ class SequenceProblem:
             self.running_function(k, Scope.WAYPOINTS)
             self.running_function(k, Scope.SHORT_PATH)
             self.running_function(k, Scope.MONITOR)
+            self.waypoint_cost_function(k)
         self.common_running_function()
 
     @property
@@ -592,6 +614,32 @@ class SequenceProblem:
         cycle's waypoint check uses (:attr:`Role.WAYPOINT_CHECK`).
         """
         return self.function(k, Role.WAYPOINT_CHECK if monitored else Role.WAYPOINT)
+
+    def waypoint_cost_function(self, k: int) -> ca.Function | None:
+        """The costs of phase ``k`` at x_k as ``<name>_phase<k>_waypoint_cost: (q, dofs,
+        parameters) -> cost``, Σ_c w_c ‖r_c‖² (``None`` when the phase has none)."""
+        self.check_phase(k)
+        key = (k, "cost")
+        if key not in self._cost_functions:
+            phase = self.phases[k - 1]
+            function = None
+            if phase.costs:
+                stem = f"{self.name}_phase{k}_waypoint_cost"
+                inputs, symbols = self._symbols(stem)
+                total = ca.SX(0)
+                for item in phase.costs:
+                    symbols.where = f"phase {k} ({phase.name}) costs: {item.name}"
+                    try:
+                        rows = item.rows(symbols)
+                    except InvalidInputError as error:
+                        raise InvalidInputError(f"phase {k} ({phase.name}): {error}") from None
+                    total += item.weight * ca.sumsqr(rows)
+                names = ["q", "dofs", "parameters"]
+                function = ca.Function(
+                    stem, inputs, [total], names, ["cost"], dict(FUNCTION_OPTIONS)
+                )
+            self._cost_functions[key] = function
+        return self._cost_functions[key]
 
     def running_function(self, k: int, scope: Scope) -> ca.Function:
         """φ̄_k rows transcribed for ``scope``, unscaled.

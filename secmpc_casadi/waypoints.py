@@ -7,12 +7,14 @@ waypoints :math:`x_{\kappa:K}`, :math:`x_k = (q_k, d_k)`:
 
     \min_{x_{\kappa:K}} \sum_{k=\kappa}^{K} \|q_k - q_{k-1}\|^2
         + w_h \|q_k - q_\text{home}\|^2 + w_q \|q_k - \bar q_k\|^2
-        + w_d \|d_k - \bar d_k\|^2
+        + w_d \|d_k - \bar d_k\|^2 + c_k(x_k)
     \quad\text{s.t.}\quad \hat\phi_k(x_k) \le 0,\;
         \bar\phi_k(x_{k-1}, x_k) \le 0,\; q_k \in [q_l, q_u],\; d_k \in [d_l, d_u],
 
 with :math:`x_{\kappa-1} = (q, d_{\kappa-1})` the measured robot configuration and the
-previous phase's manipulation dofs, and :math:`\bar q, \bar d` the previous solution.
+previous phase's manipulation dofs, :math:`\bar q, \bar d` the previous solution, and
+:math:`c_k = \sum_c w_c \|r_c(x_k)\|^2` the task's own costs of phase k
+(:class:`~secmpc_casadi.constraints.Cost`, none by default).
 The proximal terms keep what the constraints leave free temporally consistent: without
 :math:`w_q`, a waypoint's null-space part follows the robot (the step cost pulls it to the
 measured q), and the robot can chase a waypoint that recedes as fast as it approaches;
@@ -278,6 +280,9 @@ class WaypointsNlp:
             cost += ca.sumsqr(step) + options.home_weight * ca.sumsqr(q[:, j] - home)
             cost += ca.sumsqr(proximal_scale * (dofs_k - dofs_reference[:, j]))
             cost += q_proximal_weight * ca.sumsqr(q[:, j] - q_reference[:, j])
+            task_cost = problem.waypoint_cost_function(k)
+            if task_cost is not None:
+                cost += task_cost(q[:, j], dofs_k, parameters)
             blocks = (
                 (
                     problem.waypoint_function(k),

@@ -34,7 +34,10 @@ def test_static_box_completes_every_phase(mpc):
 
 
 def test_box_moved_mid_push_backtracks_and_reinitiates(mpc):
-    outcome, _, _ = run_pushing(0, ("move_red_box",), 25.0, mpc=mpc, clock=IDEAL)
+    # Seed 3: seed 0's push, aimed at the green box's centre, is too close to it 0.4 s
+    # in for a 6 cm move to either side that keeps the boxes 2 cm apart, and the world
+    # leaves the box where it is.
+    outcome, _, _ = run_pushing(3, ("move_red_box",), 25.0, mpc=mpc, clock=IDEAL)
     assert [item["kind"] for item in outcome.interventions] == ["move_red_box"]
     moved_at = outcome.interventions[0]["time"]
     log = outcome.log

@@ -462,3 +462,84 @@ def test_a_packed_parameter_vector_solves_as_the_mapping():
         result = from_vector.solve(1, q, GOAL, parameter_vector=packed)
         np.testing.assert_array_equal(result.q, expected.q)
         assert result.iterations == expected.iterations
+
+
+# -- the task's own costs ---------------------------------------------------------------
+def _plane_with_aim(weight: float):
+    """The plane x = 1 of :func:`_plane_then_goal`, one phase, with a cost pulling the
+    waypoint's y towards the parameter ``aim``."""
+    kinematics = sm.Kinematics.from_pinocchio(sm.point_robot_model(3))
+
+    def position(s):
+        return sm.frames.position(s, "point")
+
+    aim = sm.cost("aim", lambda s: position(s)[1] - s.param("aim")[0], weight)
+    phase = sm.Phase(
+        "plane", (sm.equality("on_plane", lambda s: position(s)[0] - 1.0),), costs=(aim,)
+    )
+    return sm.SequenceProblem(
+        "plane_with_aim", kinematics, (phase,), parameters=(sm.Parameter("aim", 1),)
+    )
+
+
+@pytest.mark.parametrize("weight", [0.0, 0.5, 4.0])
+def test_a_cost_moves_the_waypoint_to_its_closed_form_optimum(weight):
+    """On the plane x = 1 from the origin, min y² + z² + w_h (1 + y² + z²) + w (y − a)²
+    puts y at w a / (1 + w_h + w) and z at 0 (cold: no proximal term)."""
+    problem = _plane_with_aim(weight)
+    options = WaypointsOptions()
+    solver = WaypointsSolver(problem, options)
+    aim = 0.8
+    result = solver.solve(1, np.zeros(3), {"aim": [aim]})
+    assert result.feasible, result.summary()
+    expected = weight * aim / (1.0 + options.home_weight + weight)
+    np.testing.assert_allclose(result.q[0], [1.0, expected, 0.0], atol=1e-6)
+
+
+def test_the_cost_function_is_the_weighted_sum_of_squares():
+    problem = _plane_with_aim(3.0)
+    function = problem.waypoint_cost_function(1)
+    value = float(function([1.0, 0.2, 0.0], np.zeros(0), [0.7]))
+    assert value == pytest.approx(3.0 * (0.2 - 0.7) ** 2)
+    assert _plane_then_goal().waypoint_cost_function(1) is None
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda: sm.cost("aim", lambda s: 0, -1.0), "weight must be finite and ≥ 0"),
+        (lambda: sm.cost("aim", lambda s: 0, float("nan")), "weight must be finite"),
+        (lambda: sm.cost("aim", lambda s: 0, True), "weight must be a number"),
+        (lambda: sm.cost("aim", 3.0, 1.0), "expression must be callable"),
+        (lambda: sm.cost("not a name", lambda s: 0, 1.0), "identifier"),
+        (
+            lambda: sm.Phase(
+                "p", (sm.equality("e", lambda s: 0),), costs=(sm.equality("c", lambda s: 0),)
+            ),
+            "expected Cost items",
+        ),
+        (
+            lambda: sm.Phase(
+                "p", (sm.equality("e", lambda s: 0),), costs=sm.cost("c", lambda s: 0, 1.0)
+            ),
+            "expected a sequence of Cost",
+        ),
+        (
+            lambda: sm.Phase(
+                "p", (sm.equality("e", lambda s: 0),), costs=(sm.cost("c", lambda s: 0, 1.0),) * 2
+            ),
+            "two costs are named 'c'",
+        ),
+    ],
+)
+def test_bad_costs_raise_naming_the_problem(make, match):
+    with pytest.raises(InvalidInputError, match=match):
+        make()
+
+
+def test_a_cost_whose_expression_fails_names_the_phase_and_the_cost():
+    kinematics = sm.Kinematics.from_pinocchio(sm.point_robot_model(3))
+    broken = sm.cost("aim", lambda s: s.param("missing"), 1.0)
+    phase = sm.Phase("plane", (sm.equality("on_plane", lambda s: s.q[0] - 1.0),), costs=(broken,))
+    with pytest.raises(InvalidInputError, match=r"phase 1 \(plane\).*cost 'aim'"):
+        sm.SequenceProblem("broken_cost", kinematics, (phase,))
