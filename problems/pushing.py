@@ -98,9 +98,10 @@ class PushingScene:
             placements on the green box's far face (a push through it) or slid the red
             box along one of its faces with the stick held sideways across the green
             box, and the short path, kept 1 cm clear of it, stalled short of the
-            waypoint. Pushing on the honest clock, seeds 0-119, ``default`` / ``all``
-            succeeded 119 / 109 times without the row, 119 / 113 with 3 cm, and
-            116 / 113 with 4.5 cm (seed 28's start then has no feasible waypoints).
+            waypoint. Pushing on the honest clock, seeds 0-119, without the aim cost
+            (below), ``default`` / ``all`` succeeded 119 / 109 times without the row,
+            119 / 113 with 3 cm, and 116 / 113 with 4.5 cm (seed 28's start then has
+            no feasible waypoints).
         aim_weight: weight of the push waypoint's cost on the green centre's distance
             from the push line [1/m²] (``aim_at_green_box``): it re-aims the push at the
             green box as the red box drifts off its line (without it the plan followed
