@@ -108,8 +108,8 @@ class PushingScene:
             the box past the green box's corner and out of the arm's reach), and prefers
             central pushes where the arm reaches them. A cost, not a bound: at most 6 cm
             left 6 of 120 starts without waypoints. Pushing ``all``, seeds 0-119 on the
-            honest clock: 113/120 without the cost, 119/120 with 300, 112/120 with 1000
-            (5 runs touched the obstacle stick or the table).
+            honest clock: 113/120 without the cost, 119/120 with 300 (115/120 in a second
+            sitting), 112/120 with 1000 (5 runs touched the obstacle stick or the table).
     """
 
     red_half: float = 0.04
