@@ -211,16 +211,18 @@ def inequality(name: str, expression: Expression, scale: float = 1.0, scope: Sco
     return Constraint(name, ConstraintKind.INEQUALITY, expression, scale, scope)
 
 
-def check_unique(constraints: Sequence[Constraint], where: str) -> tuple[Constraint, ...]:
-    """Return the constraints as a tuple; raise if two share a name."""
-    if isinstance(constraints, Constraint) or not isinstance(constraints, Sequence):
-        raise InvalidInputError(f"{where}: expected a sequence of Constraint, got {constraints!r}")
-    constraints = tuple(constraints)
-    for constraint in constraints:
-        if not isinstance(constraint, Constraint):
-            raise InvalidInputError(f"{where}: expected Constraint objects, got {constraint!r}")
-    names = [c.name for c in constraints]
+def check_unique(items: Sequence, where: str, kind: type = Constraint) -> tuple:
+    """Return the items (:class:`Constraint`, or ``kind``, e.g. :class:`Cost`) as a tuple;
+    raise if one is not a ``kind`` or two share a name."""
+    noun = kind.__name__
+    if isinstance(items, kind) or not isinstance(items, Sequence):
+        raise InvalidInputError(f"{where}: expected a sequence of {noun}, got {items!r}")
+    items = tuple(items)
+    for item in items:
+        if not isinstance(item, kind):
+            raise InvalidInputError(f"{where}: expected {noun} objects, got {item!r}")
+    names = [item.name for item in items]
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:
-        raise InvalidInputError(f"{where}: duplicate constraint names {duplicates}")
-    return constraints
+        raise InvalidInputError(f"{where}: duplicate {noun.lower()} names {duplicates}")
+    return items

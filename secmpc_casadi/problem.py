@@ -215,22 +215,8 @@ class Phase:
             )
         object.__setattr__(self, "waypoint", waypoint)
         object.__setattr__(self, "running", running)
-        object.__setattr__(self, "costs", _costs(self.costs, f"phase {self.name!r} costs"))
-
-
-def _costs(costs: Sequence[Cost], where: str) -> tuple[Cost, ...]:
-    """The costs as a tuple; raise if one is not a :class:`Cost` or two share a name."""
-    if isinstance(costs, Cost) or not isinstance(costs, Sequence):
-        raise InvalidInputError(f"{where}: expected a sequence of Cost, got {costs!r}")
-    costs = tuple(costs)
-    names = set()
-    for item in costs:
-        if not isinstance(item, Cost):
-            raise InvalidInputError(f"{where}: expected Cost items, got {item!r}")
-        if item.name in names:
-            raise InvalidInputError(f"{where}: two costs are named {item.name!r}")
-        names.add(item.name)
-    return costs
+        costs = check_unique(self.costs, f"phase {self.name!r} costs", Cost)
+        object.__setattr__(self, "costs", costs)
 
 
 EVERY_PHASE = "every phase"
@@ -375,7 +361,7 @@ class SequenceProblem:
             offset += parameter.size
         self.nparam = offset
         self._functions: dict[tuple, tuple[ca.Function, tuple[RowLabel, ...]]] = {}
-        self._cost_functions: dict[tuple, ca.Function | None] = {}
+        self._cost_functions: dict[int, ca.Function | None] = {}
         self._numeric: dict[tuple, NumericFunction] = {}
         self._equality: dict[tuple, np.ndarray] = {}  # (k, role) → equality mask of its rows
         for k in range(1, self.num_phases + 1):  # build now: bad specifications fail early
@@ -619,8 +605,7 @@ class SequenceProblem:
         """The costs of phase ``k`` at x_k as ``<name>_phase<k>_waypoint_cost: (q, dofs,
         parameters) -> cost``, Σ_c w_c ‖r_c‖² (``None`` when the phase has none)."""
         self.check_phase(k)
-        key = (k, "cost")
-        if key not in self._cost_functions:
+        if k not in self._cost_functions:
             phase = self.phases[k - 1]
             function = None
             if phase.costs:
@@ -638,8 +623,8 @@ class SequenceProblem:
                 function = ca.Function(
                     stem, inputs, [total], names, ["cost"], dict(FUNCTION_OPTIONS)
                 )
-            self._cost_functions[key] = function
-        return self._cost_functions[key]
+            self._cost_functions[k] = function
+        return self._cost_functions[k]
 
     def running_function(self, k: int, scope: Scope) -> ca.Function:
         """φ̄_k rows transcribed for ``scope``, unscaled.

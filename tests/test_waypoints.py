@@ -516,7 +516,7 @@ def test_the_cost_function_is_the_weighted_sum_of_squares():
             lambda: sm.Phase(
                 "p", (sm.equality("e", lambda s: 0),), costs=(sm.equality("c", lambda s: 0),)
             ),
-            "expected Cost items",
+            "expected Cost objects",
         ),
         (
             lambda: sm.Phase(
@@ -528,7 +528,7 @@ def test_the_cost_function_is_the_weighted_sum_of_squares():
             lambda: sm.Phase(
                 "p", (sm.equality("e", lambda s: 0),), costs=(sm.cost("c", lambda s: 0, 1.0),) * 2
             ),
-            "two costs are named 'c'",
+            r"duplicate cost names \['c'\]",
         ),
     ],
 )
