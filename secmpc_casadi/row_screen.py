@@ -17,8 +17,19 @@ violation at the initial guess. The rows left out are checked on the result (one
 evaluation of the full rows); a result that breaks one is solved again with every row,
 so screening changes how fast a path is found, never which paths are accepted.
 
-Notation: N steps, C screened rows per step, S ≤ C slots per step; "full index" is a
-row's index in the full NLP's g.
+The rows of each phase (the running constraints of phase k) are transcribed at every
+step too, and only the active phase's rows get finite bounds; the others are free, but
+DAQP pays for them all the same (pick-and-place: 15 phase rows per step, of which 2–6
+are active). The screened NLP replaces them by P = max_k r_k phase slots per step,
+
+.. math::  h_{i,j} = \sum_c V_{i,j,c} \, g^\text{phase}_{i,c}(z), \qquad j = 1..P,
+
+where the 0/1 selection :math:`V` (a parameter) picks the :math:`r_{k(t_i)}` rows of the
+phase active at step i and leaves the other slots free (they repeat one of those rows
+with infinite bounds). This selection is exact: it drops only rows that are free.
+
+Notation: N steps, C screened rows per step, S ≤ C slots per step; C_p phase rows per
+step, P ≤ C_p phase slots; "full index" is a row's index in the full NLP's g.
 """
 
 from __future__ import annotations
@@ -33,21 +44,47 @@ from secmpc_casadi.nlp import NlpFamily, NlpResult, NlpSolver
 
 
 @dataclass(frozen=True)
+class PhaseRows:
+    """Where the rows of each phase sit in the full NLP's g.
+
+    Attributes:
+        indices: (N, C_p) full indices of the phase rows of each step (every phase's,
+            in phase order).
+        phases: (C_p,) the phase k of each column of ``indices``.
+    """
+
+    indices: np.ndarray
+    phases: np.ndarray
+
+    @property
+    def slots(self) -> int:
+        """P, the most rows a phase has."""
+        if not self.phases.size:
+            return 0
+        return int(np.bincount(self.phases).max())
+
+
+@dataclass(frozen=True)
 class RowScreen:
     """The screened NLP of a short path and the map of its rows to the full NLP's.
 
     Attributes:
-        family: the screened NLP, decision z, parameters [p; vec(W)], the full cost.
+        family: the screened NLP, decision z, parameters [p; vec(V); vec(W)], the full
+            cost.
         kept: full indices of the rows the screened NLP keeps as they are, in its order
-            (its S·N slots follow them).
-        candidates: (N, C) full indices of the screened rows of each step.
+            (its P·N phase slots follow them, then its S·N slots).
+        candidates: (N, C) full indices of the screened rows of each step (C = 0 when
+            the slots would keep them all: they are then kept).
         slots: S.
+        phase_rows: the phase rows, selected by V (``None``: kept as they are, when no
+            phase has fewer rows than all phases together).
     """
 
     family: NlpFamily
     kept: np.ndarray
     candidates: np.ndarray
     slots: int
+    phase_rows: PhaseRows | None = None
 
     @classmethod
     def build(
@@ -57,38 +94,76 @@ class RowScreen:
         p: ca.MX,
         cost: ca.MX,
         g: ca.MX,
-        common_rows: ca.MX,
+        common_rows: ca.MX | None,
         common_start: int,
         common_labels: Sequence,
         slots: int,
+        phase_rows: PhaseRows | None = None,
     ) -> RowScreen | None:
         """The screen of the rows ``common_rows`` (L, N), scaled, which sit in g from
-        ``common_start`` on, step after step; ``None`` when none is an inequality or
-        S would keep them all."""
+        ``common_start`` on, step after step, and of ``phase_rows``; ``None`` when
+        neither screening drops a row (no common inequality row, or S would keep them
+        all, and no phase rows or one phase holds them all)."""
+        steps = None if common_rows is None else common_rows.shape[1]
         inequality = [j for j, label in enumerate(common_labels) if not label.equality]
-        count, steps = len(inequality), common_rows.shape[1]
-        if slots >= count:
+        count = len(inequality)
+        if phase_rows is not None and phase_rows.slots >= phase_rows.phases.size:
+            phase_rows = None
+        screens_common = common_rows is not None and 0 < slots < count
+        if not screens_common and phase_rows is None:
             return None
-        per_step = len(common_labels)
-        candidates = (
-            common_start + per_step * np.arange(steps)[:, None] + np.array(inequality)[None, :]
-        )
-        kept = np.setdiff1d(np.arange(g.numel()), candidates.ravel())
-        weights = ca.MX.sym("screen", slots, count * steps)
-        screened = common_rows[inequality, :]
-        slot_rows = [
-            ca.mtimes(weights[:, i * count : (i + 1) * count], screened[:, i]) for i in range(steps)
-        ]
-        rows = ca.vertcat(g[kept.tolist()], *slot_rows)
-        family = NlpFamily(f"{name}_screened{slots}", z, ca.vertcat(p, ca.vec(weights)), cost, rows)
-        return cls(family, kept, candidates, slots)
+        steps = phase_rows.indices.shape[0] if phase_rows is not None else steps
+        if screens_common:
+            per_step = len(common_labels)
+            candidates = (
+                common_start + per_step * np.arange(steps)[:, None] + np.array(inequality)[None, :]
+            )
+        else:
+            candidates, count = np.zeros((steps, 0), dtype=int), 0
+        dropped = [candidates.ravel()]
+        if phase_rows is not None:
+            dropped.append(phase_rows.indices.ravel())
+        kept = np.setdiff1d(np.arange(g.numel()), np.concatenate(dropped))
+        rows, parameters = [g[kept.tolist()]], [p]
+        if phase_rows is not None:
+            phase_count, phase_slots = phase_rows.phases.size, phase_rows.slots
+            selection = ca.MX.sym("phase_screen", phase_slots, phase_count * steps)
+            for i in range(steps):
+                block = selection[:, i * phase_count : (i + 1) * phase_count]
+                rows.append(ca.mtimes(block, g[phase_rows.indices[i].tolist()]))
+            parameters.append(ca.vec(selection))
+        if count:
+            weights = ca.MX.sym("screen", slots, count * steps)
+            screened = common_rows[inequality, :]
+            for i in range(steps):
+                rows.append(ca.mtimes(weights[:, i * count : (i + 1) * count], screened[:, i]))
+            parameters.append(ca.vec(weights))
+        suffix = f"_screened{slots}" if count else "_phase_screened"
+        family = NlpFamily(f"{name}{suffix}", z, ca.vertcat(*parameters), cost, ca.vertcat(*rows))
+        return cls(family, kept, candidates, slots if count else 0, phase_rows)
 
     def __post_init__(self) -> None:
         # Index arrays of every solve, built once (the screen runs every control cycle).
-        steps, count = self.candidates.shape
+        steps = self.candidates.shape[0]
         object.__setattr__(self, "_step_rows", np.arange(steps)[:, None])
-        object.__setattr__(self, "_step_columns", np.arange(steps)[:, None] * count)
-        object.__setattr__(self, "_slot_of_entry", np.tile(np.arange(self.slots), steps))
+        # Per phase k: the columns of its rows among a step's phase rows, padded to P
+        # with its first row (or column 0 when it has none), and which slots are padding.
+        table, padding = np.zeros((1, 0), dtype=int), np.zeros((1, 0), dtype=bool)
+        if self.phase_rows is not None:
+            phases, slots = self.phase_rows.phases, self.phase_rows.slots
+            count_phases = int(phases.max()) + 1
+            table = np.zeros((count_phases, slots), dtype=int)
+            padding = np.ones((count_phases, slots), dtype=bool)
+            for k in range(count_phases):
+                columns = np.flatnonzero(phases == k)
+                table[k] = columns[0] if columns.size else 0
+                table[k, : columns.size] = columns
+                padding[k, : columns.size] = False
+        object.__setattr__(self, "_phase_table", table)
+        object.__setattr__(self, "_phase_padding", padding)
+        # The last phases' (full indices, vec(V), padding): the steps' phases change
+        # only when the horizon crosses a waypoint, so most cycles reuse them.
+        object.__setattr__(self, "_phase_part", (None, None))
 
     def select(self, values: np.ndarray) -> np.ndarray:
         """(N, S) positions among each step's candidates of the S largest ``values``
@@ -99,18 +174,37 @@ class RowScreen:
 
     def weights(self, chosen: np.ndarray) -> np.ndarray:
         """vec(W) for the (N, S) candidate positions ``chosen``."""
-        steps, count = self.candidates.shape
-        # W is (S, C·N); vec(W) is column-major, so W[j, c] is entry c·S + j.
-        columns = (self._step_columns + chosen).ravel()
-        weights = np.zeros(self.slots * count * steps)
-        weights[columns * self.slots + self._slot_of_entry] = 1.0
-        return weights
+        return _selection(chosen, self.candidates.shape[1], self.slots)
+
+    def phase_selection(self, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, P) positions among each step's phase rows of the rows of the phase k(t_i)
+        active there (``phases``, (N,) ints 1..K), and which of them are padding."""
+        phases = np.asarray(phases, dtype=int)
+        if phases.max(initial=0) >= self._phase_table.shape[0]:  # a phase without rows
+            phases = np.where(phases < self._phase_table.shape[0], phases, 0)
+        return self._phase_table[phases], self._phase_padding[phases]
+
+    def _phase_slots(self, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For the steps' ``phases``: the full indices of the phase slots' rows, vec(V),
+        and which of the screened NLP's rows are padding slots."""
+        key = np.asarray(phases, dtype=int).tobytes()
+        last_key, last = self._phase_part
+        if key != last_key:
+            chosen, padding = self.phase_selection(phases)
+            indices = self.phase_rows.indices[self._step_rows, chosen].ravel()
+            selection = _selection(chosen, self.phase_rows.phases.size, chosen.shape[1])
+            free = np.zeros(self.family.ng, dtype=bool)
+            free[self.kept.size : self.kept.size + padding.size] = padding.ravel()
+            last = (indices, selection, free)
+            object.__setattr__(self, "_phase_part", (key, last))
+        return last
 
     def solve(
         self,
         solver: NlpSolver,
         rows: Callable[[np.ndarray], np.ndarray],
         scales: np.ndarray,
+        phases: np.ndarray,
         x0: np.ndarray,
         p: np.ndarray,
         lbx: np.ndarray,
@@ -121,28 +215,48 @@ class RowScreen:
         lam_g: np.ndarray | None,
         **keywords,
     ) -> NlpResult:
-        """One solve of the screened NLP from ``x0``, its rows chosen at ``x0``, with the
-        full NLP's arguments; the result in the full NLP's terms: ``g`` every row at the
-        solution (``rows``: z ↦ the full NLP's g(z, p)), ``lam_g`` the slots' multipliers
-        on their rows and zero on the rows left out."""
-        values = rows(x0) / scales
-        chosen = self.select(values)
-        index = np.concatenate([self.kept, self.candidates[self._step_rows, chosen].ravel()])
+        """One solve of the screened NLP from ``x0``, its rows chosen at ``x0`` and for
+        the active ``phases`` of the steps, with the full NLP's arguments; the result in
+        the full NLP's terms: ``g`` every row at the solution (``rows``: z ↦ the full
+        NLP's g(z, p)), ``lam_g`` the slots' multipliers on their rows and zero on the
+        rows left out."""
+        parts, parameters, free = [self.kept], [p], None
+        if self.phase_rows is not None:
+            indices, selection, free = self._phase_slots(phases)
+            parts.append(indices)
+            parameters.append(selection)
+        if self.slots:
+            chosen = self.select(rows(x0) / scales)
+            parts.append(self.candidates[self._step_rows, chosen].ravel())
+            parameters.append(self.weights(chosen))
+        index = np.concatenate(parts)
+        lower, upper = lbg[index], ubg[index]
+        guess = None if lam_g is None else lam_g[index]
+        if free is not None:
+            lower[free], upper[free] = -np.inf, np.inf
+            if guess is not None:
+                guess[free] = 0.0
         result = solver.solve(
-            x0,
-            np.concatenate([p, self.weights(chosen)]),
-            lbx,
-            ubx,
-            lbg[index],
-            ubg[index],
-            lam_x,
-            None if lam_g is None else lam_g[index],
-            **keywords,
+            x0, np.concatenate(parameters), lbx, ubx, lower, upper, lam_x, guess, **keywords
         )
         finite = np.isfinite(result.x).all()
         full_g = rows(result.x) if finite else np.full(lbg.size, np.nan)
-        full_lam = np.zeros(lbg.size)
-        full_lam[index] = result.lam_g
+        full_lam = np.zeros(lbg.size)  # a failed solve's multipliers mean nothing
+        if finite and free is None:
+            full_lam[index] = result.lam_g
+        elif finite:  # a padding slot repeats a row: only the row's own slot carries its λ
+            full_lam[index[~free]] = result.lam_g[~free]
         # A copy through vars(): dataclasses.replace reads the fields anew on every call,
         # which was a tenth of the screen's Python time.
         return NlpResult(**{**vars(result), "g": full_g, "lam_g": full_lam})
+
+
+def _selection(chosen: np.ndarray, count: int, slots: int) -> np.ndarray:
+    """vec(W) of the 0/1 selection W (slots × count·N) that puts column ``chosen[i, j]``
+    of step i's ``count`` rows in slot j of step i."""
+    steps = chosen.shape[0]
+    # W is (S, C·N); vec(W) is column-major, so W[j, c] is entry c·S + j.
+    columns = (np.arange(steps)[:, None] * count + chosen).ravel()
+    weights = np.zeros(slots * count * steps)
+    weights[columns * slots + np.tile(np.arange(slots), steps)] = 1.0
+    return weights

@@ -47,7 +47,7 @@ from secmpc_casadi.nlp import (
 from secmpc_casadi.numeric import NumericFunction
 from secmpc_casadi.options import NlpSolverOptions, SolverBackend, check_positive_or_none
 from secmpc_casadi.problem import EVERY_PHASE, RowLabel, SequenceProblem, row_violations
-from secmpc_casadi.row_screen import RowScreen
+from secmpc_casadi.row_screen import PhaseRows, RowScreen
 from secmpc_casadi.splines import CubicSpline
 from secmpc_casadi.symbols import Role
 from secmpc_casadi.vector_layout import VectorLayout, stack
@@ -102,7 +102,9 @@ class ShortPathOptions:
             problem's inequality rows of every phase (the collision pairs), that are
             closest to violation at the initial guess (see :class:`RowScreen`); the
             result is checked on every row and solved again with all of them when it
-            breaks one. ``None``: every row in every solve.
+            breaks one. The same solve keeps, of the rows of each phase, only those of
+            the phase active at each step (the others are free). ``None``: every row in
+            every solve.
         acceptable_violation: largest constraint violation [constraint units, m] of a
             usable path: the best iterate of the capped SQP within it is tracked rather
             than paying for the retry. The caps (6 SQP iterations of at most 30 QP
@@ -320,10 +322,14 @@ class ShortPathSolver:
 
         blocks, labels, row_phase, row_step = [], [], [], []
         common_rows, common_start = None, 0
+        phase_indices, phase_of_column = [], []  # the phase rows of each step (row screen)
         for k in range(1, problem.num_phases + 1):
             block_labels = problem.row_labels(k, Role.RUNNING_SHORT_PATH)
             if not block_labels:
                 continue
+            start, count = sum(block.numel() for block in blocks), len(block_labels)
+            phase_indices.append(start + count * np.arange(N)[:, None] + np.arange(count))
+            phase_of_column.extend([k] * count)
             function = problem.running_function(k, Scope.SHORT_PATH).map(N)
             rows = function(q, velocity, dofs, ca.repmat(parameters, 1, N))  # (r_k, N)
             blocks.append(ca.vec(rows * ca.DM([label.scale for label in block_labels])))
@@ -391,7 +397,10 @@ class ShortPathSolver:
         self.name = f"{problem.name}_short_path_{N}"
         self._family = NlpFamily(self.name, z, p, cost, g)
         self.screen: RowScreen | None = None
-        if options.screened_rows is not None and common_rows is not None:
+        if options.screened_rows is not None:
+            phase_rows = None
+            if phase_indices:
+                phase_rows = PhaseRows(np.hstack(phase_indices), np.array(phase_of_column))
             self.screen = RowScreen.build(
                 self.name,
                 z,
@@ -402,6 +411,7 @@ class ShortPathSolver:
                 common_start,
                 common_labels,
                 options.screened_rows,
+                phase_rows,
             )
         #: g(z, p) and the cost, evaluated two or three times per solve (the guess, the
         #: row screen's choice, the screened result's full rows)
@@ -707,7 +717,9 @@ class ShortPathSolver:
             if screened:
                 solver = self.screen.family.solver(options)
                 rows = lambda z: self._evaluate(z, p)[0]  # noqa: E731 (z ↦ g(z, p))
-                result = self.screen.solve(solver, rows, self._scales, *arguments, **keywords)
+                result = self.screen.solve(
+                    solver, rows, self._scales, phases, *arguments, **keywords
+                )
             else:
                 result = self.solver(options).solve(*arguments, **keywords)
             iterations += result.iterations

@@ -209,9 +209,17 @@ def test_unreachable_target_reports_and_never_returns_nan(mpc):
     assert np.all(np.isfinite(report.path.velocities))
 
 
+def _fail_short_paths(controller: SecMPC, monkeypatch) -> None:
+    """Every short-path solve fails: the full NLP's and the row screen's."""
+    monkeypatch.setattr(controller.short_path, "solver", lambda options: FailingSolver())
+    if controller.short_path.screen is not None:
+        family = controller.short_path.screen.family
+        monkeypatch.setattr(family, "solver", lambda options: FailingSolver())
+
+
 def test_short_path_failure_holds_position_then_reuses_last_path(problem, monkeypatch):
     controller = SecMPC(problem)
-    monkeypatch.setattr(controller.short_path, "solver", lambda options: FailingSolver())
+    _fail_short_paths(controller, monkeypatch)
     q = np.array([0.2, 0.1, 0.0])
     report = controller.step(0.0, q, np.zeros(3), _parameters())
     assert CycleEvent.HOLD in report.events and CycleEvent.SHORT_PATH_FALLBACK in report.events
@@ -220,7 +228,7 @@ def test_short_path_failure_holds_position_then_reuses_last_path(problem, monkey
     monkeypatch.undo()
     good = controller.step(0.03, q, np.zeros(3), _parameters())
     assert CycleEvent.HOLD not in good.events
-    monkeypatch.setattr(controller.short_path, "solver", lambda options: FailingSolver())
+    _fail_short_paths(controller, monkeypatch)
     later = controller.step(0.06, good.path.position(0.06), good.path.velocity(0.06), _parameters())
     assert CycleEvent.SHORT_PATH_FALLBACK in later.events and CycleEvent.HOLD not in later.events
     np.testing.assert_allclose(later.path.position(0.3), good.path.position(0.3), atol=1e-12)

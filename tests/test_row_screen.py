@@ -151,3 +151,73 @@ def test_no_screen_when_the_slots_would_keep_every_row(problem):
 def test_bad_slot_counts_are_refused(slots):
     with pytest.raises(InvalidOptionError, match="screened_rows"):
         ShortPathOptions(screened_rows=slots)
+
+
+def _two_phase_problem() -> sm.SequenceProblem:
+    """The point reaching (0.5, 0, 0), then (1, 0, 0): phase 1 has one running row,
+    phase 2 three, one of them (x ≤ 0.8) active on the straight reference."""
+
+    def position(s):
+        return sm.frames.position(s, "point")
+
+    def reach(name, x):
+        return sm.equality(name, lambda s: position(s) - np.array([x, 0.0, 0.0]))
+
+    first = sm.Phase(
+        "half",
+        (reach("at_half", 0.5),),
+        running=(sm.inequality("low", lambda s: position(s)[2] - 1.0, scope=sm.Scope.SHORT_PATH),),
+    )
+    short_of_goal = [
+        sm.inequality("short_of_goal", lambda s: position(s)[0] - 0.8, scope=sm.Scope.SHORT_PATH),
+        sm.inequality("left", lambda s: position(s)[1] - 1.0, scope=sm.Scope.SHORT_PATH),
+        sm.inequality("right", lambda s: -position(s)[1] - 1.0, scope=sm.Scope.SHORT_PATH),
+    ]
+    second = sm.Phase("goal", (reach("at_goal", 1.0),), running=tuple(short_of_goal))
+    kinematics = sm.Kinematics.from_pinocchio(sm.point_robot_model(3))
+    return sm.SequenceProblem("point_two_phases", kinematics, (first, second), home=np.zeros(3))
+
+
+@pytest.fixture(scope="module")
+def two_phases():
+    problem = _two_phase_problem()
+    full = ShortPathSolver(problem, ShortPathOptions(solver=SOLVER, retry_solver=None))
+    options = ShortPathOptions(solver=SOLVER, retry_solver=None, screened_rows=1)
+    return problem, full, ShortPathSolver(problem, options)
+
+
+def _solve_phases(solver, phases):
+    reference = CubicSpline([0.0, 1.0], [[0, 0, 0], [1.2, 0, 0]], np.zeros((2, 3)))
+    solver.reset()
+    return solver.solve(
+        0.0, np.zeros(3), np.zeros(3), reference, phases, np.zeros((len(phases), 0)), np.zeros(0)
+    )
+
+
+def test_the_phase_slots_keep_the_active_phase_rows_only(two_phases):
+    _, full, screened = two_phases
+    screen, N = screened.screen, screened.options.num_steps
+    assert screen.phase_rows.slots == 3 and screen.candidates.shape == (N, 0)
+    assert screen.family.ng == full.family.ng - N * (4 - 3)
+    phases = np.array([1] * 4 + [2] * (N - 4))
+    chosen, padding = screen.phase_selection(phases)
+    columns = screen.phase_rows.phases
+    assert np.all(columns[chosen[:4, 0]] == 1) and np.all(padding[:4, 1:])
+    assert np.all(columns[chosen[4:]] == 2) and not padding[4:].any()
+
+
+@pytest.mark.parametrize("switch", [0, 3, 7, 10])
+def test_a_phase_screened_solve_gives_the_full_solve_path(two_phases, switch, monkeypatch):
+    _, full, screened = two_phases
+    N = full.options.num_steps
+    phases = np.array([1] * switch + [2] * (N - switch))
+    expected = _solve_phases(full, phases)
+    full_solver = screened.solver(screened.options.solver)
+    monkeypatch.setattr(full_solver, "solve", lambda *a, **k: pytest.fail("solved again in full"))
+    path = _solve_phases(screened, phases)
+    assert not path.fallback and not expected.fallback
+    np.testing.assert_allclose(path.positions, expected.positions, atol=1e-6)
+    # phase 2's x ≤ 0.8 holds where phase 2 is active (step i is positions[i]); with
+    # phase 1 on every step the path follows ξ* past it
+    assert switch == N or path.positions[1 + switch :, 0].max() <= 0.8 + 1e-6
+    assert switch < N or path.positions[:, 0].max() > 0.8 + 1e-2
