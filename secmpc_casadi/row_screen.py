@@ -144,8 +144,10 @@ class RowScreen:
 
     def __post_init__(self) -> None:
         # Index arrays of every solve, built once (the screen runs every control cycle).
-        steps = self.candidates.shape[0]
+        steps, count = self.candidates.shape
         object.__setattr__(self, "_step_rows", np.arange(steps)[:, None])
+        weight_entries = (np.arange(steps)[:, None] * count, np.tile(np.arange(self.slots), steps))
+        object.__setattr__(self, "_weight_entries", weight_entries)
         # Per phase k: the columns of its rows among a step's phase rows, padded to P
         # with its first row (or column 0 when it has none), and which slots are padding.
         table, padding = np.zeros((1, 0), dtype=int), np.zeros((1, 0), dtype=bool)
@@ -174,7 +176,11 @@ class RowScreen:
 
     def weights(self, chosen: np.ndarray) -> np.ndarray:
         """vec(W) for the (N, S) candidate positions ``chosen``."""
-        return _selection(chosen, self.candidates.shape[1], self.slots)
+        step_columns, slot_of_entry = self._weight_entries
+        # W is (S, C·N); vec(W) is column-major, so W[j, c] is entry c·S + j.
+        weights = np.zeros(self.slots * self.candidates.size)
+        weights[(step_columns + chosen).ravel() * self.slots + slot_of_entry] = 1.0
+        return weights
 
     def phase_selection(self, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, P) positions among each step's phase rows of the rows of the phase k(t_i)
