@@ -104,7 +104,6 @@ class RowScreen:
         ``common_start`` on, step after step, and of ``phase_rows``; ``None`` when
         neither screening drops a row (no common inequality row, or S would keep them
         all, and no phase rows or one phase holds them all)."""
-        steps = None if common_rows is None else common_rows.shape[1]
         inequality = [j for j, label in enumerate(common_labels) if not label.equality]
         count = len(inequality)
         if phase_rows is not None and phase_rows.slots >= phase_rows.phases.size:
@@ -112,7 +111,7 @@ class RowScreen:
         screens_common = common_rows is not None and 0 < slots < count
         if not screens_common and phase_rows is None:
             return None
-        steps = phase_rows.indices.shape[0] if phase_rows is not None else steps
+        steps = common_rows.shape[1] if phase_rows is None else phase_rows.indices.shape[0]
         if screens_common:
             per_step = len(common_labels)
             candidates = (
@@ -146,8 +145,7 @@ class RowScreen:
         # Index arrays of every solve, built once (the screen runs every control cycle).
         steps, count = self.candidates.shape
         object.__setattr__(self, "_step_rows", np.arange(steps)[:, None])
-        weight_entries = (np.arange(steps)[:, None] * count, np.tile(np.arange(self.slots), steps))
-        object.__setattr__(self, "_weight_entries", weight_entries)
+        object.__setattr__(self, "_weight_entries", _entries(steps, count, self.slots))
         # Per phase k: the columns of its rows among a step's phase rows, padded to P
         # with its first row (or column 0 when it has none), and which slots are padding.
         table, padding = np.zeros((1, 0), dtype=int), np.zeros((1, 0), dtype=bool)
@@ -176,11 +174,7 @@ class RowScreen:
 
     def weights(self, chosen: np.ndarray) -> np.ndarray:
         """vec(W) for the (N, S) candidate positions ``chosen``."""
-        step_columns, slot_of_entry = self._weight_entries
-        # W is (S, C·N); vec(W) is column-major, so W[j, c] is entry c·S + j.
-        weights = np.zeros(self.slots * self.candidates.size)
-        weights[(step_columns + chosen).ravel() * self.slots + slot_of_entry] = 1.0
-        return weights
+        return _selection(chosen, self.candidates.shape[1], self.slots, self._weight_entries)
 
     def phase_selection(self, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, P) positions among each step's phase rows of the rows of the phase k(t_i)
@@ -257,12 +251,17 @@ class RowScreen:
         return NlpResult(**{**vars(result), "g": full_g, "lam_g": full_lam})
 
 
-def _selection(chosen: np.ndarray, count: int, slots: int) -> np.ndarray:
+def _selection(chosen: np.ndarray, count: int, slots: int, entries=None) -> np.ndarray:
     """vec(W) of the 0/1 selection W (slots × count·N) that puts column ``chosen[i, j]``
-    of step i's ``count`` rows in slot j of step i."""
-    steps = chosen.shape[0]
+    of step i's ``count`` rows in slot j of step i; ``entries``: :func:`_entries` of
+    (N, count, slots), when the caller keeps them."""
+    step_columns, slot_of_entry = entries or _entries(chosen.shape[0], count, slots)
     # W is (S, C·N); vec(W) is column-major, so W[j, c] is entry c·S + j.
-    columns = (np.arange(steps)[:, None] * count + chosen).ravel()
-    weights = np.zeros(slots * count * steps)
-    weights[columns * slots + np.tile(np.arange(slots), steps)] = 1.0
+    weights = np.zeros(slots * count * chosen.shape[0])
+    weights[(step_columns + chosen).ravel() * slots + slot_of_entry] = 1.0
     return weights
+
+
+def _entries(steps: int, count: int, slots: int) -> tuple[np.ndarray, np.ndarray]:
+    """The first column of each step's block of W, (N, 1), and each entry's slot."""
+    return np.arange(steps)[:, None] * count, np.tile(np.arange(slots), steps)
