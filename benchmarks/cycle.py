@@ -8,8 +8,11 @@ scenario is built and compiled before its first run, so cycle times exclude
 compilation.
 
 Reports per scenario and intervention set: the whole-cycle compute (median, p99, max),
-late cycles, deadline misses, the success rate, and per sub-problem the solve time
-(median, p99, max) and the median iterations. Every report states the machine's speed,
+the same for the cycles' thread CPU times (``cpu_ms``), the slowest cycles with their
+seed and CPU time (``slowest_cycles``: a slow cycle with a short CPU time waited for the
+processor, the machine's tail rather than the controller's), late cycles, deadline
+misses, the success rate, and per sub-problem the solve time (median, p99, max) and the
+median iterations. Every report states the machine's speed,
 measured in the same run: the median warm timing solve at K = 5, d = 7
 (``calibration_ms``; the targets assume 0.1 ms). Targets, per scenario and set: cycle
 median ≤ 2 ms and p99 ≤ 10 ms at that calibration (scaled on a slower machine), max ≤
@@ -50,6 +53,8 @@ INTERVENTION_SETS = ("none", "default", "all")
 #: targets at a calibration of CALIBRATION_REFERENCE_MS (median and p99 scale with it).
 TARGET_MEDIAN_MS, TARGET_P99_MS, TARGET_MAX_MS = 2.0, 10.0, 30.0
 CALIBRATION_REFERENCE_MS = 0.1
+#: slowest cycles listed per scenario and intervention set (``slowest_cycles``)
+SLOWEST_KEPT = 5
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -117,11 +122,31 @@ def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
     return {
         "success": bool(scenario.summarize(outcome, world)["success"]),
         "cycle_ms": list(outcome.cycle_ms),
+        "cpu_ms": list(outcome.cpu_ms),
         "late_cycles": outcome.late_cycles,
         "deadline_misses": outcome.deadline_misses,
         "times": {key: list(outcome.subproblem_ms[key]) for key in SUBPROBLEMS},
         "iterations": {key: list(outcome.subproblem_iterations[key]) for key in SUBPROBLEMS},
     }
+
+
+def _slowest(outcomes: list[dict], count: int = SLOWEST_KEPT) -> list[dict]:
+    """The ``count`` cycles of the longest wall time over the runs ``outcomes`` (seeds
+    0, 1, ...): seed, index in its run, wall and thread CPU time [ms]. A slow cycle
+    whose CPU time is short waited for the processor (the machine's tail, not the
+    controller's compute)."""
+    cycles = [
+        (wall, seed, index, cpu)
+        for seed, outcome in enumerate(outcomes)
+        for index, (wall, cpu) in enumerate(
+            zip(outcome["cycle_ms"], outcome["cpu_ms"], strict=True)
+        )
+    ]
+    cycles.sort(key=lambda cycle: -cycle[0])
+    return [
+        {"seed": seed, "cycle": index, "cycle_ms": wall, "cpu_ms": cpu}
+        for wall, seed, index, cpu in cycles[:count]
+    ]
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -163,6 +188,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
     for index, (name, label) in enumerate((n, lab) for n in args.scenarios for lab in labels):
         mine = outcomes[index * seeds : (index + 1) * seeds]
         cycles = [value for outcome in mine for value in outcome["cycle_ms"]]
+        cpu = [value for outcome in mine for value in outcome["cpu_ms"]]
         late = sum(outcome["late_cycles"] for outcome in mine)
         misses = sum(outcome["deadline_misses"] for outcome in mine)
         successes = sum(outcome["success"] for outcome in mine)
@@ -171,6 +197,8 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         cycle = distribution(cycles)
         entry = {
             "cycle_ms": cycle,
+            "cpu_ms": distribution(cpu),
+            "slowest_cycles": _slowest(mine),
             "deadline_misses": misses,
             "late_cycles": late,
             "success": successes / seeds,
@@ -195,6 +223,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
                 label,
                 f"{successes}/{seeds}",
                 f"{cycle['median']:.2f} / {cycle['p99']:.2f} / {cycle['max']:.1f}",
+                f"{entry['slowest_cycles'][0]['cpu_ms']:.1f}" if entry["slowest_cycles"] else "-",
                 late,
                 misses,
                 *(
@@ -209,6 +238,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
             "interventions",
             "success",
             "cycle median / p99 / max [ms]",
+            "CPU of the max [ms]",
             "late",
             "misses",
             "waypoints p99",

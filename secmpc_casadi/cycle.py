@@ -98,6 +98,9 @@ from secmpc_casadi.timing_plan import (
 )
 from secmpc_casadi.waypoints import WaypointsOptions, WaypointsResult, WaypointsSolver
 
+#: CPU time of the calling thread [s], for :attr:`CycleReport.cpu_ms` (NaN without one).
+_thread_time = getattr(_time, "thread_time", lambda: math.nan)
+
 __all__ = [
     "CycleEvent",
     "CycleReport",
@@ -115,6 +118,14 @@ WAYPOINTS_BUDGET_S, TIMING_BUDGET_S, SHORT_PATH_BUDGET_S = 0.003, 0.0015, 0.004
 SCREENED_ROWS = 8
 #: QP iterations per SQP iteration of the default waypoints solver.
 WAYPOINTS_QP_ITERATIONS = 10
+#: QP iterations per SQP iteration of the default timing solver. Its budget is checked
+#: between SQP iterations, and with the solver's default cap (1000) one qrqp QP of the
+#: warm solve after a backtrack took 10.4 ms (pushing `default`, seed 9, honest clock:
+#: a 21.8 ms cycle, 21.6 ms of it on the CPU). Replaying that run and ideal-clock runs
+#: of pushing, pick-and-place (every intervention) and the quadrotor, 50 gave the same
+#: statuses (those three replays bit-identical to their logs: no QP reached 50) and
+#: took the largest timing solve from 10.7 to 0.87 ms.
+TIMING_QP_ITERATIONS = 50
 #: The tolerance of :meth:`SecMPCOptions.with_warm_tolerance` (the default solvers stop
 #: at 1e-8), which the pushing and pick-and-place scenarios use:
 #:
@@ -148,9 +159,8 @@ def _default_waypoints() -> WaypointsOptions:
 
 
 def _default_timing() -> TimingOptions:
-    return TimingOptions(
-        time_cost=1.0, ctrl_cost=1.0, solver=NlpSolverOptions(time_budget_s=TIMING_BUDGET_S)
-    )
+    solver = NlpSolverOptions(qp_max_iterations=TIMING_QP_ITERATIONS, time_budget_s=TIMING_BUDGET_S)
+    return TimingOptions(time_cost=1.0, ctrl_cost=1.0, solver=solver)
 
 
 def _default_short_path() -> ShortPathOptions:
@@ -181,7 +191,8 @@ class SecMPCOptions:
 
     Attributes:
         waypoints: the waypoints problem (default: a 3 ms budget per warm solve).
-        timing: the timing problem (costs α, limits, solver; default: 1.5 ms budget).
+        timing: the timing problem (costs α, limits, solver; default: 1.5 ms budget,
+            50 QP iterations per SQP iteration).
         short_path: horizon H = 1 s in steps of 0.1 s, weights, solver (default: a 4 ms
             budget and no retry, which would have no hard time bound).
         cutoff_s: ε, no timing re-optimization when τ_κ ≤ ε [s].
@@ -513,12 +524,12 @@ class SecMPC:
                 NaN/inf, unknown or missing parameters, or time going backwards; nothing
                 is solved then. Under ``REJECT`` the cycle never raises for its input.
         """
-        start = _time.perf_counter()
+        start, cpu_start = _time.perf_counter(), _thread_time()
         checked = self._estimated(self.gate.check(time, q, qdot, parameters, measured_at))
         time = checked.time
         events: list[CycleEvent] = [CycleEvent.REJECTED] if checked.rejected else []
         if not checked.complete or checked.age_s > self.options.stale_after_s:
-            return self._hold_cycle(start, checked, events)
+            return self._hold_cycle((start, cpu_start), checked, events)
         measured = self._measurement(checked, home)
         delta = 0.0 if self._last_time is None else time - self._last_time  # line 1
         self._last_time = time
@@ -558,6 +569,7 @@ class SecMPC:
             path=path,
             spline=timing.spline,
             compute_ms=(_time.perf_counter() - start) * 1e3,
+            cpu_ms=(_thread_time() - cpu_start) * 1e3,
             stale_s=stale,
             background=self._pending(),
             gripper=self.problem.gripper(self.phase),
@@ -565,12 +577,13 @@ class SecMPC:
         )
 
     def _hold_cycle(
-        self, start: float, checked: CheckedMeasurement, events: list[CycleEvent]
+        self, start: tuple[float, float], checked: CheckedMeasurement, events: list[CycleEvent]
     ) -> CycleReport:
         """A cycle without usable measurements: brake and hold still, from the state the
         last command puts the robot in now (else the last valid q). The plan is left as
         it is (the next valid cycle shifts it by the time that passed), but the path is
-        forgotten, so the filter does not pull the robot back to it."""
+        forgotten, so the filter does not pull the robot back to it. ``start``: the
+        cycle's start on the wall clock and on its thread's CPU clock [s]."""
         events += [CycleEvent.STALE_MEASUREMENT, CycleEvent.HOLD]
         self.short_path.reset()
         q, qdot = checked.q, checked.qdot
@@ -602,7 +615,8 @@ class SecMPC:
             waypoints_result=None,
             path=path,
             spline=None,
-            compute_ms=(_time.perf_counter() - start) * 1e3,
+            compute_ms=(_time.perf_counter() - start[0]) * 1e3,
+            cpu_ms=(_thread_time() - start[1]) * 1e3,
             background=self._pending(),
             gripper=self.problem.gripper(self.phase),
             rejected=checked.rejected,

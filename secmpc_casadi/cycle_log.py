@@ -11,11 +11,11 @@ the logged outputs.
 
 Columns (:meth:`CycleLog.column`, the keys of :meth:`CycleLog.arrays` and of the saved
 ``.npz``): ``time``, ``phase``, ``tau_current`` (τ_κ), ``tau_total`` (Σ τ),
-``compute_ms``, ``waypoint_error`` (φ̂_κ at the measured state, NaN when no transition
-was due), ``running_error``, ``waypoints_feasible``, ``q``, ``qdot``,
-``path_positions``, ``path_velocities``, ``rejected`` (and, with the step's inputs,
-``measured_at`` and ``inputs``), one boolean ``event_<name>`` per
-:class:`~secmpc_casadi.cycle_report.CycleEvent`, and per
+``compute_ms``, ``cpu_ms`` (the cycle's thread CPU time), ``waypoint_error`` (φ̂_κ at
+the measured state, NaN when no transition was due), ``running_error``,
+``waypoints_feasible``, ``q``, ``qdot``, ``path_positions``, ``path_velocities``,
+``rejected`` (and, with the step's inputs, ``measured_at`` and ``inputs``), one boolean
+``event_<name>`` per :class:`~secmpc_casadi.cycle_report.CycleEvent`, and per
 sub-problem (``waypoints``, ``timing``, ``short_path``) ``<name>_ms``,
 ``<name>_iterations`` and ``<name>_status``. An extra quantity ``name`` passed to
 :meth:`CycleLog.append` is stored as ``extra_<name>``: the run loop of the scenarios
@@ -187,6 +187,7 @@ class CycleLog:
             "tau_total": float(report.tau.sum()) if report.tau.size else 0.0,
             "tau": np.asarray(report.tau, dtype=float).copy(),
             "compute_ms": report.compute_ms,
+            "cpu_ms": report.cpu_ms,
             "waypoint_error": report.waypoint_error,
             "running_error": report.running_error,
             "waypoints_feasible": bool(

@@ -94,6 +94,9 @@ class CycleReport:
         path: the short path to track.
         spline: ξ*, the timing spline from the reference start state.
         compute_ms: wall time of the whole cycle [ms].
+        cpu_ms: CPU time of the cycle in its own thread [ms]: its compute without the
+            time the thread waited for the processor (another process on the core, a
+            virtual machine's host); NaN where the platform has no thread clock.
         stale_s: the sub-problems (``"waypoints"``, ``"timing"``, ``"short_path"``) that
             ran on an earlier solution this cycle, with how long ago their last own valid
             solution was [s].
@@ -125,6 +128,7 @@ class CycleReport:
     background: tuple[str, ...] = ()
     gripper: GripperAction | None = None
     rejected: tuple[str, ...] = ()
+    cpu_ms: float = math.nan
 
     @property
     def done(self) -> bool:

@@ -88,6 +88,9 @@ class RunOutcome:
     cycle (``None`` for a world without contact sensing, see
     :class:`~secmpc_casadi.sims.world.SensesContacts`); ``collision_events`` lists the
     first :data:`COLLISION_EVENTS_KEPT` cycles with unintended contacts, with the pairs.
+    ``cycle_ms`` are the cycles' wall times (what the honest clock charges), ``cpu_ms``
+    their threads' CPU times: a cycle much longer on the wall than on its CPU waited
+    for the processor.
     """
 
     success: bool = False
@@ -101,6 +104,7 @@ class RunOutcome:
     missed_waypoints: int = 0
     interventions: list[dict] = field(default_factory=list)
     cycle_ms: list[float] = field(default_factory=list)
+    cpu_ms: list[float] = field(default_factory=list)
     subproblem_ms: dict[str, list[float]] = field(
         default_factory=lambda: {"waypoints": [], "timing": [], "short_path": []}
     )
@@ -126,6 +130,7 @@ class RunOutcome:
             "missed_waypoints": self.missed_waypoints,
             "interventions": self.interventions,
             "cycle_ms": stats(self.cycle_ms),
+            "cpu_ms": stats(self.cpu_ms),
             "subproblem_ms": {name: stats(v) for name, v in self.subproblem_ms.items()},
             "fallbacks": self.fallbacks,
             "realtime": self.realtime,
@@ -321,6 +326,7 @@ def _sense_contacts(outcome: RunOutcome, world: World, time: float) -> None:
 
 def _count(outcome: RunOutcome, report: CycleReport) -> None:
     outcome.cycle_ms.append(report.compute_ms)
+    outcome.cpu_ms.append(report.cpu_ms)
     for name in ("waypoints", "timing", "short_path"):
         sub = getattr(report, f"{name}_report")
         if sub.status is not None:

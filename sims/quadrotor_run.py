@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from secmpc_casadi.cycle import TIMING_BUDGET_S, SecMPC, SecMPCOptions
+from secmpc_casadi.cycle import TIMING_BUDGET_S, TIMING_QP_ITERATIONS, SecMPC, SecMPCOptions
 from secmpc_casadi.options import NlpSolverOptions
 from secmpc_casadi.problems import quadrotor_gates
 from secmpc_casadi.sims import quadrotor_world
@@ -45,7 +45,10 @@ def gates_options() -> SecMPCOptions:
     cycle's default budget."""
     return SecMPCOptions(
         timing=TimingOptions(
-            ctrl_cost=0.05, solver=NlpSolverOptions(time_budget_s=TIMING_BUDGET_S)
+            ctrl_cost=0.05,
+            solver=NlpSolverOptions(
+                qp_max_iterations=TIMING_QP_ITERATIONS, time_budget_s=TIMING_BUDGET_S
+            ),
         ),
         never_done=True,
         waypoint_tolerance=0.05,

@@ -31,6 +31,17 @@ def test_every_suite_writes_its_json_with_the_environment(quick_run):
             assert "\n|---" in document["markdown"] or document["markdown"].startswith("|")
 
 
+def test_the_cycle_suite_names_its_slowest_cycles_with_their_cpu_time(quick_run):
+    document = json.loads((quick_run / "cycle.json").read_text())
+    for by_set in document["scenarios"].values():
+        for entry in by_set.values():
+            slowest = entry["slowest_cycles"]
+            walls = [cycle["cycle_ms"] for cycle in slowest]
+            assert walls == sorted(walls, reverse=True) and walls[0] == entry["cycle_ms"]["max"]
+            assert all(0 < cycle["cpu_ms"] <= cycle["cycle_ms"] + 0.5 for cycle in slowest)
+            assert entry["cpu_ms"]["median"] <= entry["cycle_ms"]["median"] + 0.5
+
+
 def test_the_page_names_its_command_the_environment_and_the_claims(quick_run):
     page = (quick_run / "results.md").read_text()
     assert f"`{results_page.COMMAND}`" in page

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 import pytest
@@ -263,12 +264,28 @@ def test_bad_options(options, match):
         SecMPCOptions(**options)
 
 
+def test_a_cycle_reports_its_cpu_time_apart_from_its_wall_time(mpc, monkeypatch):
+    mpc.reset()
+    first = mpc.step(0.0, np.zeros(3), np.zeros(3), _parameters())
+    assert 0.0 < first.cpu_ms <= first.compute_ms + 0.5  # thread CPU time ≤ wall time
+    check = mpc.gate.check
+
+    def waiting(*arguments, **keywords):  # the thread waits 20 ms, computing nothing
+        time.sleep(0.02)
+        return check(*arguments, **keywords)
+
+    monkeypatch.setattr(mpc.gate, "check", waiting)
+    slow = mpc.step(0.03, first.path.position(0.03), first.path.velocity(0.03), _parameters())
+    assert slow.compute_ms >= 20.0
+    assert slow.cpu_ms < slow.compute_ms - 15.0
+
+
 def test_log_saves_and_plots(mpc, tmp_path):
     outcome = _run(mpc, duration=1.0)
     assert isinstance(outcome.log, CycleLog) and len(outcome.log) > 10
     path = outcome.log.save(tmp_path / "log.npz")
     data = np.load(path)
-    for key in ("time", "phase", "tau_current", "compute_ms", "waypoints_ms", "q"):
+    for key in ("time", "phase", "tau_current", "compute_ms", "cpu_ms", "waypoints_ms", "q"):
         assert key in data
     assert data["q"].shape == (len(outcome.log), 3)
     image = outcome.log.plot(tmp_path / "log.png", task_error="task_error")
