@@ -95,8 +95,9 @@ class CycleReport:
         spline: ξ*, the timing spline from the reference start state.
         compute_ms: wall time of the whole cycle [ms].
         cpu_ms: CPU time of the cycle in its own thread [ms]: its compute without the
-            time the thread waited for the processor (another process on the core, a
-            virtual machine's host); NaN where the platform has no thread clock.
+            time the thread waited for the processor (e.g. another process on its
+            core); NaN where the platform has no thread clock. In a virtual machine,
+            time the host takes from the virtual CPU still counts as CPU time.
         stale_s: the sub-problems (``"waypoints"``, ``"timing"``, ``"short_path"``) that
             ran on an earlier solution this cycle, with how long ago their last own valid
             solution was [s].
