@@ -11,9 +11,9 @@ The gate counter and the interventions are described in
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
-from secmpc_casadi.cycle import TIMING_BUDGET_S, TIMING_QP_ITERATIONS, SecMPC, SecMPCOptions
-from secmpc_casadi.options import NlpSolverOptions
+from secmpc_casadi.cycle import SecMPC, SecMPCOptions
 from secmpc_casadi.problems import quadrotor_gates
 from secmpc_casadi.sims import quadrotor_world
 from secmpc_casadi.sims.harness import RunOutcome
@@ -29,7 +29,6 @@ from secmpc_casadi.sims.scenario import (
     run_from_arguments,
     run_scenario,
 )
-from secmpc_casadi.timing import TimingOptions
 
 #: A hold (no valid measurement) brakes the vehicle to rest within this time [s]: about
 #: 4 m/s² from the fastest flight; a 0.1 s stop asks 20 m/s² that the rotors cannot give.
@@ -41,15 +40,10 @@ def gates_options() -> SecMPCOptions:
     per gate), flown faster than the arm tasks (α = 0.05: about 2 m/s between gates); a
     frame counts as passed within 5 cm, as soon as the vehicle is there (a vehicle bent
     around a bar crosses the plane elsewhere than at the planned waypoint, and waiting for
-    the planned time would stall it in front of the gate). The short path keeps the
-    cycle's default budget."""
+    the planned time would stall it in front of the gate). The timing solver and the
+    short path keep the cycle's defaults (budgets, QP caps)."""
     return SecMPCOptions(
-        timing=TimingOptions(
-            ctrl_cost=0.05,
-            solver=NlpSolverOptions(
-                qp_max_iterations=TIMING_QP_ITERATIONS, time_budget_s=TIMING_BUDGET_S
-            ),
-        ),
+        timing=dataclasses.replace(SecMPCOptions().timing, ctrl_cost=0.05),
         never_done=True,
         waypoint_tolerance=0.05,
         cyclic_parameters={"frames": quadrotor_gates.FRAME_SIZE},
