@@ -125,18 +125,12 @@ class RowScreen:
         kept = np.setdiff1d(np.arange(g.numel()), np.concatenate(dropped))
         rows, parameters = [g[kept.tolist()]], [p]
         if phase_rows is not None:
-            phase_count, phase_slots = phase_rows.phases.size, phase_rows.slots
-            selection = ca.MX.sym("phase_screen", phase_slots, phase_count * steps)
-            for i in range(steps):
-                block = selection[:, i * phase_count : (i + 1) * phase_count]
-                rows.append(ca.mtimes(block, g[phase_rows.indices[i].tolist()]))
-            parameters.append(ca.vec(selection))
+            per_step = [g[phase_rows.indices[i].tolist()] for i in range(steps)]
+            _add_slots(rows, parameters, "phase_screen", phase_rows.slots, per_step)
         if count:
-            weights = ca.MX.sym("screen", slots, count * steps)
             screened = common_rows[inequality, :]
-            for i in range(steps):
-                rows.append(ca.mtimes(weights[:, i * count : (i + 1) * count], screened[:, i]))
-            parameters.append(ca.vec(weights))
+            per_step = [screened[:, i] for i in range(steps)]
+            _add_slots(rows, parameters, "screen", slots, per_step)
         suffix = f"_screened{slots}" if count else "_phase_screened"
         family = NlpFamily(f"{name}{suffix}", z, ca.vertcat(*parameters), cost, ca.vertcat(*rows))
         return cls(family, kept, candidates, slots if count else 0, phase_rows)
@@ -242,13 +236,23 @@ class RowScreen:
         finite = np.isfinite(result.x).all()
         full_g = rows(result.x) if finite else np.full(lbg.size, np.nan)
         full_lam = np.zeros(lbg.size)  # a failed solve's multipliers mean nothing
-        if finite and free is None:
-            full_lam[index] = result.lam_g
-        elif finite:  # a padding slot repeats a row: only the row's own slot carries its λ
-            full_lam[index[~free]] = result.lam_g[~free]
+        if finite:  # a padding slot repeats a row: only the row's own slot carries its λ
+            real = slice(None) if free is None else ~free
+            full_lam[index[real]] = result.lam_g[real]
         # A copy through vars(): dataclasses.replace reads the fields anew on every call,
         # which was a tenth of the screen's Python time.
         return NlpResult(**{**vars(result), "g": full_g, "lam_g": full_lam})
+
+
+def _add_slots(rows: list, parameters: list, name: str, slots: int, per_step: list) -> None:
+    """Append to ``rows`` the ``slots`` slot rows of each step, W_i r_i for the rows
+    r_i of step i (``per_step``, C each), and to ``parameters`` vec(W), W = [W_1 ... W_N]
+    (slots × C·N, a parameter named ``name``)."""
+    count = per_step[0].numel()
+    weights = ca.MX.sym(name, slots, count * len(per_step))
+    for i, step_rows in enumerate(per_step):
+        rows.append(ca.mtimes(weights[:, i * count : (i + 1) * count], step_rows))
+    parameters.append(ca.vec(weights))
 
 
 def _selection(chosen: np.ndarray, count: int, slots: int, entries=None) -> np.ndarray:
