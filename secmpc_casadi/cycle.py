@@ -147,13 +147,16 @@ def _default_waypoints() -> WaypointsOptions:
     # (3 ms budget): QP cap 50 median 0.52 / p99 4.85 / max 8.09 ms, 20: 0.52 / 3.98 /
     # 5.64, 10: 0.51 / 3.61 / 4.64, 5: 0.52 / 3.37 / 3.81; feasible 1247, 1250, 1250,
     # 1246 times. DAQP on the objective's Hessian was faster in a replay but stalled
-    # infeasible after the box moved in closed loop.
+    # infeasible after the box moved in closed loop. Expanded to SX (see
+    # NlpSolverOptions.expand): replaying pick-and-place with every intervention, the
+    # median waypoints solve went from 0.35 to 0.20 ms (pushing 0.23 → 0.14 ms).
     return WaypointsOptions(
         solver=NlpSolverOptions(
             max_iterations=25,
             tolerance=1e-8,
             qp_max_iterations=WAYPOINTS_QP_ITERATIONS,
             time_budget_s=WAYPOINTS_BUDGET_S,
+            expand=True,
         )
     )
 

@@ -145,8 +145,10 @@ class NlpInputs:
 def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[str, dict]:
     # In-process solvers evaluate the NLP in CasADi's virtual machine, where an MX graph
     # of Function calls is much slower than its SX expansion (IPOPT retries of the
-    # waypoints and short path: ~4x). Generated code is built from the MX graph as is.
-    expand = x_is_mx and options.backend is not SolverBackend.SQP_GENERATED
+    # waypoints and short path: ~4x). Generated code is built from the MX graph as is,
+    # unless the options ask for the expansion (see NlpSolverOptions.expand).
+    generated = options.backend is SolverBackend.SQP_GENERATED
+    expand = x_is_mx and (options.expand or not generated)
     quiet = {"print_time": False, "error_on_fail": False, **({"expand": True} if expand else {})}
     if options.backend is SolverBackend.IPOPT:
         settings = {

@@ -99,6 +99,16 @@ class NlpSolverOptions:
             SQP has no budget.
         optimization: generated SQP only: the C compiler's optimization level (part of
             the cache key), see :class:`OptimizationLevel`.
+        expand: generated SQP only: generate the solver from the NLP expanded to scalar
+            operations (SX), with its subexpressions shared across the whole NLP, instead
+            of from the MX graph of Function calls. An MX graph gets a derivative function
+            per called function and direction count (the pick-and-place waypoints: one
+            forward-over-adjoint Hessian function per phase function, each with its own
+            copy of the kinematics): 1.29 MB of machine code for four waypoints, against
+            0.43 MB expanded. A solve runs its whole library once per iteration, so a
+            library that does not stay in the core's cache between cycles costs more
+            than its operations. Off by default: a map over steps (the short path) gets
+            larger expanded, and no faster.
         raw_options: passed unchanged to ``casadi.nlpsol`` (e.g. ``{"ipopt.mu_init":
             1e-3}``); overrides what this class sets.
     """
@@ -112,6 +122,7 @@ class NlpSolverOptions:
     objective_hessian: bool = False
     time_budget_s: float | None = None
     optimization: OptimizationLevel = OptimizationLevel.O2
+    expand: bool = False
     raw_options: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:

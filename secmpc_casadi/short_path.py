@@ -415,11 +415,14 @@ class ShortPathSolver:
             )
         #: g(z, p) and the cost, evaluated two or three times per solve (the guess, the
         #: row screen's choice, the screened result's full rows)
-        rows = ca.Function(f"{self.name}_rows", [z, p], [g, cost]).expand()
-        self._rows = NumericFunction(rows)
+        rows = ca.Function(f"{self.name}_rows", [z, p], [g, cost])
+        self._rows = NumericFunction(rows.expand())  # the virtual machine runs SX faster
         self._last_evaluation: tuple | None = None  # (z, p, g, cost) of _evaluate
         # With generated solvers, the rows are compiled too (4× faster than CasADi's
-        # virtual machine, the same values); until then they run in the machine.
+        # virtual machine); until then they run in the machine. The library is generated
+        # from the MX graph, whose map over the steps holds one copy of a step's rows:
+        # expanded, pick-and-place's was 180 kB of machine code, and a call after the
+        # solvers had run took 30 µs instead of 25 µs.
         self._rows_library: GeneratedFunction | None = None
         if options.solver.backend is SolverBackend.SQP_GENERATED:
             self._rows_library = GeneratedFunction(

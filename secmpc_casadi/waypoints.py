@@ -66,7 +66,8 @@ from secmpc_casadi.vector_layout import VectorLayout, stack
 
 
 def _default_solver() -> NlpSolverOptions:
-    return NlpSolverOptions(max_iterations=25, tolerance=1e-8, qp_max_iterations=50)
+    # Expanded: the generated library is a third of the MX graph's (NlpSolverOptions.expand).
+    return NlpSolverOptions(max_iterations=25, tolerance=1e-8, qp_max_iterations=50, expand=True)
 
 
 def _default_cold_solver() -> NlpSolverOptions:
@@ -81,7 +82,8 @@ class WaypointsOptions:
 
     Attributes:
         solver: NLP backend and caps of warm-started solves (generated SQP with the exact
-            Hessian: 2–5 iterations, about 1 ms, for the Panda tasks).
+            Hessian, from the expanded NLP: 1–5 iterations, 0.1–0.2 ms each, for the
+            Panda tasks).
         cold_solver: backend of cold starts (no feasible solution yet, or a re-seed)
             and of the retry after a failed warm solve. IPOPT by default: ``qrqp`` fails
             on the indefinite QPs far from a solution. A phase change is warm (from the

@@ -232,6 +232,29 @@ def test_optimization_level_option_is_validated_and_keys_the_solver():
     assert fast_compiling.solve(*TOY_ARGUMENTS).status is SolverStatus.SOLVED
 
 
+def test_an_expanded_generated_solver_inlines_the_called_functions():
+    # An MX NLP that calls one function at two points, as the waypoints call a phase's rows.
+    q = ca.SX.sym("q", 2)
+    bend = ca.Function("toy_bend", [q], [ca.vertcat(ca.sin(q[0]) * q[1], q[0] ** 2 + q[1])])
+    x, p = ca.MX.sym("x", 4), ca.MX.sym("p")
+    first, second = bend(x[:2]), bend(x[2:])
+    f = ca.sumsqr(x - p) + ca.sumsqr(first - second)
+    g = ca.vertcat(first[0], second[1])
+    arguments = (np.full(4, 0.2), [1.5], -2 * np.ones(4), 2 * np.ones(4), [-np.inf, 0.1], [0.3, 1])
+    graph = NlpSolver("toy_calls", x, p, f, g)
+    expanded = NlpSolver("toy_calls", x, p, f, g, NlpSolverOptions(expand=True))
+    # The MX graph's library has the called function and its derivatives; the expanded
+    # one has scalar operations only (and is a library of its own).
+    family = NlpFamily("toy_calls", x, p, f, g)
+    assert "toy_bend" in family.generated_source(NlpSolverOptions())
+    assert "toy_bend" not in family.generated_source(NlpSolverOptions(expand=True))
+    assert graph._compiled.library_path != expanded._compiled.library_path
+    solutions = [solver.solve(*arguments) for solver in (graph, expanded)]
+    assert all(solution.status is SolverStatus.SOLVED for solution in solutions)
+    assert solutions[0].iterations == solutions[1].iterations > 1
+    np.testing.assert_allclose(solutions[1].x, solutions[0].x, atol=1e-10)
+
+
 def test_the_same_nlp_with_other_options():
     generated = toy()
     in_process = generated.with_options(NlpSolverOptions(backend=SolverBackend.SQP))
