@@ -9,8 +9,9 @@ compilation.
 
 Reports per scenario and intervention set: the whole-cycle compute (median, p99, max),
 the same for the cycles' thread CPU times (``cpu_ms``), the slowest cycles with their
-seed and CPU time (``slowest_cycles``: a slow cycle with a short CPU time waited for the
-processor, the machine's tail rather than the controller's), late cycles, deadline
+seed, CPU time and each sub-problem's solve time in them (``slowest_cycles``: a slow
+cycle with a short CPU time waited for the processor, the machine's tail rather than
+the controller's; one with short solves spent its time outside them), late cycles, deadline
 misses, the success rate, and per sub-problem the solve time (median, p99, max) and the
 median iterations. Every report states the machine's speed,
 measured in the same run: the median warm timing solve at K = 5, d = 7
@@ -27,6 +28,7 @@ cores their times distort each other.
 from __future__ import annotations
 
 import argparse
+import math
 from contextlib import nullcontext
 
 import numpy as np
@@ -126,15 +128,18 @@ def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
         "late_cycles": outcome.late_cycles,
         "deadline_misses": outcome.deadline_misses,
         "times": {key: list(outcome.subproblem_ms[key]) for key in SUBPROBLEMS},
+        "cycle_times": {key: list(outcome.cycle_subproblem_ms[key]) for key in SUBPROBLEMS},
         "iterations": {key: list(outcome.subproblem_iterations[key]) for key in SUBPROBLEMS},
     }
 
 
 def _slowest(outcomes: list[dict], count: int = SLOWEST_KEPT) -> list[dict]:
     """The ``count`` cycles of the longest wall time over the runs ``outcomes`` (seeds
-    0, 1, ...): seed, index in its run, wall and thread CPU time [ms]. A slow cycle
-    whose CPU time is short waited for the processor (the machine's tail, not the
-    controller's compute)."""
+    0, 1, ...): seed, index in its run, wall and thread CPU time [ms], and the wall time
+    of each sub-problem's solve in that cycle (``subproblem_ms``, ``None`` where it did
+    not run). A slow cycle whose CPU time is short waited for the processor (the
+    machine's tail, not the controller's compute); one whose solves are short spent its
+    time outside them."""
     cycles = [
         (wall, seed, index, cpu)
         for seed, outcome in enumerate(outcomes)
@@ -144,9 +149,21 @@ def _slowest(outcomes: list[dict], count: int = SLOWEST_KEPT) -> list[dict]:
     ]
     cycles.sort(key=lambda cycle: -cycle[0])
     return [
-        {"seed": seed, "cycle": index, "cycle_ms": wall, "cpu_ms": cpu}
+        {
+            "seed": seed,
+            "cycle": index,
+            "cycle_ms": wall,
+            "cpu_ms": cpu,
+            "subproblem_ms": _solves(outcomes[seed]["cycle_times"], index),
+        }
         for wall, seed, index, cpu in cycles[:count]
     ]
+
+
+def _solves(cycle_times: dict[str, list[float]], index: int) -> dict[str, float | None]:
+    """Each sub-problem's solve time in cycle ``index`` [ms] (``None``: it did not run)."""
+    times = {key: cycle_times[key][index] for key in SUBPROBLEMS}
+    return {key: (None if math.isnan(value) else value) for key, value in times.items()}
 
 
 def run(args: argparse.Namespace) -> dict:

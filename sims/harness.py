@@ -90,7 +90,9 @@ class RunOutcome:
     first :data:`COLLISION_EVENTS_KEPT` cycles with unintended contacts, with the pairs.
     ``cycle_ms`` are the cycles' wall times (what the honest clock charges), ``cpu_ms``
     their threads' CPU times: a cycle much longer on the wall than on its CPU waited
-    for the processor.
+    for the processor. ``subproblem_ms`` holds the solve times of the cycles where a
+    sub-problem ran; ``cycle_subproblem_ms`` the same, one entry per cycle (NaN where
+    it did not run), aligned with ``cycle_ms``.
     """
 
     success: bool = False
@@ -109,6 +111,9 @@ class RunOutcome:
         default_factory=lambda: {"waypoints": [], "timing": [], "short_path": []}
     )
     subproblem_iterations: dict[str, list[int]] = field(
+        default_factory=lambda: {"waypoints": [], "timing": [], "short_path": []}
+    )
+    cycle_subproblem_ms: dict[str, list[float]] = field(
         default_factory=lambda: {"waypoints": [], "timing": [], "short_path": []}
     )
     fallbacks: int = 0
@@ -329,7 +334,9 @@ def _count(outcome: RunOutcome, report: CycleReport) -> None:
     outcome.cpu_ms.append(report.cpu_ms)
     for name in ("waypoints", "timing", "short_path"):
         sub = getattr(report, f"{name}_report")
-        if sub.status is not None:
+        ran = sub.status is not None
+        outcome.cycle_subproblem_ms[name].append(sub.solve_ms if ran else math.nan)
+        if ran:
             outcome.subproblem_ms[name].append(sub.solve_ms)
             outcome.subproblem_iterations[name].append(sub.iterations)
     outcome.backtracks += len(report.backtracks)

@@ -39,6 +39,12 @@ def test_the_cycle_suite_names_its_slowest_cycles_with_their_cpu_time(quick_run)
             walls = [cycle["cycle_ms"] for cycle in slowest]
             assert walls == sorted(walls, reverse=True) and walls[0] == entry["cycle_ms"]["max"]
             assert all(0 < cycle["cpu_ms"] <= cycle["cycle_ms"] + 0.5 for cycle in slowest)
+            for cycle in slowest:  # the cycle's own solves, each within its wall time
+                solves = cycle["subproblem_ms"]
+                assert set(solves) == {"waypoints", "timing", "short_path"}
+                ran = [value for value in solves.values() if value is not None]
+                assert all(value >= 0 for value in ran)
+                assert sum(ran) <= cycle["cycle_ms"]
             assert entry["cpu_ms"]["median"] <= entry["cycle_ms"]["median"] + 0.5
 
 

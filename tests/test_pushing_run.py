@@ -31,6 +31,11 @@ def test_static_box_completes_every_phase(mpc):
     assert outcome.phase_progressions == 4
     assert outcome.final_task_error <= 0.01
     assert outcome.completion_time < 10.0
+    for name, solves in outcome.subproblem_ms.items():  # per cycle, NaN where it did not run
+        per_cycle = np.array(outcome.cycle_subproblem_ms[name])
+        assert per_cycle.size == len(outcome.cycle_ms)
+        np.testing.assert_array_equal(per_cycle[~np.isnan(per_cycle)], solves)
+    assert np.isnan(outcome.cycle_subproblem_ms["waypoints"][-1])  # done: none to solve
 
 
 def test_box_moved_mid_push_backtracks_and_reinitiates(mpc):
