@@ -1,9 +1,10 @@
 """Cycle compute on the honest clock: every scenario × intervention set × seed.
 
 Runs ``pushing``, ``pick_place`` and ``quadrotor_gates`` (MuJoCo physics, or
-``--kinematic``) under each intervention set for seeds 0..N−1, on the honest clock (the
-world moves while the controller computes; a cycle over the 30 ms period is late and
-skipped boundaries are deadline misses), pinned to one core. One controller per
+``--kinematic``) under each intervention set for seeds S..S+N−1 (``--first-seed S``,
+default 0; ``--seeds N``), on the honest clock (the world moves while the controller
+computes; a cycle over the 30 ms period is late and skipped boundaries are deadline
+misses), pinned to one core. One controller per
 scenario is built and compiled before its first run, so cycle times exclude
 compilation.
 
@@ -33,6 +34,7 @@ from contextlib import nullcontext
 
 import numpy as np
 
+from secmpc_casadi.arguments import non_negative_int
 from secmpc_casadi.benchmarks import report
 from secmpc_casadi.benchmarks.timing_speed import calibration_ms
 from secmpc_casadi.benchmarks.trials import pinned, run_trials
@@ -62,7 +64,13 @@ SLOWEST_KEPT = 5
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the benchmark."""
     parser.add_argument("--scenarios", nargs="+", choices=list(SCENARIOS), default=list(SCENARIOS))
-    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N−1 (default 10)")
+    parser.add_argument("--seeds", type=int, default=10, help="seeds S..S+N−1 (default 10)")
+    parser.add_argument(
+        "--first-seed",
+        type=non_negative_int,
+        default=0,
+        help="S, the first seed (default 0): run seeds the tests and earlier runs did not",
+    )
     parser.add_argument(
         "--interventions",
         default=";".join(INTERVENTION_SETS),
@@ -133,16 +141,16 @@ def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
     }
 
 
-def _slowest(outcomes: list[dict], count: int = SLOWEST_KEPT) -> list[dict]:
+def _slowest(outcomes: list[dict], first_seed: int = 0, count: int = SLOWEST_KEPT) -> list[dict]:
     """The ``count`` cycles of the longest wall time over the runs ``outcomes`` (seeds
-    0, 1, ...): seed, index in its run, wall and thread CPU time [ms], and the wall time
-    of each sub-problem's solve in that cycle (``subproblem_ms``, ``None`` where it did
-    not run). A slow cycle whose CPU time is short waited for the processor (the
-    machine's tail, not the controller's compute); one whose solves are short spent its
-    time outside them."""
+    ``first_seed``, ``first_seed`` + 1, ...): seed, index in its run, wall and thread
+    CPU time [ms], and the wall time of each sub-problem's solve in that cycle
+    (``subproblem_ms``, ``None`` where it did not run). A slow cycle whose CPU time is
+    short waited for the processor (the machine's tail, not the controller's compute);
+    one whose solves are short spent its time outside them."""
     cycles = [
-        (wall, seed, index, cpu)
-        for seed, outcome in enumerate(outcomes)
+        (wall, run, index, cpu)
+        for run, outcome in enumerate(outcomes)
         for index, (wall, cpu) in enumerate(
             zip(outcome["cycle_ms"], outcome["cpu_ms"], strict=True)
         )
@@ -150,13 +158,13 @@ def _slowest(outcomes: list[dict], count: int = SLOWEST_KEPT) -> list[dict]:
     cycles.sort(key=lambda cycle: -cycle[0])
     return [
         {
-            "seed": seed,
+            "seed": first_seed + run,
             "cycle": index,
             "cycle_ms": wall,
             "cpu_ms": cpu,
-            "subproblem_ms": _solves(outcomes[seed]["cycle_times"], index),
+            "subproblem_ms": _solves(outcomes[run]["cycle_times"], index),
         }
-        for wall, seed, index, cpu in cycles[:count]
+        for wall, run, index, cpu in cycles[:count]
     ]
 
 
@@ -174,7 +182,7 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def _run(args: argparse.Namespace, core: int | None) -> dict:
-    seeds = 1 if args.quick else args.seeds
+    seeds, first = (1 if args.quick else args.seeds), args.first_seed
     duration = args.duration if args.duration is not None else (6.0 if args.quick else None)
     labels = args.interventions.split(";")
     for name in args.scenarios:  # build and compile before the workers load the solvers
@@ -190,7 +198,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         (name, label, seed, duration, args.kinematic, args.compute_scale)
         for name in args.scenarios
         for label in labels
-        for seed in range(seeds)
+        for seed in range(first, first + seeds)
     ]
     outcomes = run_trials(
         trial,
@@ -215,12 +223,14 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         entry = {
             "cycle_ms": cycle,
             "cpu_ms": distribution(cpu),
-            "slowest_cycles": _slowest(mine),
+            "slowest_cycles": _slowest(mine, first),
             "deadline_misses": misses,
             "late_cycles": late,
             "success": successes / seeds,
             "successes": successes,
-            "failed_seeds": [seed for seed, outcome in enumerate(mine) if not outcome["success"]],
+            "failed_seeds": [
+                first + run for run, outcome in enumerate(mine) if not outcome["success"]
+            ],
             "runs": seeds,
             "cycles": len(cycles),
             "calibration_ms": calibration,
@@ -271,6 +281,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         "workers": args.workers,
         "executor": str(args.executor),
         "seeds": seeds,
+        "first_seed": first,
         "kinematic": args.kinematic,
         "compute_scale": args.compute_scale,
         "targets": {
