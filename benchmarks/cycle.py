@@ -12,7 +12,9 @@ Reports per scenario and intervention set: the whole-cycle compute (median, p99,
 the same for the cycles' thread CPU times (``cpu_ms``), the slowest cycles with their
 seed, CPU time and each sub-problem's solve time in them (``slowest_cycles``: a slow
 cycle with a short CPU time waited for the processor, the machine's tail rather than
-the controller's; one with short solves spent its time outside them), late cycles, deadline
+the controller's; one with short solves spent its time outside them), the time the
+hypervisor took from the runs' cores (``steal_ms``, 10 ms resolution: on a virtual
+machine it counts as CPU time of the thread it interrupted), late cycles, deadline
 misses, the success rate, and per sub-problem the solve time (median, p99, max) and the
 median iterations. Every report states the machine's speed,
 measured in the same run: the median warm timing solve at K = 5, d = 7
@@ -37,7 +39,7 @@ import numpy as np
 from secmpc_casadi.arguments import non_negative_int
 from secmpc_casadi.benchmarks import report
 from secmpc_casadi.benchmarks.timing_speed import calibration_ms
-from secmpc_casadi.benchmarks.trials import pinned, run_trials
+from secmpc_casadi.benchmarks.trials import pinned, run_trials, steal_s
 from secmpc_casadi.sims import pick_place_run, pushing_run, quadrotor_run
 from secmpc_casadi.sims.harness import Clock, distribution
 from secmpc_casadi.sims.scenario import run_scenario
@@ -120,6 +122,7 @@ def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
     name, label, seed, duration, kinematic, compute_scale = spec
     scenario = SCENARIOS[name]
     clock = Clock(realtime=True, compute_scale=compute_scale)
+    stolen = steal_s()
     outcome, _, world = run_scenario(
         scenario,
         seed,
@@ -129,7 +132,9 @@ def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
         _controller(name, kinematic),
         clock=clock,
     )
+    stolen = steal_s() - stolen
     return {
+        "steal_ms": 1e3 * stolen if math.isfinite(stolen) else None,
         "success": bool(scenario.summarize(outcome, world)["success"]),
         "cycle_ms": list(outcome.cycle_ms),
         "cpu_ms": list(outcome.cpu_ms),
@@ -220,12 +225,14 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         times = {key: [v for o in mine for v in o["times"][key]] for key in SUBPROBLEMS}
         iterations = {key: [v for o in mine for v in o["iterations"][key]] for key in SUBPROBLEMS}
         cycle = distribution(cycles)
+        stolen = [outcome["steal_ms"] for outcome in mine]
         entry = {
             "cycle_ms": cycle,
             "cpu_ms": distribution(cpu),
             "slowest_cycles": _slowest(mine, first),
             "deadline_misses": misses,
             "late_cycles": late,
+            "steal_ms": None if None in stolen else sum(stolen),
             "success": successes / seeds,
             "successes": successes,
             "failed_seeds": [
@@ -251,6 +258,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
                 f"{successes}/{seeds}",
                 f"{cycle['median']:.2f} / {cycle['p99']:.2f} / {cycle['max']:.1f}",
                 f"{entry['slowest_cycles'][0]['cpu_ms']:.1f}" if entry["slowest_cycles"] else "-",
+                "-" if entry["steal_ms"] is None else f"{entry['steal_ms']:.0f}",
                 late,
                 misses,
                 *(
@@ -266,6 +274,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
             "success",
             "cycle median / p99 / max [ms]",
             "CPU of the max [ms]",
+            "stolen [ms]",
             "late",
             "misses",
             "waypoints p99",

@@ -46,6 +46,7 @@ from secmpc_casadi.exceptions import (
 )
 from secmpc_casadi.export import ExportManifest, export_c
 from secmpc_casadi.features import constancy, distances, frames, geometry, joint_limits
+from secmpc_casadi.heap import frozen_heap
 from secmpc_casadi.kinematics import Kinematics, RootJoint
 from secmpc_casadi.nlp import SolverStatus
 from secmpc_casadi.options import (
@@ -142,6 +143,7 @@ __all__ = [
     "example_robot_urdf",
     "export_c",
     "frames",
+    "frozen_heap",
     "geometry",
     "inequality",
     "joint_limits",

@@ -28,6 +28,7 @@ from secmpc_casadi.cycle import CycleReport, SecMPC
 from secmpc_casadi.cycle_log import CycleInputs, CycleLog
 from secmpc_casadi.cycle_report import FALLBACK_EVENTS, CycleEvent
 from secmpc_casadi.exceptions import InvalidOptionError
+from secmpc_casadi.heap import frozen_heap
 from secmpc_casadi.sims.world import Command, Measurement, SensesContacts, World
 
 HOLD_FOR_S = 1.0  # the task must hold this long to count as success [s]
@@ -228,19 +229,22 @@ def run_loop(
     budgets = mpc.time_budgets
     mpc.time_budgets = clock.realtime  # with free compute, budgets would only add noise
     try:
-        return _run(
-            mpc,
-            world,
-            duration,
-            period,
-            clock,
-            verbose,
-            video_every,
-            observe,
-            log_extra,
-            keep_log,
-            after_cycle,
-        )
+        # A full collection of the controller's objects took 22–37 ms inside a cycle
+        # (secmpc_casadi.heap); frozen, 0.3–0.6 ms.
+        with frozen_heap():
+            return _run(
+                mpc,
+                world,
+                duration,
+                period,
+                clock,
+                verbose,
+                video_every,
+                observe,
+                log_extra,
+                keep_log,
+                after_cycle,
+            )
     finally:
         mpc.time_budgets = budgets
 

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from secmpc_casadi.benchmarks import cycle, runner
+from secmpc_casadi.benchmarks import cycle, runner, trials
 
 
 def _outcome(spec) -> dict:
@@ -16,6 +16,7 @@ def _outcome(spec) -> dict:
     walls = [1.0, 9.0 if seed == 42 else 2.0]
     solves = {key: [0.5, math.nan] for key in cycle.SUBPROBLEMS}
     return {
+        "steal_ms": 10.0,
         "success": seed != 41,
         "cycle_ms": walls,
         "cpu_ms": [wall - 0.1 for wall in walls],
@@ -43,6 +44,7 @@ def test_the_first_seed_offsets_the_runs_and_their_reports(monkeypatch):
     entry = document["scenarios"]["pushing"]["none"]
     assert seen == [40, 41, 42] and document["first_seed"] == 40 and entry["runs"] == 3
     assert entry["failed_seeds"] == [41] and entry["successes"] == 2
+    assert entry["steal_ms"] == 30.0  # the host's time taken from the runs' cores
     slowest = entry["slowest_cycles"][0]
     assert (slowest["seed"], slowest["cycle"], slowest["cycle_ms"]) == (42, 1, 9.0)
     assert slowest["subproblem_ms"] == dict.fromkeys(cycle.SUBPROBLEMS)  # none ran there
@@ -52,3 +54,18 @@ def test_the_first_seed_offsets_the_runs_and_their_reports(monkeypatch):
 def test_a_negative_first_seed_is_refused():
     with pytest.raises(SystemExit):
         runner.parser("cycle").parse_args(["--first-seed", "-1"])
+
+
+def test_stolen_time_is_read_for_the_cores_this_process_may_use(tmp_path, monkeypatch):
+    stat = tmp_path / "stat"
+    stat.write_text(
+        "cpu  10 0 5 100 0 0 0 12 0 0\n"
+        "cpu0 5 0 2 50 0 0 0 5 0 0\n"
+        "cpu1 5 0 3 50 0 0 0 7 0 0\n"
+        "intr 123\n"
+    )
+    monkeypatch.setattr(trials.os, "sched_getaffinity", lambda pid: {1})
+    assert trials.steal_s(stat) == pytest.approx(7 / trials.os.sysconf("SC_CLK_TCK"))
+    monkeypatch.setattr(trials.os, "sched_getaffinity", lambda pid: {0, 1})
+    assert trials.steal_s(stat) == pytest.approx(12 / trials.os.sysconf("SC_CLK_TCK"))
+    assert math.isnan(trials.steal_s(tmp_path / "missing"))
