@@ -39,9 +39,10 @@ import numpy as np
 from secmpc_casadi.arguments import non_negative_int
 from secmpc_casadi.benchmarks import report
 from secmpc_casadi.benchmarks.timing_speed import calibration_ms
-from secmpc_casadi.benchmarks.trials import pinned, run_trials, steal_s
+from secmpc_casadi.benchmarks.trials import pinned, run_trials
 from secmpc_casadi.sims import pick_place_run, pushing_run, quadrotor_run
 from secmpc_casadi.sims.harness import Clock, distribution
+from secmpc_casadi.sims.host import steal_s
 from secmpc_casadi.sims.scenario import run_scenario
 
 DESCRIPTION = "cycle compute on the honest clock: scenarios × interventions × seeds"
@@ -142,6 +143,7 @@ def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
         "deadline_misses": outcome.deadline_misses,
         "times": {key: list(outcome.subproblem_ms[key]) for key in SUBPROBLEMS},
         "cycle_times": {key: list(outcome.cycle_subproblem_ms[key]) for key in SUBPROBLEMS},
+        "cycle_steal_ms": list(outcome.cycle_steal_ms),
         "iterations": {key: list(outcome.subproblem_iterations[key]) for key in SUBPROBLEMS},
     }
 
@@ -150,9 +152,11 @@ def _slowest(outcomes: list[dict], first_seed: int = 0, count: int = SLOWEST_KEP
     """The ``count`` cycles of the longest wall time over the runs ``outcomes`` (seeds
     ``first_seed``, ``first_seed`` + 1, ...): seed, index in its run, wall and thread
     CPU time [ms], and the wall time of each sub-problem's solve in that cycle
-    (``subproblem_ms``, ``None`` where it did not run). A slow cycle whose CPU time is
-    short waited for the processor (the machine's tail, not the controller's compute);
-    one whose solves are short spent its time outside them."""
+    (``subproblem_ms``, ``None`` where it did not run), and the time the hypervisor took
+    during it (``steal_ms``, 10 ms resolution). A slow cycle whose CPU time is short
+    waited for the processor (the machine's tail, not the controller's compute); one
+    whose solves are short spent its time outside them; one with stolen time lost it
+    to the host, which this virtual machine counts as CPU time."""
     cycles = [
         (wall, run, index, cpu)
         for run, outcome in enumerate(outcomes)
@@ -168,6 +172,7 @@ def _slowest(outcomes: list[dict], first_seed: int = 0, count: int = SLOWEST_KEP
             "cycle_ms": wall,
             "cpu_ms": cpu,
             "subproblem_ms": _solves(outcomes[run]["cycle_times"], index),
+            "steal_ms": _finite_or_none(outcomes[run]["cycle_steal_ms"][index]),
         }
         for wall, run, index, cpu in cycles[:count]
     ]
@@ -175,8 +180,11 @@ def _slowest(outcomes: list[dict], first_seed: int = 0, count: int = SLOWEST_KEP
 
 def _solves(cycle_times: dict[str, list[float]], index: int) -> dict[str, float | None]:
     """Each sub-problem's solve time in cycle ``index`` [ms] (``None``: it did not run)."""
-    times = {key: cycle_times[key][index] for key in SUBPROBLEMS}
-    return {key: (None if math.isnan(value) else value) for key, value in times.items()}
+    return {key: _finite_or_none(cycle_times[key][index]) for key in SUBPROBLEMS}
+
+
+def _finite_or_none(value: float) -> float | None:
+    return value if math.isfinite(value) else None
 
 
 def run(args: argparse.Namespace) -> dict:

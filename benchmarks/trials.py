@@ -27,13 +27,11 @@ compute time need; trials that share cores distort each other's times.
 from __future__ import annotations
 
 import enum
-import math
 import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager, nullcontext
-from pathlib import Path
 from typing import Any
 
 from secmpc_casadi.benchmarks.report import progress, usable_cores
@@ -83,26 +81,6 @@ def pinned(core: int | None = None) -> Iterator[int | None]:
         yield chosen
     finally:
         os.sched_setaffinity(0, saved)
-
-
-def steal_s(stat: Path = Path("/proc/stat")) -> float:
-    """Time the hypervisor has taken so far from the cores this process may run on [s]
-    (``steal`` of ``/proc/stat``, in clock ticks of 10 ms on Linux; NaN elsewhere). On
-    a virtual machine that time counts as the running thread's: a cycle the host
-    interrupted looks long on the wall *and* on its CPU."""
-    if not hasattr(os, "sched_getaffinity"):
-        return math.nan
-    try:
-        lines = stat.read_text().splitlines()
-    except OSError:
-        return math.nan
-    cores = {f"cpu{core}" for core in os.sched_getaffinity(0)}
-    ticks = 0
-    for line in lines:
-        fields = line.split()
-        if fields and fields[0] in cores and len(fields) > 8:
-            ticks += int(fields[8])
-    return ticks / os.sysconf("SC_CLK_TCK")
 
 
 def _pin_worker(counter, cores: Sequence[int]) -> None:

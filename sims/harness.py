@@ -29,6 +29,7 @@ from secmpc_casadi.cycle_log import CycleInputs, CycleLog
 from secmpc_casadi.cycle_report import FALLBACK_EVENTS, CycleEvent
 from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.heap import frozen_heap
+from secmpc_casadi.sims.host import steal_s
 from secmpc_casadi.sims.world import Command, Measurement, SensesContacts, World
 
 HOLD_FOR_S = 1.0  # the task must hold this long to count as success [s]
@@ -93,7 +94,9 @@ class RunOutcome:
     their threads' CPU times: a cycle much longer on the wall than on its CPU waited
     for the processor. ``subproblem_ms`` holds the solve times of the cycles where a
     sub-problem ran; ``cycle_subproblem_ms`` the same, one entry per cycle (NaN where
-    it did not run), aligned with ``cycle_ms``.
+    it did not run), aligned with ``cycle_ms``. ``cycle_steal_ms`` is the time the
+    hypervisor took from the process's cores during each cycle (10 ms resolution, NaN
+    where unknown; see :mod:`~secmpc_casadi.sims.host`).
     """
 
     success: bool = False
@@ -117,6 +120,7 @@ class RunOutcome:
     cycle_subproblem_ms: dict[str, list[float]] = field(
         default_factory=lambda: {"waypoints": [], "timing": [], "short_path": []}
     )
+    cycle_steal_ms: list[float] = field(default_factory=list)
     fallbacks: int = 0
     realtime: bool = True
     deadline_misses: int = 0
@@ -272,9 +276,11 @@ def _run(
         measurement = world.measure(time)
         parameters = measurement.parameters if observe is None else observe(measurement.parameters)
         measured_at = measurement.measured_at
+        stolen = steal_s()
         report = mpc.step(
             time, measurement.q, measurement.qdot, parameters, measured_at=measured_at
         )
+        outcome.cycle_steal_ms.append(1e3 * (steal_s() - stolen))
         _count(outcome, report)
         if keep_log:
             extra = {"task_error": world.task_error()}

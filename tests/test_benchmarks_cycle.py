@@ -7,7 +7,8 @@ import math
 
 import pytest
 
-from secmpc_casadi.benchmarks import cycle, runner, trials
+from secmpc_casadi.benchmarks import cycle, runner
+from secmpc_casadi.sims import host
 
 
 def _outcome(spec) -> dict:
@@ -24,6 +25,7 @@ def _outcome(spec) -> dict:
         "deadline_misses": 0,
         "times": {key: [0.5] for key in cycle.SUBPROBLEMS},
         "cycle_times": solves,
+        "cycle_steal_ms": [0.0, 10.0 if seed == 42 else 0.0],
         "iterations": {key: [1] for key in cycle.SUBPROBLEMS},
     }
 
@@ -48,6 +50,7 @@ def test_the_first_seed_offsets_the_runs_and_their_reports(monkeypatch):
     slowest = entry["slowest_cycles"][0]
     assert (slowest["seed"], slowest["cycle"], slowest["cycle_ms"]) == (42, 1, 9.0)
     assert slowest["subproblem_ms"] == dict.fromkeys(cycle.SUBPROBLEMS)  # none ran there
+    assert slowest["steal_ms"] == 10.0  # the host took 10 ms of it
     assert entry["slowest_cycles"][-1]["subproblem_ms"]["waypoints"] == 0.5
 
 
@@ -64,8 +67,8 @@ def test_stolen_time_is_read_for_the_cores_this_process_may_use(tmp_path, monkey
         "cpu1 5 0 3 50 0 0 0 7 0 0\n"
         "intr 123\n"
     )
-    monkeypatch.setattr(trials.os, "sched_getaffinity", lambda pid: {1})
-    assert trials.steal_s(stat) == pytest.approx(7 / trials.os.sysconf("SC_CLK_TCK"))
-    monkeypatch.setattr(trials.os, "sched_getaffinity", lambda pid: {0, 1})
-    assert trials.steal_s(stat) == pytest.approx(12 / trials.os.sysconf("SC_CLK_TCK"))
-    assert math.isnan(trials.steal_s(tmp_path / "missing"))
+    monkeypatch.setattr(host.os, "sched_getaffinity", lambda pid: {1})
+    assert host.steal_s(stat) == pytest.approx(7 / host.os.sysconf("SC_CLK_TCK"))
+    monkeypatch.setattr(host.os, "sched_getaffinity", lambda pid: {0, 1})
+    assert host.steal_s(stat) == pytest.approx(12 / host.os.sysconf("SC_CLK_TCK"))
+    assert math.isnan(host.steal_s(tmp_path / "missing"))

@@ -36,6 +36,8 @@ def test_static_box_completes_every_phase(mpc):
         assert per_cycle.size == len(outcome.cycle_ms)
         np.testing.assert_array_equal(per_cycle[~np.isnan(per_cycle)], solves)
     assert np.isnan(outcome.cycle_subproblem_ms["waypoints"][-1])  # done: none to solve
+    stolen = np.array(outcome.cycle_steal_ms)  # the host's time, per cycle
+    assert stolen.size == len(outcome.cycle_ms) and not (stolen < 0).any()
 
 
 def test_box_moved_mid_push_backtracks_and_reinitiates(mpc):
