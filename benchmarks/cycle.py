@@ -31,7 +31,6 @@ cores their times distort each other.
 from __future__ import annotations
 
 import argparse
-import math
 from contextlib import nullcontext
 
 import numpy as np
@@ -40,6 +39,7 @@ from secmpc_casadi.arguments import non_negative_int
 from secmpc_casadi.benchmarks import report
 from secmpc_casadi.benchmarks.timing_speed import calibration_ms
 from secmpc_casadi.benchmarks.trials import pinned, run_trials
+from secmpc_casadi.json_output import finite_or_none
 from secmpc_casadi.sims import pick_place_run, pushing_run, quadrotor_run
 from secmpc_casadi.sims.harness import Clock, distribution
 from secmpc_casadi.sims.host import steal_s
@@ -135,7 +135,7 @@ def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
     )
     stolen = steal_s() - stolen
     return {
-        "steal_ms": 1e3 * stolen if math.isfinite(stolen) else None,
+        "steal_ms": finite_or_none(1e3 * stolen),
         "success": bool(scenario.summarize(outcome, world)["success"]),
         "cycle_ms": list(outcome.cycle_ms),
         "cpu_ms": list(outcome.cpu_ms),
@@ -172,7 +172,7 @@ def _slowest(outcomes: list[dict], first_seed: int = 0, count: int = SLOWEST_KEP
             "cycle_ms": wall,
             "cpu_ms": cpu,
             "subproblem_ms": _solves(outcomes[run]["cycle_times"], index),
-            "steal_ms": _finite_or_none(outcomes[run]["cycle_steal_ms"][index]),
+            "steal_ms": finite_or_none(outcomes[run]["cycle_steal_ms"][index]),
         }
         for wall, run, index, cpu in cycles[:count]
     ]
@@ -180,11 +180,7 @@ def _slowest(outcomes: list[dict], first_seed: int = 0, count: int = SLOWEST_KEP
 
 def _solves(cycle_times: dict[str, list[float]], index: int) -> dict[str, float | None]:
     """Each sub-problem's solve time in cycle ``index`` [ms] (``None``: it did not run)."""
-    return {key: _finite_or_none(cycle_times[key][index]) for key in SUBPROBLEMS}
-
-
-def _finite_or_none(value: float) -> float | None:
-    return value if math.isfinite(value) else None
+    return finite_or_none({key: cycle_times[key][index] for key in SUBPROBLEMS})
 
 
 def run(args: argparse.Namespace) -> dict:

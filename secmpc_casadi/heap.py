@@ -4,9 +4,10 @@ Python frees most objects by reference counting; its cyclic collector also runs,
 and then, a full collection that traverses every object it tracks, inside whichever
 call happens to allocate at that moment. After a Panda controller is built that is
 about 65 000 objects (CasADi functions, solvers, the task's symbols), and one full
-collection took 22–37 ms: in `secmpc bench cycle` runs of tens of scenarios per
-process, a cycle now and then took 17–28 ms, all of it on its CPU and 1–1.5 ms in the
-solvers, and did not come back when its run was repeated alone.
+collection, timed after pick-and-place runs, took 22–37 ms: a cycle that triggers one
+misses its budget by that much. (No full collection happened in 15 consecutive runs in
+one process, and the 14–47 ms CPU-bound cycles `secmpc bench cycle` showed now and then
+did not go away with the heap frozen: they are not explained by this.)
 
 :func:`frozen_heap` moves every object alive when the loop starts to the collector's
 permanent generation (``gc.freeze``), which no collection traverses: a full collection
