@@ -14,9 +14,11 @@ seed, CPU time and each sub-problem's solve time in them (``slowest_cycles``: a 
 cycle with a short CPU time waited for the processor, the machine's tail rather than
 the controller's; one with short solves spent its time outside them), the time the
 hypervisor took from the runs' cores (``steal_ms``, 10 ms resolution: on a virtual
-machine it counts as CPU time of the thread it interrupted), late cycles, deadline
-misses, the success rate, and per sub-problem the solve time (median, p99, max) and the
-median iterations. Every report states the machine's speed,
+machine it counts as CPU time of the thread it interrupted), with ``--stall-probe`` the
+stalls of the runs' cores that no guest process could use (``stall_ms`` per cell and per
+slowest cycle, ``stall_probe`` per core: see :mod:`~secmpc_casadi.sims.stall_probe`),
+late cycles, deadline misses, the success rate, and per sub-problem the solve time
+(median, p99, max) and the median iterations. Every report states the machine's speed,
 measured in the same run: the median warm timing solve at K = 5, d = 7
 (``calibration_ms``; the targets assume 0.1 ms). Targets, per scenario and set: cycle
 median ≤ 2 ms and p99 ≤ 10 ms at that calibration (scaled on a slower machine), max ≤
@@ -31,6 +33,8 @@ cores their times distort each other.
 from __future__ import annotations
 
 import argparse
+import math
+import os
 from contextlib import nullcontext
 
 import numpy as np
@@ -44,6 +48,7 @@ from secmpc_casadi.sims import pick_place_run, pushing_run, quadrotor_run
 from secmpc_casadi.sims.harness import Clock, distribution
 from secmpc_casadi.sims.host import steal_s
 from secmpc_casadi.sims.scenario import run_scenario
+from secmpc_casadi.sims.stall_probe import StallProbe, overlap_s
 
 DESCRIPTION = "cycle compute on the honest clock: scenarios × interventions × seeds"
 QUICK = "1 seed, 6 s runs, a short calibration"
@@ -92,6 +97,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--core", type=int, default=None, help="the core to pin to (default: the last one)"
     )
     parser.add_argument("--no-pin", action="store_true", help="do not pin to one core")
+    parser.add_argument(
+        "--stall-probe",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="probe the runs' cores for stalls no guest process could use, and say how "
+        "much of each slow cycle they took (a native probe at real-time priority, "
+        "woken every 1 ms; default off)",
+    )
+
+
+def _stall_of_the_max(entry: dict) -> str:
+    slowest = entry["slowest_cycles"]
+    if not slowest or slowest[0]["stall_ms"] is None:
+        return "-"
+    return f"{slowest[0]['stall_ms']:.1f}"
 
 
 def _subproblem(times: list[float], iterations: list[int]) -> dict:
@@ -144,8 +164,29 @@ def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
         "times": {key: list(outcome.subproblem_ms[key]) for key in SUBPROBLEMS},
         "cycle_times": {key: list(outcome.cycle_subproblem_ms[key]) for key in SUBPROBLEMS},
         "cycle_steal_ms": list(outcome.cycle_steal_ms),
+        "cycle_span_s": list(outcome.cycle_span_s),
+        "core": _core(),
         "iterations": {key: list(outcome.subproblem_iterations[key]) for key in SUBPROBLEMS},
     }
+
+
+def _core() -> int | None:
+    """The one core this process runs on (``None``: it may move between cores)."""
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
+    return next(iter(cores)) if len(cores) == 1 else None
+
+
+def _add_stalls(outcomes: list[dict], probe: StallProbe | None) -> None:
+    """Each run's ``cycle_stall_ms``: the time of each cycle inside a stall its core's
+    probe saw [ms] (NaN without a probe or a core of its own)."""
+    for outcome in outcomes:
+        core = outcome.get("core")
+        seen = None if probe is None else probe.cores.get(core)
+        spans = outcome.get("cycle_span_s", [])
+        if seen is None or len(spans) != len(outcome["cycle_ms"]):
+            outcome["cycle_stall_ms"] = [math.nan] * len(outcome["cycle_ms"])
+        else:
+            outcome["cycle_stall_ms"] = list(1e3 * overlap_s(seen.stalls, spans))
 
 
 def _slowest(outcomes: list[dict], first_seed: int = 0, count: int = SLOWEST_KEPT) -> list[dict]:
@@ -153,7 +194,8 @@ def _slowest(outcomes: list[dict], first_seed: int = 0, count: int = SLOWEST_KEP
     ``first_seed``, ``first_seed`` + 1, ...): seed, index in its run, wall and thread
     CPU time [ms], and the wall time of each sub-problem's solve in that cycle
     (``subproblem_ms``, ``None`` where it did not run), and the time the hypervisor took
-    during it (``steal_ms``, 10 ms resolution). A slow cycle whose CPU time is short
+    during it (``steal_ms``, 10 ms resolution) and the part of it in a stall of its core
+    (``stall_ms``, ``None`` without ``--stall-probe``). A slow cycle whose CPU time is short
     waited for the processor (the machine's tail, not the controller's compute); one
     whose solves are short spent its time outside them; one with stolen time lost it
     to the host, which this virtual machine counts as CPU time."""
@@ -173,6 +215,7 @@ def _slowest(outcomes: list[dict], first_seed: int = 0, count: int = SLOWEST_KEP
             "cpu_ms": cpu,
             "subproblem_ms": _solves(outcomes[run]["cycle_times"], index),
             "steal_ms": finite_or_none(outcomes[run]["cycle_steal_ms"][index]),
+            "stall_ms": finite_or_none(outcomes[run]["cycle_stall_ms"][index]),
         }
         for wall, run, index, cpu in cycles[:count]
     ]
@@ -209,14 +252,18 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         for label in labels
         for seed in range(first, first + seeds)
     ]
-    outcomes = run_trials(
-        trial,
-        specs,
-        workers=args.workers,
-        executor=args.executor,
-        pin=not args.no_pin,
-        description="cycle",
-    )
+    probed = sorted(os.sched_getaffinity(0)) if core is None else [core]
+    probe = StallProbe(probed) if args.stall_probe else None
+    with probe if probe is not None else nullcontext():
+        outcomes = run_trials(
+            trial,
+            specs,
+            workers=args.workers,
+            executor=args.executor,
+            pin=not args.no_pin,
+            description="cycle",
+        )
+    _add_stalls(outcomes, probe)
     results: dict[str, dict] = {}
     rows = []
     for index, (name, label) in enumerate((n, lab) for n in args.scenarios for lab in labels):
@@ -230,6 +277,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         iterations = {key: [v for o in mine for v in o["iterations"][key]] for key in SUBPROBLEMS}
         cycle = distribution(cycles)
         stolen = [outcome["steal_ms"] for outcome in mine]
+        stalled = [value for outcome in mine for value in outcome["cycle_stall_ms"]]
         entry = {
             "cycle_ms": cycle,
             "cpu_ms": distribution(cpu),
@@ -237,6 +285,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
             "deadline_misses": misses,
             "late_cycles": late,
             "steal_ms": None if None in stolen else sum(stolen),
+            "stall_ms": finite_or_none(float(np.sum(stalled))),
             "success": successes / seeds,
             "successes": successes,
             "failed_seeds": [
@@ -263,6 +312,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
                 f"{cycle['median']:.2f} / {cycle['p99']:.2f} / {cycle['max']:.1f}",
                 f"{entry['slowest_cycles'][0]['cpu_ms']:.1f}" if entry["slowest_cycles"] else "-",
                 "-" if entry["steal_ms"] is None else f"{entry['steal_ms']:.0f}",
+                _stall_of_the_max(entry),
                 late,
                 misses,
                 *(
@@ -279,6 +329,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
             "cycle median / p99 / max [ms]",
             "CPU of the max [ms]",
             "stolen [ms]",
+            "stall in the max [ms]",
             "late",
             "misses",
             "waypoints p99",
@@ -303,6 +354,9 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
             "max_ms": TARGET_MAX_MS,
             "at_calibration_ms": CALIBRATION_REFERENCE_MS,
         },
+        "stall_probe": None
+        if probe is None
+        else [probe.cores[core].summary() for core in sorted(probe.cores)],
         "scenarios": results,
         "markdown": table,
     }

@@ -19,6 +19,7 @@ ideal clock its results are ready at the next cycle.
 from __future__ import annotations
 
 import math
+import time as wall_clock
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
@@ -96,7 +97,9 @@ class RunOutcome:
     sub-problem ran; ``cycle_subproblem_ms`` the same, one entry per cycle (NaN where
     it did not run), aligned with ``cycle_ms``. ``cycle_steal_ms`` is the time the
     hypervisor took from the process's cores during each cycle (10 ms resolution, NaN
-    where unknown; see :mod:`~secmpc_casadi.sims.host`).
+    where unknown; see :mod:`~secmpc_casadi.sims.host`), and ``cycle_span_s`` each
+    cycle's call on the ``time.perf_counter`` clock, ``(start, end)`` [s], to place it
+    among a :class:`~secmpc_casadi.sims.stall_probe.StallProbe`'s stalls.
     """
 
     success: bool = False
@@ -121,6 +124,7 @@ class RunOutcome:
         default_factory=lambda: {"waypoints": [], "timing": [], "short_path": []}
     )
     cycle_steal_ms: list[float] = field(default_factory=list)
+    cycle_span_s: list[tuple[float, float]] = field(default_factory=list)
     fallbacks: int = 0
     realtime: bool = True
     deadline_misses: int = 0
@@ -276,10 +280,11 @@ def _run(
         measurement = world.measure(time)
         parameters = measurement.parameters if observe is None else observe(measurement.parameters)
         measured_at = measurement.measured_at
-        stolen = steal_s()
+        stolen, started = steal_s(), wall_clock.perf_counter()
         report = mpc.step(
             time, measurement.q, measurement.qdot, parameters, measured_at=measured_at
         )
+        outcome.cycle_span_s.append((started, wall_clock.perf_counter()))
         outcome.cycle_steal_ms.append(1e3 * (steal_s() - stolen))
         _count(outcome, report)
         if keep_log:

@@ -38,6 +38,11 @@ def test_static_box_completes_every_phase(mpc):
     assert np.isnan(outcome.cycle_subproblem_ms["waypoints"][-1])  # done: none to solve
     stolen = np.array(outcome.cycle_steal_ms)  # the host's time, per cycle
     assert stolen.size == len(outcome.cycle_ms) and not (stolen < 0).any()
+    spans = np.array(outcome.cycle_span_s)  # each cycle's call, for the stall probe
+    assert spans.shape == (len(outcome.cycle_ms), 2)
+    assert (np.diff(spans, axis=1) > 0).all() and (spans[1:, 0] >= spans[:-1, 1]).all()
+    # the call contains the cycle's own compute time
+    assert (1e3 * np.diff(spans, axis=1)[:, 0] >= np.array(outcome.cycle_ms) - 1e-6).all()
 
 
 def test_box_moved_mid_push_backtracks_and_reinitiates(mpc):
