@@ -20,9 +20,12 @@ slowest cycle, ``stall_probe`` per core: see :mod:`~secmpc_casadi.sims.stall_pro
 late cycles, deadline misses, the success rate, and per sub-problem the solve time
 (median, p99, max) and the median iterations. Every report states the machine's speed,
 measured in the same run: the median warm timing solve at K = 5, d = 7
-(``calibration_ms``; the targets assume 0.1 ms). Targets, per scenario and set: cycle
-median ≤ 2 ms and p99 ≤ 10 ms at that calibration (scaled on a slower machine), max ≤
-30 ms and zero deadline misses on any machine.
+(``calibration_ms``; the targets assume 0.1 ms), before the runs and again after each
+run on its core (``run_calibration_ms`` per cell: a shared host's speed drifts, seen here
+from 0.09 to 0.17 ms within ten minutes). Targets, per scenario and set: cycle median ≤
+2 ms and p99 ≤ 10 ms at a calibration of 0.1 ms, scaled by the median of the cell's own
+calibrations on a slower machine (``target_scale``), max ≤ 30 ms and zero deadline
+misses on any machine.
 
 Every (scenario, intervention set, seed) is one trial. The suite measures compute time:
 by default it runs on one worker, this process, pinned to one core; with ``--workers N``
@@ -107,6 +110,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _spread(values: list[float]) -> dict:
+    """``{"median", "min", "max"}`` of ``values`` (``None`` entries when empty)."""
+    if not values:
+        return {"median": None, "min": None, "max": None}
+    return {
+        "median": float(np.median(values)),
+        "min": float(min(values)),
+        "max": float(max(values)),
+    }
+
+
 def _stall_of_the_max(entry: dict) -> str:
     slowest = entry["slowest_cycles"]
     if not slowest or slowest[0]["stall_ms"] is None:
@@ -155,6 +169,7 @@ def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
     )
     stolen = steal_s() - stolen
     return {
+        "calibration_ms": calibration_ms(replays=1),  # the machine's speed just now
         "steal_ms": finite_or_none(1e3 * stolen),
         "success": bool(scenario.summarize(outcome, world)["success"]),
         "cycle_ms": list(outcome.cycle_ms),
@@ -241,11 +256,13 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         report.status(f"building the {name} controller (compiled once, then cached)")
         _controller(name, args.kinematic)
     calibration = calibration_ms(replays=1 if args.quick else 3)
-    scale = max(calibration / CALIBRATION_REFERENCE_MS, 1.0)
     where = f"core {core}" if core is not None else f"{args.workers} worker(s), {args.executor}"
     if args.workers > 1 or args.executor != "local":
         where += " (each local worker pinned to a core of its own)" if not args.no_pin else ""
-    print(f"calibration: warm timing solve K=5 d=7 median {calibration:.3f} ms; {where}")
+    print(
+        f"calibration: warm timing solve K=5 d=7 median {calibration:.3f} ms before the runs "
+        f"(each cell's column: the median after each of its runs); {where}"
+    )
     specs = [
         (name, label, seed, duration, args.kinematic, args.compute_scale)
         for name in args.scenarios
@@ -276,6 +293,9 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         times = {key: [v for o in mine for v in o["times"][key]] for key in SUBPROBLEMS}
         iterations = {key: [v for o in mine for v in o["iterations"][key]] for key in SUBPROBLEMS}
         cycle = distribution(cycles)
+        measured = [o["calibration_ms"] for o in mine if o.get("calibration_ms") is not None]
+        speed = float(np.median(measured)) if measured else calibration
+        scale = max(speed / CALIBRATION_REFERENCE_MS, 1.0)
         stolen = [outcome["steal_ms"] for outcome in mine]
         stalled = [value for outcome in mine for value in outcome["cycle_stall_ms"]]
         entry = {
@@ -294,6 +314,8 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
             "runs": seeds,
             "cycles": len(cycles),
             "calibration_ms": calibration,
+            "run_calibration_ms": _spread(measured),
+            "target_scale": scale,
             "targets_met": {
                 "median": cycle["median"] <= TARGET_MEDIAN_MS * scale,
                 "p99": cycle["p99"] <= TARGET_P99_MS * scale,
@@ -313,6 +335,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
                 f"{entry['slowest_cycles'][0]['cpu_ms']:.1f}" if entry["slowest_cycles"] else "-",
                 "-" if entry["steal_ms"] is None else f"{entry['steal_ms']:.0f}",
                 _stall_of_the_max(entry),
+                f"{speed:.3f}",
                 late,
                 misses,
                 *(
@@ -330,6 +353,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
             "CPU of the max [ms]",
             "stolen [ms]",
             "stall in the max [ms]",
+            "calibration [ms]",
             "late",
             "misses",
             "waypoints p99",

@@ -17,6 +17,7 @@ distort each other's times). Writes ``timing.png`` (median and p99 against K) in
 from __future__ import annotations
 
 import argparse
+import functools
 from contextlib import nullcontext
 from dataclasses import replace
 
@@ -89,13 +90,19 @@ def calibration_ms(replays: int = 3, steps: int = 40, seed: int = 0) -> float:
     """The machine's speed as one figure: the median warm solve of the timing problem at
     K = 5, d = 7 (generated SQP) over ``replays`` replays after a warm-up [ms]. Machines
     of this project's kind measured 0.07 to 0.34 ms."""
-    problem = TimingProblem(5, 7, TimingOptions())
+    problem = _calibration_problem()
     rng = np.random.default_rng((seed, 5, 7))
     _replay(problem, rng, steps)  # warm-up, excluded
     times: list[float] = []
     for _ in range(replays):
         times += _replay(problem, rng, steps)[0]
     return float(np.median(times))
+
+
+@functools.cache
+def _calibration_problem() -> TimingProblem:
+    """This process's calibration problem (built, or loaded from the cache, once)."""
+    return TimingProblem(5, 7, TimingOptions())
 
 
 def measure_calibration(quick: bool = False) -> float:

@@ -17,6 +17,7 @@ def _outcome(spec) -> dict:
     walls = [1.0, 9.0 if seed == 42 else 2.0]
     solves = {key: [0.5, math.nan] for key in cycle.SUBPROBLEMS}
     return {
+        "calibration_ms": 0.1 * (seed - 39),  # the machine slows down: 0.1, 0.2, 0.3 ms
         "steal_ms": 10.0,
         "success": seed != 41,
         "cycle_ms": walls,
@@ -52,6 +53,10 @@ def test_the_first_seed_offsets_the_runs_and_their_reports(monkeypatch):
     assert slowest["subproblem_ms"] == dict.fromkeys(cycle.SUBPROBLEMS)  # none ran there
     assert slowest["steal_ms"] == 10.0  # the host took 10 ms of it
     assert entry["slowest_cycles"][-1]["subproblem_ms"]["waypoints"] == 0.5
+    # the targets scale with the median of the calibrations measured after each run
+    assert entry["calibration_ms"] == 0.08 and document["calibration_ms"] == 0.08
+    assert entry["run_calibration_ms"] == pytest.approx({"median": 0.2, "min": 0.1, "max": 0.3})
+    assert entry["target_scale"] == pytest.approx(2.0)
 
 
 def test_a_negative_first_seed_is_refused():

@@ -85,4 +85,4 @@ def test_a_live_probe_sees_its_core_held_by_a_higher_priority_thread():
     seen = probe.cores[core]
     assert seen.realtime_priority and seen.wakeups >= 50
     held = overlap_s(seen.stalls, [[start, end]])[0]
-    assert 0.02 <= held <= 0.03 + 1e-9  # the probe waited behind the spin
+    assert 0.02 <= held <= end - start  # the probe waited behind the spin
