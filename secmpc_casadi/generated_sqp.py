@@ -9,9 +9,11 @@ that each call of the compiled solver
   QPs, whether the time budget was hit, the iteration returned, the elapsed time) in a
   per-memory-slot struct, so two solver instances (two memory slots of one library) can
   run in two threads;
-- stops once a wall-clock **time budget** is spent (``CLOCK_MONOTONIC``), or at a
-  **runtime iteration cap** below the compiled one (one SQP iteration per call gives a
-  real-time iteration);
+- stops before an iteration that would overrun a wall-clock **time budget**
+  (``CLOCK_MONOTONIC``): after iteration n ≥ 1 it goes on only if the time spent so far
+  plus the duration of iteration n is below the budget (the first one always runs), or
+  at a **runtime iteration cap** below the compiled one (one SQP iteration per call
+  gives a real-time iteration);
 - returns the **best iterate** seen rather than the last one, unless the last one
   converged. An iterate is better than another when its primal infeasibility is lower,
   or, when both are feasible within ``best_tolerance``, when its objective is lower.
@@ -65,6 +67,7 @@ struct secmpc_memory {{
   casadi_real best_pr, best_du, best_dx, best_f;
   casadi_int best_iter, have_best;
   casadi_real best_z[SECMPC_NZ], best_lam[SECMPC_NZ];
+  casadi_real last_check_s, last_iteration_s;
   struct timespec start;
 }};
 static struct secmpc_memory secmpc_memory[CASADI_MAX_NUM_THREADS];
@@ -104,15 +107,21 @@ CASADI_SYMBOL_EXPORT void {name}_secmpc_limits(int mem, casadi_real budget_s,
 _START = """\
   casadi_clear(secmpc->stats, SECMPC_NSTATS);
   secmpc->have_best = 0;
+  secmpc->last_check_s = 0;
+  secmpc->last_iteration_s = 0;
   clock_gettime(CLOCK_MONOTONIC, &secmpc->start);
 """
 
 _LIMITS = """\
 {indent}if (secmpc->max_iter > 0 && iter_count >= secmpc->max_iter) break;
-{indent}if (iter_count >= 1 && secmpc->budget_s > 0
-{indent}    && secmpc_elapsed(&secmpc->start) >= secmpc->budget_s) {{
-{indent}  secmpc->stats[5] = 1;
-{indent}  break;
+{indent}if (iter_count >= 1 && secmpc->budget_s > 0) {{
+{indent}  casadi_real secmpc_now = secmpc_elapsed(&secmpc->start);
+{indent}  secmpc->last_iteration_s = secmpc_now - secmpc->last_check_s;
+{indent}  secmpc->last_check_s = secmpc_now;
+{indent}  if (secmpc_now + secmpc->last_iteration_s >= secmpc->budget_s) {{
+{indent}    secmpc->stats[5] = 1;
+{indent}    break;
+{indent}  }}
 {indent}}}
 """
 

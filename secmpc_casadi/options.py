@@ -94,9 +94,11 @@ class NlpSolverOptions:
             for least-squares objectives, so ``qrqp`` never sees an indefinite QP; the
             price is linear convergence when constraints are curved and active.
         time_budget_s: wall-clock budget of one call [s], ``None`` for none. The
-            generated SQP checks it after every iteration and returns its best iterate
-            with status ``TIME_LIMIT``; IPOPT stops at ``max_wall_time``; the in-process
-            SQP has no budget.
+            generated SQP checks it after every iteration and starts the next one only
+            if the time spent plus the last iteration's duration fits in it (the first
+            iteration always runs), else returns its best iterate with status
+            ``TIME_LIMIT``; IPOPT stops at ``max_wall_time``; the in-process SQP has no
+            budget.
         optimization: generated SQP only: the C compiler's optimization level (part of
             the cache key), see :class:`OptimizationLevel`.
         expand: generated SQP only: generate the solver from the NLP expanded to scalar

@@ -97,9 +97,13 @@ def test_a_time_budget_stops_the_solver_with_its_best_iterate():
     solver = wandering(SolverBackend.SQP_GENERATED, 1000)
     result = solver.solve(*WANDERING_ARGUMENTS, time_budget_s=1e-9)
     assert result.status is SolverStatus.TIME_LIMIT
-    assert result.iterations == 1  # the budget is checked after each iteration
+    assert result.iterations == 1  # the first iteration always runs; none fits after it
     unlimited = solver.solve(*WANDERING_ARGUMENTS)
     assert unlimited.status is not SolverStatus.TIME_LIMIT and unlimited.iterations > 1
+    # A budget that every iteration fits in changes nothing.
+    ample = solver.solve(*WANDERING_ARGUMENTS, time_budget_s=100.0)
+    assert ample.status is unlimited.status and ample.iterations == unlimited.iterations
+    np.testing.assert_array_equal(ample.x, unlimited.x)
 
 
 def test_time_budget_option_is_validated():
