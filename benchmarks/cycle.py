@@ -281,6 +281,11 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
             description="cycle",
         )
     _add_stalls(outcomes, probe)
+    if probe is not None and not all(seen.realtime_priority for seen in probe.cores.values()):
+        report.status(
+            "the stall probe ran without real-time priority (this user may not set "
+            "SCHED_FIFO): its stalls include time the controller itself held the core"
+        )
     results: dict[str, dict] = {}
     rows = []
     for index, (name, label) in enumerate((n, lab) for n in args.scenarios for lab in labels):

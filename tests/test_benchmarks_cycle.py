@@ -8,7 +8,7 @@ import math
 import pytest
 
 from secmpc_casadi.benchmarks import cycle, runner
-from secmpc_casadi.sims import host
+from secmpc_casadi.sims import host, stall_probe
 
 
 def _outcome(spec) -> dict:
@@ -77,3 +77,39 @@ def test_stolen_time_is_read_for_the_cores_this_process_may_use(tmp_path, monkey
     monkeypatch.setattr(host.os, "sched_getaffinity", lambda pid: {0, 1})
     assert host.steal_s(stat) == pytest.approx(12 / host.os.sysconf("SC_CLK_TCK"))
     assert math.isnan(host.steal_s(tmp_path / "missing"))
+
+
+def test_the_stall_probe_places_the_slowest_cycle_and_warns_without_priority(monkeypatch, capsys):
+    class Probe:
+        def __init__(self, cores):
+            self.cores = {}
+            self.wanted = cores
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):  # a 4 ms stall from 10.002 s, no real-time priority
+            self.cores = {
+                core: stall_probe.parse("start 0\n10.002 0.004\nend 50\n", core)
+                for core in self.wanted
+            }
+
+    def run_trials(function, specs, **options):
+        outcomes = [_outcome(spec) for spec in specs]
+        for outcome in outcomes:  # two cycles on core 0, the second at 10.0–10.009 s
+            outcome.update(core=0, cycle_span_s=[(9.0, 9.001), (10.0, 10.009)])
+        return outcomes
+
+    monkeypatch.setattr(cycle, "StallProbe", Probe)
+    monkeypatch.setattr(cycle, "run_trials", run_trials)
+    monkeypatch.setattr(cycle, "_controller", lambda name, kinematic: None)
+    monkeypatch.setattr(cycle, "calibration_ms", lambda replays: 0.08)
+    monkeypatch.setattr(cycle.os, "sched_getaffinity", lambda pid: {0})
+    arguments = ["--scenarios", "pushing", "--interventions", "none", "--no-pin"]
+    options = runner.parser("cycle").parse_args([*arguments, "--seeds", "3", "--stall-probe"])
+    document = cycle.run(options)
+    entry = document["scenarios"]["pushing"]["none"]
+    assert entry["slowest_cycles"][0]["stall_ms"] == pytest.approx(4.0)
+    assert entry["stall_ms"] == pytest.approx(12.0)  # 4 ms in each of the three runs
+    assert document["stall_probe"][0]["stalls"] == 1
+    assert "without real-time priority" in capsys.readouterr().err
