@@ -440,6 +440,9 @@ class ShortPathSolver:
         self._last_rows: np.ndarray | None = None  # unscaled rows of the last path
         #: apply the solver's time budget (off: deterministic runs where compute is free)
         self.time_budgets = True
+        #: the duration of one iteration of each kind of attempt when it last ran [ms]
+        #: (see :meth:`_no_room_for`)
+        self._iteration_ms: dict[tuple, float] = {}
         #: how long a fallback's hold brakes (see :meth:`hold`; the cycle sets its own)
         self.brake_s: float | None = None
 
@@ -701,7 +704,10 @@ class ShortPathSolver:
         if self.options.retry_solver is not None:
             attempts.append((self.options.retry_solver, False, ubg, False))
         iterations, solve_ms = 0, 0.0
-        for options, warm, upper, screened in attempts:
+        for number, (options, warm, upper, screened) in enumerate(attempts):
+            kind = (screened, upper is ubg, options is first[0])
+            if number and self._no_room_for(kind, options, solve_ms):
+                continue
             arguments = (
                 z0,
                 p,
@@ -727,6 +733,7 @@ class ShortPathSolver:
                 result = self.solver(options).solve(*arguments, **keywords)
             iterations += result.iterations
             solve_ms += result.solve_ms
+            self._iteration_ms[kind] = result.solve_ms / max(result.iterations, 1)
             result = self._no_worse_than_guess(result, z0, p, lbg, ubg)
             violation, worst = self._violation(result, active, lbg, ubg)
             # A feasible iterate is usable whatever the SQP said about the dual: a stalled
@@ -775,6 +782,19 @@ class ShortPathSolver:
                     worst_constraint=worst,
                 )
         return path
+
+    def _no_room_for(self, kind: tuple, options: NlpSolverOptions, spent_ms: float) -> bool:
+        """Whether a later attempt of ``kind`` is skipped: with ``time_budgets``, when what
+        the earlier attempts left of the budget is shorter than one iteration of that
+        kind took when it last ran (its first iteration always runs). Pushing and
+        pick-and-place with every intervention on a slow host (six runs, 213 cycles
+        with a second attempt): the screened attempt spent the 4 ms budget, the full
+        NLP then ran one iteration of 2.4–4.7 ms on what was left, and every one of
+        those cycles fell back to the previous path all the same."""
+        if not self.time_budgets or options.time_budget_s is None:
+            return False
+        last = self._iteration_ms.get(kind)
+        return last is not None and last >= 1e3 * options.time_budget_s - spent_ms
 
     def _budget(self, options: NlpSolverOptions, spent_ms: float) -> float | None:
         """The time budget of the next attempt [s]: the options' (``None``), less what the

@@ -4,6 +4,8 @@ solved again with every row."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -221,3 +223,31 @@ def test_a_phase_screened_solve_gives_the_full_solve_path(two_phases, switch, mo
     # phase 1 on every step the path follows ξ* past it
     assert switch == N or path.positions[1 + switch :, 0].max() <= 0.8 + 1e-6
     assert switch < N or path.positions[:, 0].max() > 0.8 + 1e-2
+
+
+def test_a_later_attempt_that_no_longer_fits_the_budget_is_skipped(problem, monkeypatch):
+    # As above, the screened result breaks sphere 1 and the full NLP is needed. The
+    # full NLP is made to report 1000 s (over 16 s per iteration): in a 2 s budget the
+    # next cycle that needs it has no room for another, and falls back at once.
+    budgeted = dataclasses.replace(SOLVER, time_budget_s=2.0)
+    solver = ShortPathSolver(
+        problem, ShortPathOptions(solver=budgeted, retry_solver=None, screened_rows=1)
+    )
+    alone = _solve(solver, problem, [ON_LINE, FAR, FAR])
+    widest = alone.positions[np.argmax(np.linalg.norm(alone.positions[:, 1:], axis=1))]
+    spheres = [ON_LINE, widest, FAR]
+    full_solver = solver.solver(budgeted)
+    original, calls = full_solver.solve, []
+
+    def slow(*arguments, **keywords):
+        calls.append(1)
+        return dataclasses.replace(original(*arguments, **keywords), solve_ms=1e6)
+
+    monkeypatch.setattr(full_solver, "solve", slow)
+    first = _solve(solver, problem, spheres)
+    assert calls == [1] and not first.fallback  # it ran, and its path was kept
+    again = _solve(solver, problem, spheres)
+    assert calls == [1] and again.fallback  # skipped: 16 s does not fit in 2 s
+    solver.time_budgets = False  # compute is free: every attempt runs
+    free = _solve(solver, problem, spheres)
+    assert calls == [1, 1] and not free.fallback
