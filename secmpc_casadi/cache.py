@@ -34,7 +34,7 @@ import os
 import stat
 import tempfile
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from secmpc_casadi.exceptions import CodegenError, UntrustedLibraryError
@@ -187,3 +187,20 @@ def lock(library: Path) -> Iterator[None]:
         yield
     finally:
         os.close(descriptor)  # releases the lock
+
+
+def build_once(path: Path, build: Callable[[], None], stacklevel: int = 2) -> bool:
+    """Under :func:`lock`, keep ``path`` if :func:`verify` trusts it; otherwise remove it
+    (with a warning naming the file and the reason) and call ``build``, which compiles
+    it and puts it there with :func:`install`. Returns whether it was built. ``stacklevel`` is
+    the warning's, counted from this function (2: its caller)."""
+    with lock(path):
+        if os.path.lexists(path):
+            try:
+                verify(path)
+                return False
+            except UntrustedLibraryError as error:
+                warnings.warn(f"{error}; rebuilding it, not loading it", stacklevel=stacklevel)
+                discard(path)
+        build()
+    return True

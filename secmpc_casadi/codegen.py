@@ -47,7 +47,6 @@ import shutil
 import subprocess
 import tempfile
 import time
-import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -266,16 +265,7 @@ def compile_source(
 def _build(item: LibrarySource) -> tuple[Path, bool]:
     """Build ``item`` unless it is cached and trusted; returns (path, compiled)."""
     library = item.library()
-    with cache.lock(library):
-        if os.path.lexists(library):
-            try:
-                cache.verify(library)
-                return library, False
-            except UntrustedLibraryError as error:
-                warnings.warn(f"{error}; rebuilding it, not loading it", stacklevel=3)
-                cache.discard(library)
-        _compile(item, library)
-    return library, True
+    return library, cache.build_once(library, lambda: _compile(item, library), stacklevel=4)
 
 
 def _compile(item: LibrarySource, library: Path) -> None:

@@ -25,7 +25,6 @@ cache on first use.
 from __future__ import annotations
 
 import hashlib
-import os
 import signal
 import subprocess
 import tempfile
@@ -92,13 +91,17 @@ int main(int argc, char **argv) {
 
 
 def binary() -> Path:
-    """The compiled probe in the solver cache (built on first use, keyed by the hash of
-    its source and the compiler command)."""
+    """The compiled probe in the solver cache, keyed by the hash of its source and the
+    compiler command: built on first use, and like every library there run only while
+    :func:`~secmpc_casadi.cache.verify` trusts it (rebuilt with a warning otherwise)."""
     command = codegen.compiler()
     digest = hashlib.sha256(f"{command}\n{_SOURCE}".encode()).hexdigest()[:16]
     path = cache.cache_dir() / f"stall-probe-{digest}"
-    if path.exists():
-        return path
+    cache.build_once(path, lambda: _compile(command, path), stacklevel=3)
+    return path
+
+
+def _compile(command: str, path: Path) -> None:
     with tempfile.TemporaryDirectory(dir=path.parent) as work:
         source = Path(work) / "stall_probe.c"
         source.write_text(_SOURCE)
@@ -108,8 +111,7 @@ def binary() -> Path:
         )
         if result.returncode != 0:
             raise CodegenError(f"the stall probe did not compile:\n{result.stderr}")
-        os.replace(built, path)
-    return path
+        cache.install(built, path, {"compiler": command, "flags": ["-O2"]})
 
 
 @dataclass

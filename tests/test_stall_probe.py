@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 
+from secmpc_casadi import cache
 from secmpc_casadi.benchmarks import cycle
 from secmpc_casadi.sims import stall_probe
 from secmpc_casadi.sims.stall_probe import StallProbe, overlap_s
@@ -86,3 +87,15 @@ def test_a_live_probe_sees_its_core_held_by_a_higher_priority_thread():
     assert seen.realtime_priority and seen.wakeups >= 50
     held = overlap_s(seen.stalls, [[start, end]])[0]
     assert 0.02 <= held <= end - start  # the probe waited behind the spin
+
+
+def test_the_probe_is_run_only_while_the_cache_trusts_it(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("SECMPC_CACHE_DIR", str(folder))
+    program = stall_probe.binary()
+    cache.verify(program)  # built and recorded like a solver's library
+    assert stall_probe.binary() == program  # found again, not rebuilt
+    program.chmod(0o777)
+    with pytest.warns(UserWarning, match="writable by group or others.*rebuilding"):
+        assert stall_probe.binary() == program
+    cache.verify(program)
