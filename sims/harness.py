@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import math
 import time as wall_clock
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -234,99 +235,81 @@ def run_loop(
     """
     period = mpc.options.cycle_period_s if period is None else period
     clock = clock or Clock()
-    budgets = mpc.time_budgets
-    mpc.time_budgets = clock.realtime  # with free compute, budgets would only add noise
-    try:
-        # A full collection of the controller's objects took 22–37 ms inside a cycle
-        # (secmpc_casadi.heap); frozen, 0.3–0.6 ms.
-        with frozen_heap():
-            return _run(
-                mpc,
-                world,
-                duration,
-                period,
-                clock,
-                verbose,
-                video_every,
-                observe,
-                log_extra,
-                keep_log,
-                after_cycle,
+    with _controller_for(mpc, clock):
+        outcome = RunOutcome(realtime=clock.realtime)
+        time, held_since = 0.0, None
+        report: CycleReport | None = None
+        tracked = None  # the path the robot tracks when the next cycle starts
+        cycles = 0
+        while time < duration - 1e-9:
+            outcome.interventions.extend(world.intervene(time, report))
+            measurement = world.measure(time)
+            parameters = measurement.parameters
+            if observe is not None:
+                parameters = observe(parameters)
+            measured_at = measurement.measured_at
+            stolen, started = steal_s(), wall_clock.perf_counter()
+            report = mpc.step(
+                time, measurement.q, measurement.qdot, parameters, measured_at=measured_at
             )
+            outcome.cycle_span_s.append((started, wall_clock.perf_counter()))
+            outcome.cycle_steal_ms.append(1e3 * (steal_s() - stolen))
+            _count(outcome, report)
+            if keep_log:
+                extra = {"task_error": world.task_error()}
+                if log_extra is not None:
+                    extra.update(log_extra(report, measurement))
+                inputs = CycleInputs(time, measurement.q, measurement.qdot, parameters, measured_at)
+                outcome.log.append(report, extra=extra, inputs=inputs)
+            if verbose:
+                print(report.summary())
+            delay = clock.delay_s(report.compute_ms, time)
+            if tracked is None:  # until the first command takes effect, hold where it starts
+                tracked = HoldPath(report.path.position(time))
+            path = report.path if delay <= 0 else DelayedPath(tracked, report.path, time + delay)
+            world.apply(Command(path, report.gripper, time + delay))
+            tracked = report.path
+            boundaries = max(1, math.ceil(delay / period - 1e-9)) if delay > 0 else 1
+            outcome.late_cycles += delay > period
+            outcome.deadline_misses += boundaries - 1
+            step = boundaries * period
+            world.step(time, step)
+            _sense_contacts(outcome, world, time)
+            # The controller is idle for the rest of the period: its background worker's time.
+            mpc.grant(step - delay if clock.realtime else math.inf)
+            cycles += 1
+            if video_every and cycles % video_every == 0:
+                outcome.frames.append(world.render())
+            time += step
+            if after_cycle is not None:
+                after_cycle(cycles - 1, report)
+            if report.done and world.task_holds():
+                held_since = time if held_since is None else held_since
+                if time - held_since >= HOLD_FOR_S - 1e-9:
+                    outcome.task_completed = True
+                    outcome.success = outcome.collisions == 0
+                    outcome.completion_time = held_since
+                    break
+            else:
+                held_since = None
+        outcome.duration = time
+        outcome.final_task_error = float(world.task_error())
+        return outcome
+
+
+@contextmanager
+def _controller_for(mpc: SecMPC, clock: Clock) -> Iterator[None]:
+    """``mpc`` set up for a run on ``clock``: its time budgets on only with the honest
+    clock (with free compute they would only add noise), restored afterwards, and the
+    heap frozen (a full collection of the controller's objects took 22–37 ms inside a
+    cycle, see :mod:`secmpc_casadi.heap`; frozen, 0.3–0.6 ms)."""
+    budgets = mpc.time_budgets
+    mpc.time_budgets = clock.realtime
+    try:
+        with frozen_heap():
+            yield
     finally:
         mpc.time_budgets = budgets
-
-
-def _run(
-    mpc,
-    world,
-    duration,
-    period,
-    clock,
-    verbose,
-    video_every,
-    observe,
-    log_extra,
-    keep_log,
-    after_cycle,
-) -> RunOutcome:
-    outcome = RunOutcome(realtime=clock.realtime)
-    time, held_since = 0.0, None
-    report: CycleReport | None = None
-    tracked = None  # the path the robot tracks when the next cycle starts
-    cycles = 0
-    while time < duration - 1e-9:
-        outcome.interventions.extend(world.intervene(time, report))
-        measurement = world.measure(time)
-        parameters = measurement.parameters if observe is None else observe(measurement.parameters)
-        measured_at = measurement.measured_at
-        stolen, started = steal_s(), wall_clock.perf_counter()
-        report = mpc.step(
-            time, measurement.q, measurement.qdot, parameters, measured_at=measured_at
-        )
-        outcome.cycle_span_s.append((started, wall_clock.perf_counter()))
-        outcome.cycle_steal_ms.append(1e3 * (steal_s() - stolen))
-        _count(outcome, report)
-        if keep_log:
-            extra = {"task_error": world.task_error()}
-            if log_extra is not None:
-                extra.update(log_extra(report, measurement))
-            inputs = CycleInputs(time, measurement.q, measurement.qdot, parameters, measured_at)
-            outcome.log.append(report, extra=extra, inputs=inputs)
-        if verbose:
-            print(report.summary())
-        delay = clock.delay_s(report.compute_ms, time)
-        if tracked is None:  # until the first command takes effect, hold where it starts
-            tracked = HoldPath(report.path.position(time))
-        path = report.path if delay <= 0 else DelayedPath(tracked, report.path, time + delay)
-        world.apply(Command(path, report.gripper, time + delay))
-        tracked = report.path
-        boundaries = max(1, math.ceil(delay / period - 1e-9)) if delay > 0 else 1
-        outcome.late_cycles += delay > period
-        outcome.deadline_misses += boundaries - 1
-        step = boundaries * period
-        world.step(time, step)
-        _sense_contacts(outcome, world, time)
-        # The controller is idle for the rest of the period: its background worker's time.
-        mpc.grant(step - delay if clock.realtime else math.inf)
-        cycles += 1
-        if video_every and cycles % video_every == 0:
-            outcome.frames.append(world.render())
-        time += step
-        if after_cycle is not None:
-            after_cycle(cycles - 1, report)
-        if report.done and world.task_holds():
-            held_since = time if held_since is None else held_since
-            if time - held_since >= HOLD_FOR_S - 1e-9:
-                outcome.task_completed = True
-                outcome.success = outcome.collisions == 0
-                outcome.completion_time = held_since
-                break
-        else:
-            held_since = None
-    outcome.duration = time
-    outcome.final_task_error = float(world.task_error())
-    return outcome
 
 
 def _sense_contacts(outcome: RunOutcome, world: World, time: float) -> None:
