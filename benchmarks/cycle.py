@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from contextlib import nullcontext
 
 import numpy as np
@@ -187,8 +186,8 @@ def trial(spec: tuple[str, str, int, float | None, bool, float]) -> dict:
 
 def _core() -> int | None:
     """The one core this process runs on (``None``: it may move between cores)."""
-    cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
-    return next(iter(cores)) if len(cores) == 1 else None
+    cores = report.usable_cores()
+    return cores[0] if len(cores) == 1 else None
 
 
 def _add_stalls(outcomes: list[dict], probe: StallProbe | None) -> None:
@@ -269,7 +268,7 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         for label in labels
         for seed in range(first, first + seeds)
     ]
-    probed = sorted(os.sched_getaffinity(0)) if core is None else [core]
+    probed = report.usable_cores() if core is None else [core]
     probe = StallProbe(probed) if args.stall_probe else None
     with probe if probe is not None else nullcontext():
         outcomes = run_trials(

@@ -104,7 +104,7 @@ def test_the_stall_probe_places_the_slowest_cycle_and_warns_without_priority(mon
     monkeypatch.setattr(cycle, "run_trials", run_trials)
     monkeypatch.setattr(cycle, "_controller", lambda name, kinematic: None)
     monkeypatch.setattr(cycle, "calibration_ms", lambda replays: 0.08)
-    monkeypatch.setattr(cycle.os, "sched_getaffinity", lambda pid: {0})
+    monkeypatch.setattr(cycle.report, "usable_cores", lambda: [0])
     arguments = ["--scenarios", "pushing", "--interventions", "none", "--no-pin"]
     options = runner.parser("cycle").parse_args([*arguments, "--seeds", "3", "--stall-probe"])
     document = cycle.run(options)
