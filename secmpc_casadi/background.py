@@ -21,7 +21,8 @@ When is a result ready?
 - **emulated** (a simulation that does not run in real time): the simulation grants the
   controller its idle time each period (:meth:`BackgroundWorker.grant`), the period minus
   the cycle's compute; a job is ready once the idle time granted since its submission
-  covers the CPU time the job took, as on one real-time core. :meth:`grant` waits for a
+  covers the CPU time the job took (times ``compute_scale`` when the simulation emulates
+  a slower computer), as on one real-time core. :meth:`grant` waits for a
   running job to finish, so the emulation does not depend on how fast the simulation
   runs. Granting ``math.inf`` (the ideal clock) makes every job ready at the next cycle.
 """
@@ -95,6 +96,9 @@ class BackgroundWorker:
         self._thread: threading.Thread | None = None
         self._closed = False
         self.emulated = False
+        #: emulated mode: a job needs this many times its CPU time of granted idle time
+        #: (a computer that many times slower, see SecMPC.compute_scale)
+        self.compute_scale = 1.0
 
     # -- the control path ---------------------------------------------------------------
     def submit(self, key: str, function: Callable[[], Any], tag: Any, time: float) -> bool:
@@ -119,7 +123,7 @@ class BackgroundWorker:
         job = self._jobs.get(key)
         if job is None or not job.done.is_set():
             return None
-        if self.emulated and job.credit_s < job.cpu_s:
+        if self.emulated and job.credit_s < job.cpu_s * self.compute_scale:
             return None
         with self._condition:
             del self._jobs[key]

@@ -448,6 +448,27 @@ class SecMPC:
         for solver in (self.waypoints, self.timing_plan, self.short_path):
             solver.time_budgets = bool(enabled)
 
+    @property
+    def compute_scale(self) -> float:
+        """How many times slower than this machine the controller's computer is taken to
+        be (1: this one). A simulation that emulates a slower computer
+        (:attr:`~secmpc_casadi.sims.harness.Clock.compute_scale`) sets it, so that the
+        emulated computer's cycles are bounded as its own would be: each sub-problem's
+        time budget is that many times shorter on this machine's clock, and a background
+        job needs that many times its CPU time of the idle time granted (:meth:`grant`).
+        A robot leaves it at 1."""
+        return self.short_path.compute_scale
+
+    @compute_scale.setter
+    def compute_scale(self, scale: float) -> None:
+        if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0):
+            raise InvalidOptionError(f"compute_scale must be positive and finite, got {scale!r}")
+        scale = float(scale)
+        for solver in (self.waypoints, self.timing_plan, self.short_path):
+            solver.compute_scale = scale
+        if self.worker is not None:
+            self.worker.compute_scale = scale
+
     def grant(self, idle_s: float) -> None:
         """A simulation's clock: the controller left ``idle_s`` of this period idle, the
         time the background worker computes in (``math.inf``: the ideal clock). A robot,

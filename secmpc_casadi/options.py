@@ -165,6 +165,16 @@ class NlpSolverOptions:
                 ) from None
         object.__setattr__(self, "raw_options", _frozen_mapping(self.raw_options))
 
+    def budget_s(self, compute_scale: float = 1.0) -> float | None:
+        """The time budget of one call on a computer ``compute_scale`` times slower than
+        this one, in this one's seconds: :attr:`time_budget_s` / ``compute_scale`` (a
+        simulation that emulates a slower computer, see
+        :attr:`~secmpc_casadi.cycle.SecMPC.compute_scale`). ``None`` (the solver applies
+        :attr:`time_budget_s` itself) at a scale of 1 or without a budget."""
+        if compute_scale == 1.0 or self.time_budget_s is None:
+            return None
+        return self.time_budget_s / compute_scale
+
     def cache_key(self) -> tuple:
         """Hashable description of everything that changes the built solver."""
         return (

@@ -440,6 +440,8 @@ class ShortPathSolver:
         self._last_rows: np.ndarray | None = None  # unscaled rows of the last path
         #: apply the solver's time budget (off: deterministic runs where compute is free)
         self.time_budgets = True
+        #: how many times slower the computer is taken to be (see SecMPC.compute_scale)
+        self.compute_scale = 1.0
         #: the duration of one iteration of each kind of attempt when it last ran [ms]
         #: (see :meth:`_no_room_for`)
         self._iteration_ms: dict[tuple, float] = {}
@@ -794,17 +796,18 @@ class ShortPathSolver:
         if not self.time_budgets or options.time_budget_s is None:
             return False
         last = self._iteration_ms.get(kind)
-        return last is not None and last >= 1e3 * options.time_budget_s - spent_ms
+        budget_ms = 1e3 * options.time_budget_s / self.compute_scale
+        return last is not None and last >= budget_ms - spent_ms
 
     def _budget(self, options: NlpSolverOptions, spent_ms: float) -> float | None:
-        """The time budget of the next attempt [s]: the options' (``None``), less what the
-        cycle's earlier attempts spent but at least a quarter of it; none (``inf``)
-        without ``time_budgets``."""
+        """The time budget of the next attempt [s]: the options' (``None``; divided by
+        :attr:`compute_scale`), less what the cycle's earlier attempts spent but at least
+        a quarter of it; none (``inf``) without ``time_budgets``."""
         if not self.time_budgets:
             return math.inf
         if spent_ms <= 0 or options.time_budget_s is None:
-            return None
-        budget = options.time_budget_s
+            return options.budget_s(self.compute_scale)
+        budget = options.time_budget_s / self.compute_scale
         return max(budget - spent_ms * 1e-3, 0.25 * budget)
 
     def _row_excess(self, path: ShortPathResult, p, lbg, ubg) -> float:

@@ -126,6 +126,8 @@ class TimingPlan:
         self.worker = worker
         #: apply the solver's time budget (off: deterministic runs where compute is free)
         self.time_budgets = True
+        #: how many times slower the computer is taken to be (see SecMPC.compute_scale)
+        self.compute_scale = 1.0
         self.dimension = dimension
         self.timing = timing
         self.cutoff_s = cutoff_s
@@ -253,7 +255,11 @@ class TimingPlan:
                 waypoints,
                 warm_start=warm,
                 robust_retry=inline,
-                time_budget_s=None if self.time_budgets else math.inf,
+                time_budget_s=(
+                    self.timing.solver.budget_s(self.compute_scale)
+                    if self.time_budgets
+                    else math.inf
+                ),
             )
             status, iterations, solve_ms = solution.status, solution.iterations, solution.solve_ms
             if not usable(solution):

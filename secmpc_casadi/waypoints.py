@@ -565,6 +565,8 @@ class WaypointsSolver:
         self.worker = worker
         #: apply the solver's time budget (off: deterministic runs where compute is free)
         self.time_budgets = True
+        #: how many times slower the computer is taken to be (see SecMPC.compute_scale)
+        self.compute_scale = 1.0
         self._nlps: dict[int, WaypointsNlp] = {}
         self.reset()
 
@@ -703,7 +705,7 @@ class WaypointsSolver:
         use_cold = inline and cold_solver is not None and starting
         options = cold_solver if use_cold else self.options.solver
         warm = self._warm_multipliers and not use_cold and adopted is None
-        budget = None if self.time_budgets else math.inf
+        budget = options.budget_s(self.compute_scale) if self.time_budgets else math.inf
         hold = hold and not starting
         result = nlp.solve(
             *guess, *arguments, warm, options, cold=starting, time_budget_s=budget, hold=hold

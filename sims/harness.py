@@ -46,7 +46,9 @@ class Clock:
         realtime: the honest clock (see the module docstring); ``False`` is the ideal
             clock, where compute is free.
         compute_scale: factor on every measured compute time, to emulate a slower
-            (> 1) or faster (< 1) computer.
+            (> 1) or faster (< 1) computer; the controller's time budgets and its
+            background jobs are measured on that computer's clock too (see
+            :attr:`~secmpc_casadi.cycle.SecMPC.compute_scale`).
         extra_delay: fault injection: ``time -> seconds`` added to the delay of the
             cycle that starts at ``time``, on either clock (a compute spike); ``None``:
             none.
@@ -300,16 +302,20 @@ def run_loop(
 @contextmanager
 def _controller_for(mpc: SecMPC, clock: Clock) -> Iterator[None]:
     """``mpc`` set up for a run on ``clock``: its time budgets on only with the honest
-    clock (with free compute they would only add noise), restored afterwards, and the
-    heap frozen (a full collection of the controller's objects took 22–37 ms inside a
-    cycle, see :mod:`secmpc_casadi.heap`; frozen, 0.3–0.6 ms)."""
-    budgets = mpc.time_budgets
+    clock (with free compute they would only add noise) and measured on the emulated
+    computer's clock (:attr:`SecMPC.compute_scale <secmpc_casadi.cycle.SecMPC.compute_scale>`),
+    both restored afterwards, and the heap frozen (a full collection of the controller's
+    objects took 22–37 ms inside a cycle, see :mod:`secmpc_casadi.heap`; frozen,
+    0.3–0.6 ms)."""
+    budgets, scale = mpc.time_budgets, mpc.compute_scale
     mpc.time_budgets = clock.realtime
+    mpc.compute_scale = clock.compute_scale
     try:
         with frozen_heap():
             yield
     finally:
         mpc.time_budgets = budgets
+        mpc.compute_scale = scale
 
 
 def _sense_contacts(outcome: RunOutcome, world: World, time: float) -> None:

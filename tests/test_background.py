@@ -85,6 +85,17 @@ def test_emulated_a_result_is_ready_once_the_granted_idle_time_covers_its_cpu(wo
     assert finished is not None and finished.result >= 0.02 and finished.cpu_s >= 0.02
 
 
+def test_emulated_on_a_slower_computer_a_job_needs_that_many_times_its_cpu(worker):
+    worker.compute_scale = 4.0
+    worker.submit("waypoints", lambda: _burn(0.02), tag=None, time=0.0)
+    worker.grant(0.05)  # covers the ≥ 20 ms the job took here, not 4 × that
+    cpu_s = worker._jobs["waypoints"].cpu_s
+    if cpu_s * 4.0 > 0.05:
+        assert worker.take("waypoints") is None
+    worker.grant(4.0 * cpu_s)
+    assert worker.take("waypoints") is not None
+
+
 def test_the_ideal_clock_makes_every_job_ready_at_the_next_cycle(worker):
     worker.submit("waypoints", lambda: _burn(0.01), tag=None, time=0.0)
     worker.grant(math.inf)

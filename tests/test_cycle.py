@@ -13,6 +13,7 @@ import pytest
 from secmpc_casadi.cycle import WARM_SOLVER_TOLERANCE, CycleEvent, SecMPC, SecMPCOptions
 from secmpc_casadi.cycle_log import CycleLog
 from secmpc_casadi.exceptions import InvalidInputError, InvalidOptionError
+from secmpc_casadi.nlp import NlpSolver
 from secmpc_casadi.problems import point_sequence
 from secmpc_casadi.sims.harness import Clock, run_loop
 from secmpc_casadi.sims.perfect_tracking import PerfectTrackingWorld
@@ -278,6 +279,37 @@ def test_a_cycle_reports_its_cpu_time_apart_from_its_wall_time(mpc, monkeypatch)
     slow = mpc.step(0.03, first.path.position(0.03), first.path.velocity(0.03), _parameters())
     assert slow.compute_ms >= 20.0
     assert slow.cpu_ms < slow.compute_ms - 15.0
+
+
+def test_an_emulated_slower_computer_gets_budgets_that_much_shorter(mpc, monkeypatch):
+    # Clock.compute_scale F: every budgeted solve of the run gets at most its options'
+    # budget / F of this machine's time (a later short-path attempt less, but at least a
+    # quarter of that), and the controller is itself again after the run.
+    calls = []
+    solve = NlpSolver.solve
+
+    def recording(self, *arguments, **keywords):
+        if self.options.time_budget_s is not None:
+            calls.append((self.options.time_budget_s, keywords.get("time_budget_s")))
+        return solve(self, *arguments, **keywords)
+
+    monkeypatch.setattr(NlpSolver, "solve", recording)
+    mpc.reset()
+    world = PerfectTrackingWorld(point_sequence.INITIAL_CONFIGURATION, _parameters())
+    run_loop(mpc, world, 0.3, period=PERIOD, clock=Clock(compute_scale=4.0))
+    assert calls and all(given is not None for _, given in calls)
+    for budget, given in calls:
+        assert budget / 16 - 1e-12 <= given <= budget / 4 + 1e-12
+    assert mpc.compute_scale == 1.0 and mpc.waypoints.compute_scale == 1.0
+    assert mpc.worker is None or mpc.worker.compute_scale == 1.0
+    calls.clear()
+    mpc.reset()
+    world = PerfectTrackingWorld(point_sequence.INITIAL_CONFIGURATION, _parameters())
+    run_loop(mpc, world, 0.1, period=PERIOD, clock=Clock())  # this computer
+    assert calls and all(given is None for _, given in calls[:3])
+    for scale in (0.0, -1.0, math.inf, math.nan, "2"):
+        with pytest.raises(InvalidOptionError, match="compute_scale"):
+            mpc.compute_scale = scale
 
 
 def test_log_saves_and_plots(mpc, tmp_path):

@@ -114,6 +114,14 @@ def test_time_budget_option_is_validated():
     )
 
 
+def test_a_budget_on_a_slower_computer_is_that_much_shorter_here():
+    options = NlpSolverOptions(time_budget_s=0.004)
+    assert options.budget_s() is None  # this computer: the solver applies its own
+    assert options.budget_s(4.0) == pytest.approx(0.001)
+    assert options.budget_s(0.5) == pytest.approx(0.008)  # a faster one
+    assert NlpSolverOptions().budget_s(4.0) is None  # no budget stays none
+
+
 def test_instances_keep_their_own_statistics_in_parallel_threads():
     solvers = [toy() for _ in range(2)]
     caps = (1, 3)
