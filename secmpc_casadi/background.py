@@ -22,8 +22,11 @@ When is a result ready?
   controller its idle time each period (:meth:`BackgroundWorker.grant`), the period minus
   the cycle's compute; a job is ready once the idle time granted since its submission
   covers the CPU time the job took (times ``compute_scale`` when the simulation emulates
-  a slower computer), as on one real-time core. :meth:`grant` waits for a
-  running job to finish, so the emulation does not depend on how fast the simulation
+  a slower computer), as on one real-time core. A job submitted in emulated mode waits
+  for the next :meth:`grant` to start, and :meth:`grant` waits for it to finish, so the
+  job computes in the idle time it is credited with, never beside a cycle (where, in
+  the same process, it took the GIL from the cycle: cycles of pushing and pick-and-place
+  waited 4–6 ms for it), and the emulation does not depend on how fast the simulation
   runs. Granting ``math.inf`` (the ideal clock) makes every job ready at the next cycle.
 """
 
@@ -63,6 +66,7 @@ class _Job:
     error: BaseException | None = None
     cpu_s: float = 0.0
     credit_s: float = 0.0  # idle time granted since submission (emulated mode)
+    released: bool = True  # the thread may start it (emulated mode: from the next grant on)
 
 
 @dataclass(frozen=True)
@@ -107,7 +111,7 @@ class BackgroundWorker:
         with self._condition:
             if key in self._jobs or self._closed:
                 return False
-            job = _Job(key, function, tag, time, threading.Event())
+            job = _Job(key, function, tag, time, threading.Event(), released=not self.emulated)
             self._jobs[key] = job
             self._queue.append(job)
             self._start()
@@ -138,9 +142,14 @@ class BackgroundWorker:
 
     # -- the simulation's clock ---------------------------------------------------------
     def grant(self, idle_s: float) -> None:
-        """Emulated mode: the controller leaves ``idle_s`` of this period idle. Waits for
-        every submitted job to finish, then credits them with the idle time."""
+        """Emulated mode (from the first call on): the controller leaves ``idle_s`` of this
+        period idle. Starts the jobs submitted since the last call, waits for every
+        submitted job to finish, then credits them with the idle time."""
         self.emulated = True
+        with self._condition:
+            for job in self._queue:
+                job.released = True
+            self._condition.notify()
         for job in list(self._jobs.values()):
             job.done.wait()
             job.credit_s += idle_s if math.isfinite(idle_s) else math.inf
@@ -164,7 +173,7 @@ class BackgroundWorker:
         _lower_priority()
         while True:
             with self._condition:
-                while not self._queue and not self._closed:
+                while not self._closed and not (self._queue and self._queue[0].released):
                     self._condition.wait()
                 if self._closed:
                     return

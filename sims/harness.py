@@ -310,6 +310,7 @@ def _controller_for(mpc: SecMPC, clock: Clock) -> Iterator[None]:
     budgets, scale = mpc.time_budgets, mpc.compute_scale
     mpc.time_budgets = clock.realtime
     mpc.compute_scale = clock.compute_scale
+    mpc.grant(0.0)  # emulated from the first cycle on: jobs compute in the idle time granted
     try:
         with frozen_heap():
             yield

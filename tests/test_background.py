@@ -85,6 +85,15 @@ def test_emulated_a_result_is_ready_once_the_granted_idle_time_covers_its_cpu(wo
     assert finished is not None and finished.result >= 0.02 and finished.cpu_s >= 0.02
 
 
+def test_emulated_a_job_starts_in_the_next_granted_idle_time_not_beside_the_cycle(worker):
+    worker.grant(0.0)  # emulated mode
+    started = threading.Event()
+    worker.submit("waypoints", started.set, tag=None, time=0.0)
+    assert not started.wait(0.2)  # the cycle goes on alone
+    worker.grant(0.03)
+    assert started.is_set() and worker.take("waypoints") is not None
+
+
 def test_emulated_on_a_slower_computer_a_job_needs_that_many_times_its_cpu(worker):
     worker.compute_scale = 4.0
     worker.submit("waypoints", lambda: _burn(0.02), tag=None, time=0.0)
