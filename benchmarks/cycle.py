@@ -93,7 +93,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--kinematic", action="store_true", help="perfect tracking instead of MuJoCo"
     )
     parser.add_argument(
-        "--compute-scale", type=float, default=1.0, help="factor on measured compute times"
+        "--compute-scale",
+        type=float,
+        default=1.0,
+        help="factor on measured compute times: a computer that many times slower, whose "
+        "clock the controller's time budgets and background jobs are measured on too",
     )
     parser.add_argument(
         "--core", type=int, default=None, help="the core to pin to (default: the last one)"
@@ -367,6 +371,12 @@ def _run(args: argparse.Namespace, core: int | None) -> dict:
         rows,
     )
     print(table)
+    if args.compute_scale != 1.0:
+        print(
+            f"compute scale {args.compute_scale:g}: the times are this machine's (the emulated "
+            "computer's are that many times them); late cycles and misses are the emulated "
+            "computer's"
+        )
     return {
         "calibration_ms": calibration,
         "core": core,

@@ -25,9 +25,10 @@ When is a result ready?
   a slower computer), as on one real-time core. A job submitted in emulated mode waits
   for the next :meth:`grant` to start, and :meth:`grant` waits for it to finish, so the
   job computes in the idle time it is credited with, never beside a cycle (where, in
-  the same process, it took the GIL from the cycle: cycles of pushing and pick-and-place
-  waited 4–6 ms for it), and the emulation does not depend on how fast the simulation
-  runs. Granting ``math.inf`` (the ideal clock) makes every job ready at the next cycle.
+  the same process, it took the GIL from the cycle: the cycles of pushing and
+  pick-and-place that overlapped a job waited 1.6–1.9 ms for it, median), and the
+  emulation does not depend on how fast the simulation runs. Granting ``math.inf`` (the
+  ideal clock) makes every job ready at the next cycle.
 """
 
 from __future__ import annotations

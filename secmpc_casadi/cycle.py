@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import time as _time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -461,7 +462,7 @@ class SecMPC:
 
     @compute_scale.setter
     def compute_scale(self, scale: float) -> None:
-        if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0):
+        if not (isinstance(scale, numbers.Real) and math.isfinite(scale) and scale > 0):
             raise InvalidOptionError(f"compute_scale must be positive and finite, got {scale!r}")
         scale = float(scale)
         for solver in (self.waypoints, self.timing_plan, self.short_path):

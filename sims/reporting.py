@@ -64,8 +64,10 @@ def print_summary(summary: dict) -> None:
             f"final task error {summary['final_task_error']:.3g}"
         )
     if summary.get("realtime"):
+        scale = summary.get("compute_scale", 1.0)
+        emulated = "" if scale == 1.0 else f" of a computer {scale:g} times slower"
         print(
-            f"  honest clock: {summary['late_cycles']} late cycles, "
+            f"  honest clock{emulated}: {summary['late_cycles']} late cycles, "
             f"{summary['deadline_misses']} deadline misses"
         )
     for name, stats in summary["subproblem_ms"].items():

@@ -324,6 +324,7 @@ def run_from_arguments(scenario: Scenario, args: argparse.Namespace) -> dict:
         "seed": args.seed,
         "kinematic": args.kinematic,
         **scenario.summarize(outcome, world),
+        "compute_scale": float(args.compute_scale),
     }
     columns = (("task_error",) if scenario.plots_task_error else ()) + scenario.plot_columns
     write_outputs(args, summary, outcome, columns, VIDEO_EVERY)

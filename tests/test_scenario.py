@@ -1,3 +1,4 @@
+from secmpc_casadi.sims.reporting import print_summary
 from secmpc_casadi.sims.scenario import ViewedWorld
 
 
@@ -37,3 +38,31 @@ def test_a_closed_viewer_is_not_synced_and_the_run_goes_on():
     world, viewer = FakeWorld(), FakeViewer(running=False)
     ViewedWorld(world, viewer).step(0.0, 0.03)
     assert world.steps == [(0.0, 0.03)] and viewer.syncs == 0
+
+
+def test_the_summary_says_when_the_clock_is_a_slower_computers(capsys):
+    summary = {
+        "scenario": "pushing",
+        "seed": 0,
+        "kinematic": False,
+        "success": True,
+        "completion_time": 9.0,
+        "phase_progressions": 4,
+        "backtracks": 0,
+        "missed_waypoints": 0,
+        "fallbacks": 0,
+        "interventions": [],
+        "cycle_ms": {"median": 2.0, "p99": 5.0, "max": 9.0},
+        "cycles": 300,
+        "final_task_error": 0.0,
+        "realtime": True,
+        "late_cycles": 1,
+        "deadline_misses": 2,
+        "subproblem_ms": {},
+    }
+    print_summary({**summary, "compute_scale": 3.0})
+    assert "honest clock of a computer 3 times slower: 1 late cycles, 2 deadline" in (
+        capsys.readouterr().out
+    )
+    print_summary(summary)
+    assert "honest clock: 1 late cycles" in capsys.readouterr().out
