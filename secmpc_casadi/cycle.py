@@ -68,6 +68,7 @@ import numpy as np
 import numpy.typing as npt
 
 from secmpc_casadi.background import BackgroundMode, BackgroundWorker
+from secmpc_casadi.budgets import TimeBudgets
 from secmpc_casadi.cycle_report import (
     NOT_CHECKED,
     CycleEvent,
@@ -404,6 +405,10 @@ class SecMPC:
             )
             self.short_path = ShortPathSolver(problem, options.short_path)
             self.short_path.brake_s = options.hold_brake_s
+        #: the three sub-problems' budgets: one switch and one clock for every solve
+        self.budgets = TimeBudgets()
+        for solver in (self.waypoints, self.timing_plan, self.short_path):
+            solver.budgets = self.budgets
         self.gate = MeasurementGate(problem, options.measurements, options.stale_after_s)
         self.reset()
 
@@ -439,15 +444,14 @@ class SecMPC:
 
     @property
     def time_budgets(self) -> bool:
-        """Whether the sub-problems' time budgets apply (they do unless switched off)."""
-        return self.short_path.time_budgets
+        """Whether the sub-problems' time budgets apply (they do unless switched off; off
+        for a run where compute is free, the ideal clock, whose result then does not
+        depend on how fast the machine is)."""
+        return self.budgets.enabled
 
     @time_budgets.setter
     def time_budgets(self, enabled: bool) -> None:
-        """Switch the time budgets off for a run where compute is free (the ideal clock):
-        the result then does not depend on how fast the machine is."""
-        for solver in (self.waypoints, self.timing_plan, self.short_path):
-            solver.time_budgets = bool(enabled)
+        self.budgets.enabled = bool(enabled)
 
     @property
     def compute_scale(self) -> float:
@@ -458,17 +462,15 @@ class SecMPC:
         time budget is that many times shorter on this machine's clock, and a background
         job needs that many times its CPU time of the idle time granted (:meth:`grant`).
         A robot leaves it at 1."""
-        return self.short_path.compute_scale
+        return self.budgets.compute_scale
 
     @compute_scale.setter
     def compute_scale(self, scale: float) -> None:
         if not (isinstance(scale, numbers.Real) and math.isfinite(scale) and scale > 0):
             raise InvalidOptionError(f"compute_scale must be positive and finite, got {scale!r}")
-        scale = float(scale)
-        for solver in (self.waypoints, self.timing_plan, self.short_path):
-            solver.compute_scale = scale
+        self.budgets.compute_scale = float(scale)
         if self.worker is not None:
-            self.worker.compute_scale = scale
+            self.worker.compute_scale = self.budgets.compute_scale
 
     def grant(self, idle_s: float) -> None:
         """A simulation's clock: the controller left ``idle_s`` of this period idle, the

@@ -32,6 +32,7 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
+from secmpc_casadi.budgets import BudgetedSolver, TimeBudgets
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.nlp import (
@@ -275,7 +276,7 @@ _STOPPED_EARLY = (
 )
 
 
-class ShortPathSolver:
+class ShortPathSolver(BudgetedSolver):
     """The short-path NLP of a problem, built once for all phases.
 
     Args:
@@ -438,10 +439,8 @@ class ShortPathSolver:
         self._lam_g = np.zeros(g.numel())
         self._previous: ShortPathResult | None = None
         self._last_rows: np.ndarray | None = None  # unscaled rows of the last path
-        #: apply the solver's time budget (off: deterministic runs where compute is free)
-        self.time_budgets = True
-        #: how many times slower the computer is taken to be (see SecMPC.compute_scale)
-        self.compute_scale = 1.0
+        #: whether its solves keep their time budgets, on whose clock (the cycle's own)
+        self.budgets = TimeBudgets()
         #: the duration of one iteration of each kind of attempt when it last ran [ms]
         #: (see :meth:`_no_room_for`)
         self._iteration_ms: dict[tuple, float] = {}
@@ -793,21 +792,19 @@ class ShortPathSolver:
         with a second attempt): the screened attempt spent the 4 ms budget, the full
         NLP then ran one iteration of 2.4–4.7 ms on what was left, and every one of
         those cycles fell back to the previous path all the same."""
-        if not self.time_budgets or options.time_budget_s is None:
+        budget_s = self.budgets.total_s(options)
+        if budget_s is None:
             return False
         last = self._iteration_ms.get(kind)
-        budget_ms = 1e3 * options.time_budget_s / self.compute_scale
-        return last is not None and last >= budget_ms - spent_ms
+        return last is not None and last >= 1e3 * budget_s - spent_ms
 
     def _budget(self, options: NlpSolverOptions, spent_ms: float) -> float | None:
         """The time budget of the next attempt [s]: the options' (``None``; divided by
         :attr:`compute_scale`), less what the cycle's earlier attempts spent but at least
         a quarter of it; none (``inf``) without ``time_budgets``."""
-        if not self.time_budgets:
-            return math.inf
-        if spent_ms <= 0 or options.time_budget_s is None:
-            return options.budget_s(self.compute_scale)
-        budget = options.time_budget_s / self.compute_scale
+        budget = self.budgets.total_s(options)
+        if spent_ms <= 0 or budget is None:
+            return self.budgets.call_s(options)
         return max(budget - spent_ms * 1e-3, 0.25 * budget)
 
     def _row_excess(self, path: ShortPathResult, p, lbg, ubg) -> float:

@@ -28,12 +28,12 @@ warm start of that cycle.
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from secmpc_casadi.background import BackgroundWorker
+from secmpc_casadi.budgets import BudgetedSolver, TimeBudgets
 from secmpc_casadi.exceptions import InvalidInputError
 from secmpc_casadi.nlp import SolverStatus, parallel_builds
 from secmpc_casadi.splines import CubicSpline
@@ -98,7 +98,7 @@ class TimingPlanReport:
     adopted: bool = False
 
 
-class TimingPlan:
+class TimingPlan(BudgetedSolver):
     """τ and v of the remaining waypoints between cycles, re-optimized each cycle.
 
     Args:
@@ -124,10 +124,8 @@ class TimingPlan:
         worker: BackgroundWorker | None = None,
     ) -> None:
         self.worker = worker
-        #: apply the solver's time budget (off: deterministic runs where compute is free)
-        self.time_budgets = True
-        #: how many times slower the computer is taken to be (see SecMPC.compute_scale)
-        self.compute_scale = 1.0
+        #: whether its solves keep their time budgets, on whose clock (the cycle's own)
+        self.budgets = TimeBudgets()
         self.dimension = dimension
         self.timing = timing
         self.cutoff_s = cutoff_s
@@ -255,11 +253,7 @@ class TimingPlan:
                 waypoints,
                 warm_start=warm,
                 robust_retry=inline,
-                time_budget_s=(
-                    self.timing.solver.budget_s(self.compute_scale)
-                    if self.time_budgets
-                    else math.inf
-                ),
+                time_budget_s=self.budgets.call_s(self.timing.solver),
             )
             status, iterations, solve_ms = solution.status, solution.iterations, solution.solve_ms
             if not usable(solution):

@@ -49,6 +49,7 @@ import numpy as np
 import numpy.typing as npt
 
 from secmpc_casadi.background import BackgroundWorker
+from secmpc_casadi.budgets import BudgetedSolver, TimeBudgets
 from secmpc_casadi.constraints import Scope
 from secmpc_casadi.exceptions import InvalidOptionError
 from secmpc_casadi.nlp import (
@@ -532,7 +533,7 @@ class WaypointsNlp:
         return max_eq, max_ineq, worst, worst_value
 
 
-class WaypointsSolver:
+class WaypointsSolver(BudgetedSolver):
     """Warm-started waypoints problem over the phases of a sequence.
 
     The solver keeps the last waypoints of every phase, so when the phase advances the
@@ -563,10 +564,8 @@ class WaypointsSolver:
         self.problem = problem
         self.options = options or WaypointsOptions()
         self.worker = worker
-        #: apply the solver's time budget (off: deterministic runs where compute is free)
-        self.time_budgets = True
-        #: how many times slower the computer is taken to be (see SecMPC.compute_scale)
-        self.compute_scale = 1.0
+        #: whether its solves keep their time budgets, on whose clock (the cycle's own)
+        self.budgets = TimeBudgets()
         self._nlps: dict[int, WaypointsNlp] = {}
         self.reset()
 
@@ -705,7 +704,7 @@ class WaypointsSolver:
         use_cold = inline and cold_solver is not None and starting
         options = cold_solver if use_cold else self.options.solver
         warm = self._warm_multipliers and not use_cold and adopted is None
-        budget = options.budget_s(self.compute_scale) if self.time_budgets else math.inf
+        budget = self.budgets.call_s(options)
         hold = hold and not starting
         result = nlp.solve(
             *guess, *arguments, warm, options, cold=starting, time_budget_s=budget, hold=hold
