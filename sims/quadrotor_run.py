@@ -34,6 +34,14 @@ from secmpc_casadi.sims.scenario import (
 #: 4 m/s² from the fastest flight; a 0.1 s stop asks 20 m/s² that the rotors cannot give.
 VEHICLE_BRAKE_S = 0.5
 
+#: The short path's acceleration limit per axis [m/s²]: about 27° of tilt for a lateral
+#: acceleration, within what the attitude loop follows. Without a limit the
+#: short path hugged a bar that the spline cut, at the clearance at every knot, with
+#: turns the vehicle tilted too slowly to follow: it slid into the bar cycle after cycle
+#: (seed 9 `default`: 3 of 10 flights touched one; with the limit, none of 10, each
+#: keeping more than 6 cm).
+VEHICLE_MAX_ACCELERATION = 5.0
+
 
 def gates_options() -> SecMPCOptions:
     """Never-done sequence through the rolling frames (an approach waypoint and the gate,
@@ -41,9 +49,15 @@ def gates_options() -> SecMPCOptions:
     frame counts as passed within 5 cm, as soon as the vehicle is there (a vehicle bent
     around a bar crosses the plane elsewhere than at the planned waypoint, and waiting for
     the planned time would stall it in front of the gate). The timing solver and the
-    short path keep the cycle's defaults (budgets, QP caps)."""
+    short path keep the cycle's defaults (budgets, QP caps); the short path's
+    accelerations are limited to what the vehicle follows
+    (:data:`VEHICLE_MAX_ACCELERATION`)."""
+    defaults = SecMPCOptions()
     return SecMPCOptions(
-        timing=dataclasses.replace(SecMPCOptions().timing, ctrl_cost=0.05),
+        timing=dataclasses.replace(defaults.timing, ctrl_cost=0.05),
+        short_path=dataclasses.replace(
+            defaults.short_path, max_acceleration=VEHICLE_MAX_ACCELERATION
+        ),
         never_done=True,
         waypoint_tolerance=0.05,
         cyclic_parameters={"frames": quadrotor_gates.FRAME_SIZE},

@@ -12,7 +12,12 @@ from secmpc_casadi import cli
 from secmpc_casadi.cycle import SecMPC
 from secmpc_casadi.problems import quadrotor_gates
 from secmpc_casadi.sims.harness import Clock, HoldPath
-from secmpc_casadi.sims.quadrotor_run import flight_summary, gates_options, run_gates
+from secmpc_casadi.sims.quadrotor_run import (
+    VEHICLE_MAX_ACCELERATION,
+    flight_summary,
+    gates_options,
+    run_gates,
+)
 from secmpc_casadi.sims.quadrotor_world import QuadrotorWorld
 from secmpc_casadi.sims.world import Command
 
@@ -48,6 +53,46 @@ def test_physical_flight_with_a_displaced_gate(mpc):
     assert summary["gate_misses"] == 0 and summary["crashed"] is False
     assert summary["gates_passed"] >= 4
     assert summary["success"] is True
+
+
+def test_a_late_command_does_not_slide_the_vehicle_into_a_bar():
+    """Seed 9 with its displaced gate and every command 4 ms late (deterministic: the
+    ideal clock plus a fixed delay), from a fresh controller: the spline turning towards
+    the next gate cuts a bar. Without the short path's acceleration limit this flight
+    slid into the bar (clearance 0.5 mm, a touch; at 2 ms late it passed); with it the
+    vehicle keeps the planned 6 cm."""
+    options = gates_options()
+    assert options.short_path.max_acceleration == VEHICLE_MAX_ACCELERATION
+    controller = SecMPC(quadrotor_gates.build(), options)
+    controller.prepare()
+    paths, step = [], controller.step
+
+    def recording(*arguments, **keywords):
+        report = step(*arguments, **keywords)
+        paths.append(report.path)
+        return report
+
+    controller.step = recording
+    late = Clock(realtime=False, extra_delay=lambda _: 0.004)
+    outcome, _, world = run_gates(
+        9, ("displace_gate",), 20.0, kinematic=False, mpc=controller, clock=late
+    )
+    summary = flight_summary(outcome, world)
+    assert summary["success"] is True and summary["gates_passed"] >= 9
+    assert summary["min_clearance_m"] > 0.05
+    # Every solved path keeps the limit at its knots, within the rows' tolerance
+    # (acceptable_violation on rows scaled by Δ²).
+    dt, tolerance = options.short_path.step_s, options.short_path.acceptable_violation
+    # The first row starts from the virtual q_{-1} = x - Δ ẋ: the turn from the state.
+    solved = [
+        np.vstack([path.positions[0] - dt * path.velocities[0], path.positions])
+        for path in paths
+        if not path.fallback
+    ]
+    assert len(solved) > 0.9 * len(paths)
+    knots = np.stack(solved)
+    acceleration = (knots[:, 2:] - 2 * knots[:, 1:-1] + knots[:, :-2]) / dt**2
+    assert np.abs(acceleration).max() <= VEHICLE_MAX_ACCELERATION + tolerance / dt**2
 
 
 @pytest.mark.parametrize("kinematic", [True, False])
