@@ -48,14 +48,17 @@ class TimeBudgets:
 
 
 class BudgetedSolver:
-    """Mixin of a budgeted solve's owner: its :attr:`budgets`, with
-    :attr:`time_budgets` and :attr:`compute_scale` as views of them."""
+    """Mixin of an owner of budgeted solves (each sub-problem's solver, and the cycle,
+    which owns all three): its :attr:`budgets`, with :attr:`time_budgets` and
+    :attr:`compute_scale` as views of them."""
 
     budgets: TimeBudgets
 
     @property
     def time_budgets(self) -> bool:
-        """Apply the solver's time budget (off: deterministic runs where compute is free)."""
+        """Whether the time budgets apply (they do unless switched off; off for a run
+        where compute is free, the ideal clock, whose result then does not depend on how
+        fast the machine is)."""
         return self.budgets.enabled
 
     @time_budgets.setter

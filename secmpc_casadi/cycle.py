@@ -68,7 +68,7 @@ import numpy as np
 import numpy.typing as npt
 
 from secmpc_casadi.background import BackgroundMode, BackgroundWorker
-from secmpc_casadi.budgets import TimeBudgets
+from secmpc_casadi.budgets import BudgetedSolver, TimeBudgets
 from secmpc_casadi.cycle_report import (
     NOT_CHECKED,
     CycleEvent,
@@ -375,7 +375,7 @@ class _Measurement:
     home: np.ndarray
 
 
-class SecMPC:
+class SecMPC(BudgetedSolver):
     """Sequence-of-Constraints MPC for one task.
 
     Args:
@@ -441,17 +441,6 @@ class SecMPC:
             self.timing_plan.prepare(self.problem.num_phases)
             self.short_path.prepare()
         self._unbuilt = []
-
-    @property
-    def time_budgets(self) -> bool:
-        """Whether the sub-problems' time budgets apply (they do unless switched off; off
-        for a run where compute is free, the ideal clock, whose result then does not
-        depend on how fast the machine is)."""
-        return self.budgets.enabled
-
-    @time_budgets.setter
-    def time_budgets(self, enabled: bool) -> None:
-        self.budgets.enabled = bool(enabled)
 
     @property
     def compute_scale(self) -> float:
