@@ -186,7 +186,13 @@ def instrument(source: str, name: str) -> str:
         "QP call",
         name,
     )
-    loop_end = _find(r"\n  \}\n(  d->arg\[0\] = d_nlp\.z;\n)", source, "end of the loop", name)
+    # After the loop: λ_p's evaluation (``calc_lam_p``) or, without it, the outputs' copy.
+    loop_end = _find(
+        r"\n  \}\n(  d->arg\[0\] = d_nlp\.z;\n|  casadi_copy\(d_nlp\.z, \d+, d_nlp\.x\);\n)",
+        source,
+        "end of the loop",
+        name,
+    )
     nx = int(_find(r"p_nlp\.nx = (\d+);", source, "nx", name).group(1))
     ng = int(_find(r"p_nlp\.ng = (\d+);", source, "ng", name).group(1))
     body = _find(r"\n/\* " + re.escape(name) + r":\(", source, "solver entry", name)

@@ -149,7 +149,17 @@ def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[s
     # unless the options ask for the expansion (see NlpSolverOptions.expand).
     generated = options.backend is SolverBackend.SQP_GENERATED
     expand = x_is_mx and (options.expand or not generated)
-    quiet = {"print_time": False, "error_on_fail": False, **({"expand": True} if expand else {})}
+    # calc_lam_p off: the parameters' multipliers are never read, and computing them is
+    # one more reverse sweep through the whole NLP at the end of every solve (for the
+    # screened short path of pushing, through its 5020 parameters, most of them the row
+    # selection): replaying logged cycles of pushing and pick-and-place with every
+    # intervention, the cycle's median went down by 15 % and 7 %.
+    quiet = {
+        "print_time": False,
+        "error_on_fail": False,
+        "calc_lam_p": False,
+        **({"expand": True} if expand else {}),
+    }
     if options.backend is SolverBackend.IPOPT:
         settings = {
             **quiet,

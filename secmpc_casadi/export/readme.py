@@ -68,7 +68,7 @@ _OUTPUTS = {
     "g": "constraint rows at x (scaled: scale · φ)",
     "lam_x": "multipliers of the bounds of x (warm start of the next call)",
     "lam_g": "multipliers of the rows of g (warm start of the next call)",
-    "lam_p": "multipliers of the parameters (unused by the library)",
+    "lam_p": "not computed (the solvers are built without `calc_lam_p`): left as passed",
 }
 
 
