@@ -263,7 +263,15 @@ def nlp_function(
             settings["hess_lag"] = hessian
         elif options.objective_hessian:
             settings["hess_lag"] = _objective_hessian(name, x, p, f, g)
-    return ca.nlpsol(name, plugin, {"x": x, "p": p, "f": f, "g": g}, settings)
+    problem = {"x": x, "p": p, "f": f, "g": g}
+    try:
+        return ca.nlpsol(name, plugin, problem, settings)
+    except RuntimeError as error:
+        # An MX graph indexed by a symbolic index (the row screen's positions) has no
+        # SX form: that NLP runs as the graph it is.
+        if not settings.get("expand") or "eval_sx" not in str(error):
+            raise
+        return ca.nlpsol(name, plugin, problem, {**settings, "expand": False})
 
 
 def link_flags(options: NlpSolverOptions) -> tuple[str, ...]:

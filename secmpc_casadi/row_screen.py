@@ -10,23 +10,28 @@ The screened NLP keeps every row of the full one except the problem's inequality
 of every phase (:attr:`~secmpc_casadi.symbols.Role.COMMON_SHORT_PATH`), and replaces the
 C of those at step i by S slots,
 
-.. math::  s_{i,j} = \sum_c W_{i,j,c} \, g_{i,c}(z) \le 0, \qquad j = 1..S,
+.. math::  s_{i,j} = g_{i,\,c_{i,j}}(z) \le 0, \qquad j = 1..S,
 
-where the 0/1 selection :math:`W` (a parameter) picks, per step, the S rows closest to
-violation at the initial guess. The rows left out are checked on the result (one
-evaluation of the full rows); a result that breaks one is solved again with every row,
-so screening changes how fast a path is found, never which paths are accepted.
+where the positions :math:`c_{i,j}` (a parameter, CasADi's indexing by a symbolic
+index) pick, per step, the S rows closest to violation at the initial guess. The rows
+left out are checked on the result (one evaluation of the full rows); a result that
+breaks one is solved again with every row, so screening changes how fast a path is
+found, never which paths are accepted.
 
 The rows of each phase (the running constraints of phase k) are transcribed at every
 step too, and only the active phase's rows get finite bounds; the others are free, but
 DAQP pays for them all the same (pick-and-place: 15 phase rows per step, of which 2–6
 are active). The screened NLP replaces them by P = max_k r_k phase slots per step,
 
-.. math::  h_{i,j} = \sum_c V_{i,j,c} \, g^\text{phase}_{i,c}(z), \qquad j = 1..P,
+.. math::  h_{i,j} = g^\text{phase}_{i,\,v_{i,j}}(z), \qquad j = 1..P,
 
-where the 0/1 selection :math:`V` (a parameter) picks the :math:`r_{k(t_i)}` rows of the
-phase active at step i and leaves the other slots free (they repeat one of those rows
+where the positions :math:`v_{i,j}` (a parameter) pick the :math:`r_{k(t_i)}` rows of the
+phase active at step i and leave the other slots free (they repeat one of those rows
 with infinite bounds). This selection is exact: it drops only rows that are free.
+
+The positions were 0/1 selection matrices at first (:math:`s_i = W_i g_i`): a dense
+product per step, and for pushing 4640 of the screened NLP's 5020 parameters, written
+every cycle. Gathering by position computes the same rows.
 
 Notation: N steps, C screened rows per step, S ≤ C slots per step; C_p phase rows per
 step, P ≤ C_p phase slots; "full index" is a row's index in the full NLP's g.
@@ -69,14 +74,14 @@ class RowScreen:
     """The screened NLP of a short path and the map of its rows to the full NLP's.
 
     Attributes:
-        family: the screened NLP, decision z, parameters [p; vec(V); vec(W)], the full
-            cost.
+        family: the screened NLP, decision z, parameters [p; vec(v); vec(c)] (the
+            positions, (P, N) and (S, N), as floats), the full cost.
         kept: full indices of the rows the screened NLP keeps as they are, in its order
             (its P·N phase slots follow them, then its S·N slots).
         candidates: (N, C) full indices of the screened rows of each step (C = 0 when
             the slots would keep them all: they are then kept).
         slots: S.
-        phase_rows: the phase rows, selected by V (``None``: kept as they are, when no
+        phase_rows: the phase rows, selected by v (``None``: kept as they are, when no
             phase has fewer rows than all phases together).
     """
 
@@ -139,7 +144,6 @@ class RowScreen:
         # Index arrays of every solve, built once (the screen runs every control cycle).
         steps, count = self.candidates.shape
         object.__setattr__(self, "_step_rows", np.arange(steps)[:, None])
-        object.__setattr__(self, "_weight_entries", _entries(steps, count, self.slots))
         # Per phase k: the columns of its rows among a step's phase rows, padded to P
         # with its first row (or column 0 when it has none), and which slots are padding.
         table, padding = np.zeros((1, 0), dtype=int), np.zeros((1, 0), dtype=bool)
@@ -155,7 +159,7 @@ class RowScreen:
                 padding[k, : columns.size] = False
         object.__setattr__(self, "_phase_table", table)
         object.__setattr__(self, "_phase_padding", padding)
-        # The last phases' (full indices, vec(V), padding): the steps' phases change
+        # The last phases' (full indices, vec(v), padding): the steps' phases change
         # only when the horizon crosses a waypoint, so most cycles reuse them.
         object.__setattr__(self, "_phase_part", (None, None))
 
@@ -166,9 +170,12 @@ class RowScreen:
         at_candidates = values[self.candidates]
         return np.argsort(-at_candidates, axis=1, kind="stable")[:, : self.slots]
 
-    def weights(self, chosen: np.ndarray) -> np.ndarray:
-        """vec(W) for the (N, S) candidate positions ``chosen``."""
-        return _selection(chosen, self.candidates.shape[1], self.slots, self._weight_entries)
+    @staticmethod
+    def positions(chosen: np.ndarray) -> np.ndarray:
+        """vec(c), the parameter of the (N, S) candidate positions ``chosen`` (or of the
+        (N, P) phase positions: vec(v)): c is (S, N), column-major, so c_{i,j} is entry
+        i·S + j, ``chosen[i, j]``."""
+        return np.asarray(chosen, dtype=float).ravel()
 
     def phase_selection(self, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, P) positions among each step's phase rows of the rows of the phase k(t_i)
@@ -179,14 +186,14 @@ class RowScreen:
         return self._phase_table[phases], self._phase_padding[phases]
 
     def _phase_slots(self, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """For the steps' ``phases``: the full indices of the phase slots' rows, vec(V),
+        """For the steps' ``phases``: the full indices of the phase slots' rows, vec(v),
         and which of the screened NLP's rows are padding slots."""
         key = np.asarray(phases, dtype=int).tobytes()
         last_key, last = self._phase_part
         if key != last_key:
             chosen, padding = self.phase_selection(phases)
             indices = self.phase_rows.indices[self._step_rows, chosen].ravel()
-            selection = _selection(chosen, self.phase_rows.phases.size, chosen.shape[1])
+            selection = self.positions(chosen)
             free = np.zeros(self.family.ng, dtype=bool)
             free[self.kept.size : self.kept.size + padding.size] = padding.ravel()
             last = (indices, selection, free)
@@ -222,7 +229,7 @@ class RowScreen:
         if self.slots:
             chosen = self.select(rows(x0) / scales)
             parts.append(self.candidates[self._step_rows, chosen].ravel())
-            parameters.append(self.weights(chosen))
+            parameters.append(self.positions(chosen))
         index = np.concatenate(parts)
         lower, upper = lbg[index], ubg[index]
         guess = None if lam_g is None else lam_g[index]
@@ -245,27 +252,10 @@ class RowScreen:
 
 
 def _add_slots(rows: list, parameters: list, name: str, slots: int, per_step: list) -> None:
-    """Append to ``rows`` the ``slots`` slot rows of each step, W_i r_i for the rows
-    r_i of step i (``per_step``, C each), and to ``parameters`` vec(W), W = [W_1 ... W_N]
-    (slots × C·N, a parameter named ``name``)."""
-    count = per_step[0].numel()
-    weights = ca.MX.sym(name, slots, count * len(per_step))
+    """Append to ``rows`` the ``slots`` slot rows of each step, r_i[c_{:,i}] for the rows
+    r_i of step i (``per_step``, C each), and to ``parameters`` vec(c), the positions c
+    (slots × N, a parameter named ``name``, whole numbers in 0..C−1)."""
+    positions = ca.MX.sym(name, slots, len(per_step))
     for i, step_rows in enumerate(per_step):
-        rows.append(ca.mtimes(weights[:, i * count : (i + 1) * count], step_rows))
-    parameters.append(ca.vec(weights))
-
-
-def _selection(chosen: np.ndarray, count: int, slots: int, entries=None) -> np.ndarray:
-    """vec(W) of the 0/1 selection W (slots × count·N) that puts column ``chosen[i, j]``
-    of step i's ``count`` rows in slot j of step i; ``entries``: :func:`_entries` of
-    (N, count, slots), when the caller keeps them."""
-    step_columns, slot_of_entry = entries or _entries(chosen.shape[0], count, slots)
-    # W is (S, C·N); vec(W) is column-major, so W[j, c] is entry c·S + j.
-    weights = np.zeros(slots * count * chosen.shape[0])
-    weights[(step_columns + chosen).ravel() * slots + slot_of_entry] = 1.0
-    return weights
-
-
-def _entries(steps: int, count: int, slots: int) -> tuple[np.ndarray, np.ndarray]:
-    """The first column of each step's block of W, (N, 1), and each entry's slot."""
-    return np.arange(steps)[:, None] * count, np.tile(np.arange(slots), steps)
+        rows.append(step_rows[positions[:, i]])
+    parameters.append(ca.vec(positions))

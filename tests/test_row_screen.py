@@ -108,8 +108,9 @@ def test_the_slots_pick_the_rows_closest_to_violation(screened):
     values[screen.candidates[0, 0]] = 0.9  # but sphere 0 at step 0
     chosen = screen.select(values)
     assert chosen[0, 0] == 0 and np.all(chosen[1:, 0] == 2)
-    weights = screen.weights(chosen).reshape(screen.slots, -1, order="F")
-    assert weights.sum() == len(chosen) and weights[0, 0] == 1 and weights[0, 3 + 2] == 1
+    positions = screen.positions(chosen).reshape(screen.slots, -1, order="F")  # c, (S, N)
+    assert positions.shape == (1, len(chosen))
+    assert positions[0, 0] == 0 and np.all(positions[0, 1:] == 2)
 
 
 def test_a_screened_solve_gives_the_full_solve_path(problem, full, screened):
@@ -119,6 +120,20 @@ def test_a_screened_solve_gives_the_full_solve_path(problem, full, screened):
     assert not path.fallback and not expected.fallback
     np.testing.assert_allclose(path.positions, expected.positions, atol=1e-6)
     assert _clearance(path, spheres) >= -1e-6
+
+
+def test_an_in_process_screened_solve_gives_the_full_solve_path(problem, full):
+    # The positions index the rows symbolically, which has no SX form: an in-process
+    # solver (which expands its NLP) runs the screened NLP's MX graph instead.
+    options = dataclasses.replace(SOLVER, backend=sm.SolverBackend.SQP, qp_solver=QpSolver.QRQP)
+    screened = ShortPathSolver(
+        problem, ShortPathOptions(solver=options, retry_solver=None, screened_rows=1)
+    )
+    spheres = [ON_LINE, FAR, FAR]
+    expected = _solve(full, problem, spheres)
+    path = _solve(screened, problem, spheres)
+    assert not path.fallback and path.iterations > 0
+    np.testing.assert_allclose(path.positions, expected.positions, atol=1e-6)
 
 
 def test_a_left_out_row_that_the_result_breaks_is_solved_with_every_row(
