@@ -52,6 +52,19 @@ def test_generated_solver_reports_the_same_iterations_as_the_in_process_one():
     np.testing.assert_allclose(generated.x, in_process.x, atol=1e-10)
 
 
+def test_the_solvers_skip_the_parameters_multipliers_and_instrument_either_way():
+    # calc_lam_p off: no reverse sweep for λ_p after the loop (nothing reads it); a user
+    # who turns it back on gets the same iterates, instrumented all the same.
+    default = toy(name="toy_lam_p")
+    assert "nlp_grad" not in default.source
+    with_lam_p = toy(name="toy_lam_p", raw_options={"calc_lam_p": True})
+    assert "nlp_grad" in with_lam_p.source
+    first, second = default.solve(*TOY_ARGUMENTS), with_lam_p.solve(*TOY_ARGUMENTS)
+    assert first.status is second.status is SolverStatus.SOLVED
+    assert first.iterations == second.iterations
+    np.testing.assert_array_equal(first.x, second.x)
+
+
 def test_compiled_library_is_cached_by_source_hash():
     first = toy()._compiled.library_path
     modified = first.stat().st_mtime_ns
