@@ -150,10 +150,9 @@ def _solver_options(options: NlpSolverOptions, x_is_mx: bool = False) -> tuple[s
     generated = options.backend is SolverBackend.SQP_GENERATED
     expand = x_is_mx and (options.expand or not generated)
     # calc_lam_p off: the parameters' multipliers are never read, and computing them is
-    # one more reverse sweep through the whole NLP at the end of every solve (for the
-    # screened short path of pushing, through its 5020 parameters, most of them the row
-    # selection): replaying logged cycles of pushing and pick-and-place with every
-    # intervention, the cycle's median went down by 15 % and 7 %.
+    # one more reverse sweep through the whole NLP at the end of every solve: replaying
+    # logged cycles of pushing and pick-and-place with every intervention (as cold as
+    # the benchmark's), the cycle's median went down by 15 % and 7 %.
     quiet = {
         "print_time": False,
         "error_on_fail": False,

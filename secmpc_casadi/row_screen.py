@@ -142,7 +142,7 @@ class RowScreen:
 
     def __post_init__(self) -> None:
         # Index arrays of every solve, built once (the screen runs every control cycle).
-        steps, count = self.candidates.shape
+        steps = self.candidates.shape[0]
         object.__setattr__(self, "_step_rows", np.arange(steps)[:, None])
         # Per phase k: the columns of its rows among a step's phase rows, padded to P
         # with its first row (or column 0 when it has none), and which slots are padding.
